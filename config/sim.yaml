@@ -1,0 +1,20 @@
+# sim_bridge parameters; defaults are the report's Gazebo set-up.
+dt: 0.001                 # physics step (s): Gazebo's 1 ms
+solver_iterations: 50     # pybullet's default
+real_time_factor: 1.0     # 1 = locked to real time, 0 = as fast as the machine allows
+clock_rate: 200.0         # /clock (Hz of sim time); every message carries its exact stamp anyway
+joint_states_rate: 1000.0 # wheel encoders: the odometry integrates at the report's 1000 Hz
+laser_rate: 40.0
+camera_rate: 30.0
+ground_truth_rate: 100.0
+camera_width: 1280
+camera_height: 720
+camera_hfov: 1.39         # rad
+renderer: auto            # egl (Mesa llvmpipe, ~50 ms a frame) when it loads, else tiny (~250 ms)
+laser_noise_stddev: 0.01  # m, Gaussian, as the original model's laser
+wheel_max_torque: 0.5     # N m per wheel motor
+max_wheel_speed: 30.0     # rad/s: commands beyond this are refused as absurd
+wheel_slip_stddev: 0.0    # relative encoder error, white, redrawn every 0.1 s
+wheel_slip_bias_stddev: 0.0  # relative encoder error, constant per wheel (a wrong wheel radius)
+seed: 0
+publish_world_frame: true # static tf world -> map (identity: the map is anchored at the world origin)

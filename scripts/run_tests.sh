@@ -1,0 +1,79 @@
+#!/usr/bin/env bash
+# Runs the test suites and ends with one line the CI reads: "N passed, N failed".
+#   run_tests.sh all            unit tests (pytest), then every rostest
+#   run_tests.sh unit [ARGS]    pytest only (ARGS go to pytest)
+#   run_tests.sh rostest [NAME] every rostest, or test/rostest/NAME.test
+# Needs the workspace sourced (make does it). Exit status non-zero on any failure.
+set -uo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+mode="${1:-all}"; shift || true
+results="$root/.ws/test_results"
+mkdir -p "$results"
+passed=0; failed=0
+
+run_unit() {
+  local xml="$results/pytest.xml" out
+  out=$(mktemp)
+  (cd "$root" && /usr/bin/python3 -m pytest test/unit -q -p no:cacheprovider --junitxml="$xml" "$@") 2>&1 | tee "$out"
+  local p f e
+  p=$(grep -oE '[0-9]+ passed' "$out" | tail -1 | grep -oE '[0-9]+'); p=${p:-0}
+  f=$(grep -oE '[0-9]+ failed' "$out" | tail -1 | grep -oE '[0-9]+'); f=${f:-0}
+  e=$(grep -oE '[0-9]+ errors?' "$out" | tail -1 | grep -oE '[0-9]+'); e=${e:-0}
+  if ! grep -qE '[0-9]+ (passed|failed)' "$out"; then f=$((f + 1)); fi   # pytest itself broke
+  passed=$((passed + p)); failed=$((failed + f + e))
+  rm -f "$out"
+}
+
+run_one_rostest() {
+  local file="$1" name xml start
+  name="$(basename "$file" .test)"
+  xml="$results/rostest-$name.xml"
+  rm -f "$xml"
+  start=$(date +%s)
+  echo "=== rostest $name"
+  rostest --results-filename "rostest-$name.xml" --results-base-dir "$results" \
+          progetto_esame "rostest/$name.test" > "$results/rostest-$name.log" 2>&1
+  local rc=$?
+  # count test cases from the junit xml rostest wrote
+  local t=0 f=0
+  if [ -f "$results/progetto_esame/rostest-$name.xml" ]; then xml="$results/progetto_esame/rostest-$name.xml"; fi
+  if [ -f "$xml" ]; then
+    read -r t f < <(/usr/bin/python3 - "$xml" <<'PY'
+import sys, xml.etree.ElementTree as ET
+r = ET.parse(sys.argv[1]).getroot()
+suites = [r] if r.tag == 'testsuite' else r.findall('testsuite')
+t = sum(int(s.get('tests', 0)) for s in suites)
+f = sum(int(s.get('failures', 0)) + int(s.get('errors', 0)) for s in suites)
+print(t, f)
+PY
+)
+  fi
+  if [ "$rc" -ne 0 ] && [ "$f" -eq 0 ]; then f=1; fi
+  if [ "$t" -eq 0 ]; then f=$((f > 0 ? f : 1)); fi
+  local ok=$((t - f)); [ "$ok" -lt 0 ] && ok=0
+  passed=$((passed + ok)); failed=$((failed + f))
+  if [ "$f" -gt 0 ]; then
+    echo "--- rostest $name FAILED ($ok passed, $f failed, $(( $(date +%s) - start )) s); its log:"
+    tail -60 "$results/rostest-$name.log"
+  else
+    echo "--- rostest $name: $ok passed in $(( $(date +%s) - start )) s"
+  fi
+}
+
+run_rostests() {
+  local only="${1:-}"
+  for f in "$root"/test/rostest/*.test; do
+    [ -e "$f" ] || continue
+    if [ -n "$only" ] && [ "$(basename "$f" .test)" != "$only" ]; then continue; fi
+    run_one_rostest "$f"
+  done
+}
+
+case "$mode" in
+  unit) run_unit "$@" ;;
+  rostest) run_rostests "${1:-}" ;;
+  all) run_unit; run_rostests ;;
+  *) echo "usage: run_tests.sh all|unit|rostest [NAME]"; exit 2 ;;
+esac
+echo "${passed} passed, ${failed} failed"
+[ "$failed" -eq 0 ] && [ "$passed" -gt 0 ]

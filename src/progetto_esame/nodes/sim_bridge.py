@@ -1,0 +1,273 @@
+"""sim_bridge: the pybullet simulator as a ROS node (what gazebo_ros did in the report).
+
+Steps the physics at a fixed ``dt`` and owns the simulated clock: every message is
+stamped with the simulated time it computed, and ``/clock`` is published so the
+rest of the graph runs on ``/use_sim_time``. The loop is paced with wall-clock
+sleeps (never rospy.Rate: that would wait on the /clock this node publishes).
+
+:ROS Publishers:
+    ``/clock`` (rosgraph_msgs/Clock), at ``~clock_rate`` in sim time
+    ``my_robot/joint_states`` (sensor_msgs/JointState): wheel encoder angles (rad,
+    slip noise included) and speeds (rad/s), at ``~joint_states_rate``
+    ``my_robot/laser/scan`` (sensor_msgs/LaserScan), frame ``laser``; no return is inf
+    ``my_robot/camera1/image_raw`` (sensor_msgs/Image, rgb8) and
+    ``my_robot/camera1/camera_info``, frame ``camera_optical``; rendered only while
+    somebody subscribes
+    ``my_robot/ground_truth`` (nav_msgs/Odometry): the true base_link pose in frame
+    ``world`` (evaluation only; twist in the child frame)
+    ``my_robot/collisions`` (std_msgs/UInt32, latched): contacts of the robot with a
+    wall or obstacle so far
+:ROS Subscribers:
+    ``my_robot/joint_left_controller/command``, ``my_robot/joint_right_controller/command``
+    (std_msgs/Float64): wheel speed targets (rad/s)
+:ROS Parameters:
+    ``~world`` (path of the world yaml, default the report's), ``~urdf``,
+    ``~x0 ~y0 ~yaw0`` (start pose, default the world's), ``~gui``,
+    ``~real_time_factor`` (1 = locked to real time, 0 = as fast as possible),
+    ``~dt``, ``~solver_iterations``, rates ``~clock_rate ~joint_states_rate
+    ~laser_rate ~camera_rate ~ground_truth_rate`` (Hz, sim time), camera
+    ``~camera_width ~camera_height ~camera_hfov ~renderer``, laser
+    ``~laser_noise_stddev``, wheels ``~wheel_max_torque ~max_wheel_speed``, slip
+    noise ``~wheel_slip_stddev ~wheel_slip_bias_stddev ~seed``.
+"""
+import math
+import threading
+import time
+
+import rospy
+from geometry_msgs.msg import TransformStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, JointState, LaserScan
+from std_msgs.msg import Float64, UInt32
+import tf2_ros
+
+from progetto_esame.simulation import SimConfig, Simulation, default_urdf_path
+from progetto_esame.world import WorldFileError, load_world, default_world_path
+
+
+class _Every:
+    """Fires at a fixed period of simulated time, with no drift (period 0 = never)."""
+
+    def __init__(self, rate_hz):
+        self.period = 1.0 / rate_hz if rate_hz and rate_hz > 0 else None
+        self.next = 0.0
+
+    def due(self, t):
+        if self.period is None or t + 1e-9 < self.next:
+            return False
+        self.next += self.period
+        if self.next <= t:              # skip missed ticks after a long pause
+            self.next = t + self.period
+        return True
+
+
+class SimBridge:
+    """Owns the :class:`Simulation`, publishes its sensors and applies wheel commands."""
+
+    def __init__(self):
+        gp = rospy.get_param
+        world_path = gp('~world', default_world_path())
+        try:
+            self.world = load_world(world_path)
+        except WorldFileError as e:
+            rospy.logfatal('sim_bridge: %s', e)
+            raise SystemExit(1)
+        x0, y0, yaw0 = self.world.start
+        start = (float(gp('~x0', x0)), float(gp('~y0', y0)), float(gp('~yaw0', yaw0)))
+        if not self.world.inside(start[0], start[1]):
+            rospy.logfatal('sim_bridge: start pose (%.2f, %.2f) is outside world %s',
+                           start[0], start[1], world_path)
+            raise SystemExit(1)
+        cfg = SimConfig()
+        for name in ('dt', 'laser_noise_stddev', 'camera_hfov', 'wheel_max_torque',
+                     'wheel_slip_stddev', 'wheel_slip_bias_stddev'):
+            setattr(cfg, name, float(gp('~' + name, getattr(cfg, name))))
+        for name in ('camera_width', 'camera_height', 'seed'):
+            setattr(cfg, name, int(gp('~' + name, getattr(cfg, name))))
+        cfg.renderer = str(gp('~renderer', cfg.renderer))
+        self.cfg = cfg
+        self.rtf_target = float(gp('~real_time_factor', 1.0))
+        self.max_wheel_speed = float(gp('~max_wheel_speed', 30.0))
+        self.gui = bool(gp('~gui', False))
+        self.sim = Simulation(self.world, gp('~urdf', default_urdf_path()), cfg,
+                              gui=self.gui, start_pose=start)
+        self.sim.p.setPhysicsEngineParameter(
+            numSolverIterations=int(gp('~solver_iterations', 50)), physicsClientId=self.sim.cid)
+        self.dt_ns = int(round(cfg.dt * 1e9))
+        self.timers = {k: _Every(float(gp('~%s_rate' % k, d))) for k, d in (
+            ('clock', 200.0), ('joint_states', 1000.0), ('laser', 40.0),
+            ('camera', 30.0), ('ground_truth', 100.0))}
+        rospy.loginfo('sim_bridge: world %s (%s), start (%.2f, %.2f, %.2f), renderer %s, '
+                      'rates %s, real_time_factor %s', self.world.name, world_path,
+                      start[0], start[1], start[2], self.sim.renderer_name,
+                      {k: (1.0 / v.period if v.period else 0) for k, v in self.timers.items()},
+                      self.rtf_target or 'max')
+
+        self.pub_clock = rospy.Publisher('/clock', Clock, queue_size=10)
+        self.pub_js = rospy.Publisher('my_robot/joint_states', JointState, queue_size=50)
+        self.pub_scan = rospy.Publisher('my_robot/laser/scan', LaserScan, queue_size=5)
+        self.pub_img = rospy.Publisher('my_robot/camera1/image_raw', Image, queue_size=2)
+        self.pub_info = rospy.Publisher('my_robot/camera1/camera_info', CameraInfo, queue_size=2)
+        self.pub_gt = rospy.Publisher('my_robot/ground_truth', Odometry, queue_size=20)
+        self.pub_contacts = rospy.Publisher('my_robot/collisions', UInt32, queue_size=1,
+                                            latch=True)
+        self.pub_contacts.publish(UInt32(0))
+        self._reported_contacts = 0
+        self._cmd_lock = threading.Lock()
+        self._cmd = [0.0, 0.0]
+        self._cmd_dirty = True
+        rospy.Subscriber('my_robot/joint_left_controller/command', Float64,
+                         self._on_command, callback_args=0, queue_size=10)
+        rospy.Subscriber('my_robot/joint_right_controller/command', Float64,
+                         self._on_command, callback_args=1, queue_size=10)
+        if bool(gp('~publish_world_frame', True)):
+            # the mission anchors map (and odom at start) to the world frame
+            self._static = tf2_ros.StaticTransformBroadcaster()
+            t = TransformStamped()
+            t.header.frame_id, t.child_frame_id = 'world', 'map'
+            t.transform.rotation.w = 1.0
+            self._static.sendTransform(t)
+        self._scan_template = self._make_scan_template()
+        self._info = self._make_camera_info()
+
+    # ------------------------------------------------------------- callbacks
+    def _on_command(self, msg, wheel):
+        w = msg.data
+        side = ('left', 'right')[wheel]
+        if not math.isfinite(w):
+            rospy.logwarn_throttle(1.0, 'sim_bridge: refused %s wheel command %r (not finite); '
+                                   'keeping %.3f rad/s', side, w, self._cmd[wheel])
+            return
+        if abs(w) > self.max_wheel_speed:
+            rospy.logwarn_throttle(1.0, 'sim_bridge: refused %s wheel command %.3f rad/s (beyond '
+                                   '~max_wheel_speed %.1f); keeping %.3f rad/s', side, w,
+                                   self.max_wheel_speed, self._cmd[wheel])
+            return
+        with self._cmd_lock:
+            self._cmd[wheel] = float(w)
+            self._cmd_dirty = True
+
+    # -------------------------------------------------------------- messages
+    def _stamp(self):
+        ns = self.sim.steps * self.dt_ns
+        return rospy.Time(ns // 1000000000, ns % 1000000000)
+
+    def _make_scan_template(self):
+        c = self.cfg
+        m = LaserScan()
+        m.header.frame_id = 'laser'
+        m.angle_min, m.angle_max = c.laser_angle_min, c.laser_angle_max
+        m.angle_increment = (c.laser_angle_max - c.laser_angle_min) / (c.laser_samples - 1)
+        rate = 1.0 / self.timers['laser'].period if self.timers['laser'].period else 40.0
+        m.scan_time = 1.0 / rate
+        m.time_increment = 0.0  # all rays of a sweep are cast at one instant
+        m.range_min, m.range_max = c.laser_range_min, c.laser_range_max
+        return m
+
+    def _make_camera_info(self):
+        fx, fy, cx, cy = self.sim.camera_intrinsics()
+        m = CameraInfo()
+        m.header.frame_id = 'camera_optical'
+        m.width, m.height = self.cfg.camera_width, self.cfg.camera_height
+        m.distortion_model = 'plumb_bob'
+        m.D = [0.0] * 5
+        m.K = [fx, 0, cx, 0, fy, cy, 0, 0, 1]
+        m.R = [1, 0, 0, 0, 1, 0, 0, 0, 1]
+        m.P = [fx, 0, cx, 0, 0, fy, cy, 0, 0, 0, 1, 0]
+        return m
+
+    def publish_joint_states(self, stamp):
+        pos, vel = self.sim.wheel_states()
+        m = JointState()
+        m.header.stamp = stamp
+        m.name = ['joint_left_wheel', 'joint_right_wheel']
+        m.position = [float(pos[0]), float(pos[1])]
+        m.velocity = [float(vel[0]), float(vel[1])]
+        self.pub_js.publish(m)
+
+    def publish_scan(self, stamp):
+        m = self._scan_template
+        m.header.stamp = stamp
+        m.ranges = self.sim.scan().tolist()
+        self.pub_scan.publish(m)
+
+    def publish_camera(self, stamp):
+        if self.pub_img.get_num_connections() == 0 and not self.gui:
+            return  # rendering costs ~50 ms a frame: only for somebody who listens
+        img = self.sim.camera_image()
+        m = Image()
+        m.header.stamp = stamp
+        m.header.frame_id = 'camera_optical'
+        m.height, m.width = img.shape[:2]
+        m.encoding = 'rgb8'
+        m.step = m.width * 3
+        m.data = img.tobytes()
+        self.pub_img.publish(m)
+        self._info.header.stamp = stamp
+        self.pub_info.publish(self._info)
+
+    def publish_ground_truth(self, stamp):
+        (x, y, yaw), (vx, vy, wz) = self.sim.true_pose()
+        m = Odometry()
+        m.header.stamp = stamp
+        m.header.frame_id = 'world'
+        m.child_frame_id = 'base_link'
+        m.pose.pose.position.x, m.pose.pose.position.y = x, y
+        m.pose.pose.orientation.z = math.sin(yaw / 2.0)
+        m.pose.pose.orientation.w = math.cos(yaw / 2.0)
+        m.twist.twist.linear.x, m.twist.twist.linear.y = vx, vy
+        m.twist.twist.angular.z = wz
+        self.pub_gt.publish(m)
+
+    # ------------------------------------------------------------------ loop
+    def run(self):
+        """Steps and publishes until shutdown, paced to ``~real_time_factor``."""
+        sim, timers = self.sim, self.timers
+        wall0, sim0 = time.monotonic(), sim.time
+        log_wall, log_sim = wall0, sim0
+        while not rospy.is_shutdown():
+            if self._cmd_dirty:
+                with self._cmd_lock:
+                    sim.apply_wheel_speeds(*self._cmd)
+                    self._cmd_dirty = False
+            sim.step()
+            t = sim.time
+            stamp = None
+            if timers['clock'].due(t):
+                stamp = self._stamp()
+                self.pub_clock.publish(Clock(clock=stamp))
+            for name, publish in (('joint_states', self.publish_joint_states),
+                                  ('ground_truth', self.publish_ground_truth),
+                                  ('laser', self.publish_scan),
+                                  ('camera', self.publish_camera)):
+                if timers[name].due(t):
+                    publish(stamp or self._stamp())
+            if sim.contact_count != self._reported_contacts:
+                self._reported_contacts = sim.contact_count
+                self.pub_contacts.publish(UInt32(sim.contact_count))
+                rospy.logwarn('sim_bridge: contact #%d of the robot with %s at t = %.2f s',
+                              sim.contact_count, sim.last_contact, t)
+            now = time.monotonic()
+            if self.rtf_target > 0:
+                ahead = wall0 + (t - sim0) / self.rtf_target - now
+                if ahead > 0.002:
+                    time.sleep(ahead)
+                elif ahead < -1.0:       # far behind (a slow frame): do not rush to catch up
+                    wall0, sim0 = now, t
+            if now - log_wall >= 10.0:
+                rospy.loginfo('sim_bridge: sim time %.1f s, real-time factor %.2f',
+                              t, (t - log_sim) / (now - log_wall))
+                log_wall, log_sim = now, t
+
+    def close(self):
+        self.sim.close()
+
+
+def main():
+    rospy.init_node('sim_bridge')
+    bridge = SimBridge()
+    try:
+        bridge.run()
+    finally:
+        bridge.close()

@@ -1,0 +1,21 @@
+"""The URDF has the report's numbers."""
+import pytest
+
+from progetto_esame.robot_model import load_robot_model
+
+
+def test_urdf_matches_the_report():
+    m = load_robot_model()
+    assert m.base_radius == pytest.approx(0.165)
+    assert m.base_height == pytest.approx(0.071)
+    assert m.base_mass == pytest.approx(2.0)
+    assert m.wheel_radius == pytest.approx(0.033)
+    assert m.wheel_width == pytest.approx(0.023)
+    assert m.wheel_mass == pytest.approx(0.01)
+    assert m.wheel_separation == pytest.approx(0.24)
+    assert m.joint_origins['joint_left_wheel'][1] == pytest.approx(0.12)
+    assert m.joint_origins['joint_right_wheel'][1] == pytest.approx(-0.12)
+    assert m.caster_x == pytest.approx(0.12) and m.caster_radius == pytest.approx(0.018)
+    assert m.caster_mass == pytest.approx(0.01)
+    # sensors on the front
+    assert m.mount('laser')[0] > 0 and m.mount('camera')[0] == pytest.approx(0.165)
