@@ -25,36 +25,42 @@ run_unit() {
 }
 
 run_one_rostest() {
-  local file="$1" name xml start
+  local file="$1" name dir start
   name="$(basename "$file" .test)"
-  xml="$results/rostest-$name.xml"
-  rm -f "$xml"
+  dir="$results/$name"
+  rm -rf "$dir"; mkdir -p "$dir"
   start=$(date +%s)
   echo "=== rostest $name"
-  rostest --results-filename "rostest-$name.xml" --results-base-dir "$results" \
-          progetto_esame "rostest/$name.test" > "$results/rostest-$name.log" 2>&1
+  rostest --results-base-dir "$dir" progetto_esame "$name.test" > "$dir/rostest.log" 2>&1
   local rc=$?
-  # count test cases from the junit xml rostest wrote
-  local t=0 f=0
-  if [ -f "$results/progetto_esame/rostest-$name.xml" ]; then xml="$results/progetto_esame/rostest-$name.xml"; fi
-  if [ -f "$xml" ]; then
-    read -r t f < <(/usr/bin/python3 - "$xml" <<'PY'
-import sys, xml.etree.ElementTree as ET
-r = ET.parse(sys.argv[1]).getroot()
-suites = [r] if r.tag == 'testsuite' else r.findall('testsuite')
-t = sum(int(s.get('tests', 0)) for s in suites)
-f = sum(int(s.get('failures', 0)) + int(s.get('errors', 0)) for s in suites)
+  # test cases from the rosunit-*.xml of each <test> node; a <test> node that died
+  # or ran out of time shows only in rostest-*.xml
+  local t f
+  read -r t f < <(/usr/bin/python3 - "$dir" <<'PY'
+import glob, os, sys, xml.etree.ElementTree as ET
+t = f = 0
+for path in glob.glob(os.path.join(sys.argv[1], '**', '*.xml'), recursive=True):
+    try:
+        r = ET.parse(path).getroot()
+    except ET.ParseError:
+        f += 1
+        continue
+    for s in ([r] if r.tag == 'testsuite' else r.findall('testsuite')):
+        bad = int(s.get('failures', 0)) + int(s.get('errors', 0))
+        if os.path.basename(path).startswith('rosunit-'):
+            t += int(s.get('tests', 0)); f += bad
+        elif bad:
+            f += bad
 print(t, f)
 PY
 )
-  fi
   if [ "$rc" -ne 0 ] && [ "$f" -eq 0 ]; then f=1; fi
-  if [ "$t" -eq 0 ]; then f=$((f > 0 ? f : 1)); fi
+  if [ "$t" -eq 0 ] && [ "$f" -eq 0 ]; then f=1; fi
   local ok=$((t - f)); [ "$ok" -lt 0 ] && ok=0
   passed=$((passed + ok)); failed=$((failed + f))
   if [ "$f" -gt 0 ]; then
     echo "--- rostest $name FAILED ($ok passed, $f failed, $(( $(date +%s) - start )) s); its log:"
-    tail -60 "$results/rostest-$name.log"
+    grep -v -E '^(GL_|Version =|Vendor =|Renderer =|b3Warning|ven =)' "$dir/rostest.log" | tail -80
   else
     echo "--- rostest $name: $ok passed in $(( $(date +%s) - start )) s"
   fi
