@@ -6,9 +6,11 @@ gives the sensors: wheel encoders (with optional slip noise), a 2D laser, an RGB
 camera and the true pose. It has no ROS in it: the ``sim_bridge`` node wraps it
 and unit tests drive it directly.
 """
+import contextlib
 import math
 import os
 import pkgutil
+import sys
 import tempfile
 from dataclasses import dataclass
 from typing import Optional, Tuple
@@ -58,6 +60,25 @@ class SimConfig:
     contact_debounce: float = 0.05     # s without touching before a new contact counts
 
 
+@contextlib.contextmanager
+def _quiet_stdout(enabled=True):
+    """Silences what pybullet's C code prints on stdout while it sets up (EGL banners,
+    the expected 'no inertial data for base_link'); Python's own output is kept."""
+    if not enabled:
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
 def _quat_to_matrix(q) -> np.ndarray:
     x, y, z, w = q
     return np.array([
@@ -97,16 +118,19 @@ class Simulation:
         self.world = world
         self.cfg = config or SimConfig()
         self._rng = np.random.default_rng(self.cfg.seed)
-        self.cid = p.connect(p.GUI if gui else p.DIRECT)
-        if self.cid < 0:
-            raise RuntimeError('pybullet: cannot connect (gui=%s)' % gui)
-        self.renderer_name = self._setup_renderer(gui)
-        p.setGravity(0, 0, -9.81, physicsClientId=self.cid)
-        p.setTimeStep(self.cfg.dt, physicsClientId=self.cid)
-        self._tmpdir = tempfile.TemporaryDirectory(prefix='progetto_esame_sim_')
-        self.body_names = {}
-        self._build_world()
-        self._load_robot(urdf_path or default_urdf_path(), start_pose or world.start)
+        with _quiet_stdout(not gui):
+            self.cid = p.connect(p.GUI if gui else p.DIRECT)
+            if self.cid < 0:
+                raise RuntimeError('pybullet: cannot connect (gui=%s)' % gui)
+            self.renderer_name = self._setup_renderer(gui)
+            p.setGravity(0, 0, -9.81, physicsClientId=self.cid)
+            p.setTimeStep(self.cfg.dt, physicsClientId=self.cid)
+            self._tmpdir = tempfile.TemporaryDirectory(prefix='progetto_esame_sim_')
+            self.body_names = {}
+            self._build_world()
+            self._load_robot(urdf_path or default_urdf_path(), start_pose or world.start)
+            if self.renderer_name == 'egl':
+                self.camera_image()      # the first EGL frame prints its GL banner
         self.time = 0.0
         self.steps = 0
         self._cmd = [0.0, 0.0]
