@@ -190,13 +190,14 @@ class Simulation:
         """A QR code as a textured quad (a mesh with uvs, so the image is not tiled)."""
         p, cid = self.p, self.cid
         import cv2
-        png = os.path.join(self._tmpdir.name, 'qr_%s.png' % ''.join(
-            c if c.isalnum() else '_' for c in m.id))
+        safe = ''.join(c if c.isalnum() else '_' for c in m.id)
+        png = os.path.join(self._tmpdir.name, 'qr_%s.png' % safe)
         cv2.imwrite(png, qr_texture(m.id))
         tex = p.loadTexture(png, physicsClientId=cid)
-        obj = os.path.join(self._tmpdir.name, 'quad_%g.obj' % m.size)
-        if not os.path.exists(obj):
-            _write_quad_obj(obj, m.size)
+        # one mesh file per marker: pybullet's EGL renderer caches a mesh by file name
+        # with the first texture given to it, so a shared quad showed id1 everywhere
+        obj = os.path.join(self._tmpdir.name, 'quad_%s.obj' % safe)
+        _write_quad_obj(obj, m.size)
         vis = p.createVisualShape(p.GEOM_MESH, fileName=obj, rgbaColor=[1, 1, 1, 1],
                                   physicsClientId=cid)
         # 2 mm off the wall, so the renderer does not mix the two surfaces
