@@ -200,8 +200,10 @@ class Simulation:
         _write_quad_obj(obj, m.size)
         vis = p.createVisualShape(p.GEOM_MESH, fileName=obj, rgbaColor=[1, 1, 1, 1],
                                   physicsClientId=cid)
-        # 2 mm off the wall, so the renderer does not mix the two surfaces
-        ox, oy = 0.002 * math.cos(m.facing), 0.002 * math.sin(m.facing)
+        # 1 cm off the wall, so the renderer does not mix the two surfaces: with the
+        # EGL depth buffer and the 0.02 m near plane, 2 mm z-fought into stripes from
+        # 2 m off-axis and hid the marker behind the wall from 4 m head-on
+        ox, oy = 0.01 * math.cos(m.facing), 0.01 * math.sin(m.facing)
         b = p.createMultiBody(0, -1, vis, basePosition=[m.x + ox, m.y + oy, m.height],
                               baseOrientation=p.getQuaternionFromEuler([0, 0, m.facing]),
                               physicsClientId=cid)
