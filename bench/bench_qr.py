@@ -1,0 +1,260 @@
+#!/usr/bin/env python3
+"""Benchmark of the QR detector: detection rate by distance and viewing angle, and CPU ms
+per 1280x720 frame, for the report's pipeline and each alternative.
+
+Frames are rendered by the simulator itself (no ROS master): the report's world, the
+robot placed in code so that its camera sees marker id1, id2 or id3 from a distance
+(horizontal, camera to marker centre) and a viewing angle (off the marker's normal),
+the marker at a few bearings in the image; only poses the robot can really take
+(inside the world, touching nothing, clear line of sight) are used. Frames without
+any marker in view count the false detections. Every method sees the same frames.
+
+Times are the CPU time of the decoding thread (time.thread_time, OpenCV on one
+thread), RGB array in -> symbols out, so other processes on the machine do not
+inflate them. Run from a sourced workspace: /usr/bin/python3 bench/bench_qr.py
+"""
+import argparse
+import math
+import os
+import sys
+import time
+from collections import defaultdict
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'src'))
+from progetto_esame.qr_detection import (QRDetector, grey_image, markers_in_view,  # noqa: E402
+                                         rectify, robot_fits, viewing_pose, zbar_decode,
+                                         candidate_regions, binarize)
+from progetto_esame.simulation import SimConfig, Simulation  # noqa: E402
+from progetto_esame.world import load_world  # noqa: E402
+
+DISTANCES = (0.5, 0.6, 0.7, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
+ANGLES = (0, 15, 30, 45, 60)
+BEARINGS = (0.0, 0.3, -0.3)        # rad, marker left (+) / right (-) of the optical axis
+
+
+class _OpenCVSecondStage:
+    """The report's path, then OpenCV's QRCodeDetector on each region it did not decode:
+    detectAndDecode when this OpenCV can decode (Debian's 4.6 is built without quirc: it
+    only locates), else its located corners rectified and handed to zbar."""
+
+    def __init__(self):
+        import cv2
+        self.cv2 = cv2
+        self.qcd = cv2.QRCodeDetector()
+        self.first = QRDetector(stages=['binary'])
+
+    def detect(self, rgb):
+        cv2 = self.cv2
+        grey = grey_image(rgb)
+        found = [s.data for s in self.first.detect_grey(grey)]
+        if found:
+            return found
+        for x0, y0, x1, y1 in candidate_regions(binarize(grey)):
+            crop = grey[y0:y1, x0:x1]
+            text, pts, _ = self.qcd.detectAndDecode(crop)
+            if text:
+                found.append(text)
+                continue
+            if pts is None:
+                continue
+            warped, _ = rectify(crop, pts.reshape(4, 2))
+            found.extend(d.data.decode() for d in zbar_decode(warped))
+        return found
+
+
+class _Pyramid:
+    """The report's whole-frame path on the half-resolution level of the image pyramid
+    (cv2.pyrDown): a quarter of the pixels for zbar."""
+
+    def __init__(self):
+        import cv2
+        self.cv2 = cv2
+        self.det = QRDetector(stages=['binary'], roi=False)
+
+    def detect(self, rgb):
+        return [s.data for s in self.det.detect_grey(self.cv2.pyrDown(grey_image(rgb)))]
+
+
+def _lib(**kw):
+    det = QRDetector(**kw)
+    return lambda rgb: [s.data for s in det.detect(rgb)]
+
+
+METHODS = [
+    ('report: whole frame, threshold 50, zbar', _lib(stages=['binary'], roi=False)),
+    ('pyramid: report on the half-size frame', _Pyramid().detect),
+    ('raw grey into zbar, whole frame', _lib(stages=['grey'], roi=False)),
+    ('ROI, binary (report on regions)', _lib(stages=['binary'])),
+    ('ROI, grey', _lib(stages=['grey'])),
+    ('ROI, binary + grey', _lib(stages=['binary', 'grey'])),
+    ('ROI, binary + upscaled', _lib(stages=['binary', 'upscaled'])),
+    ('ROI, binary + rectified', _lib(stages=['binary', 'rectified'])),
+    ('ROI, binary + OpenCV QRCodeDetector', _OpenCVSecondStage().detect),
+    ('ROI, binary + rectified + upscaled (default)',
+     _lib(stages=['binary', 'rectified', 'upscaled'])),
+]
+
+
+def envelope_poses(world, samples, rng):
+    """(marker id, distance, angle deg, pose) for each cell of the grid: up to ``samples``
+    feasible poses spread over the markers, the two sides of the normal and the bearings."""
+    out = []
+    for d in DISTANCES:
+        for a in ANGLES:
+            options = []
+            for m in world.markers:
+                for sign in ((1, -1) if a else (1,)):
+                    for b in BEARINGS:
+                        pose = viewing_pose(m, d, sign * math.radians(a), b)
+                        seen = [v for v in markers_in_view(world, pose) if v[0].id == m.id]
+                        # the whole symbol inside the image, horizontally
+                        half = math.atan2(m.size / 2, d)
+                        if (robot_fits(world, pose[0], pose[1]) and seen
+                                and abs(b) + half < 1.39 / 2):
+                            options.append((m.id, pose))
+            rng.shuffle(options)
+            # round-robin over the markers, so each one is in the cell when possible
+            by_marker = defaultdict(list)
+            for mid, pose in options:
+                by_marker[mid].append(pose)
+            picked = []
+            while len(picked) < samples and any(by_marker.values()):
+                for mid in sorted(by_marker):
+                    if by_marker[mid] and len(picked) < samples:
+                        picked.append((mid, by_marker[mid].pop()))
+            out.extend((mid, d, a, pose) for mid, pose in picked)
+    return out
+
+
+def empty_poses(world, n, rng):
+    """``n`` random feasible poses with no marker within 8 m in the field of view."""
+    out = []
+    xmin, ymin, xmax, ymax = world.bounds
+    while len(out) < n:
+        pose = (rng.uniform(xmin, xmax), rng.uniform(ymin, ymax), rng.uniform(-math.pi, math.pi))
+        if robot_fits(world, pose[0], pose[1]) and not markers_in_view(world, pose, hfov=1.6):
+            out.append(pose)
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--samples', type=int, default=6, help='frames per distance x angle cell')
+    ap.add_argument('--empty', type=int, default=30, help='frames without a marker')
+    ap.add_argument('--renderer', default='auto', help="egl, tiny or auto")
+    ap.add_argument('--seed', type=int, default=1)
+    a = ap.parse_args()
+    import cv2
+    cv2.setNumThreads(1)
+    rng = np.random.default_rng(a.seed)
+    world = load_world()
+    sim = Simulation(world, config=SimConfig(renderer=a.renderer))
+    frames = [(mid, d, ang, pose) for mid, d, ang, pose in envelope_poses(world, a.samples, rng)]
+    frames += [(None, None, None, pose) for pose in empty_poses(world, a.empty, rng)]
+    ok = defaultdict(lambda: defaultdict(int))       # method -> (d, a) -> successes
+    total = defaultdict(int)                         # (d, a) -> frames
+    wrong = defaultdict(int)                         # method -> frames with a wrong symbol
+    ms_marker = defaultdict(list)
+    ms_empty = defaultdict(list)
+    render = []
+    t_start = time.monotonic()
+    try:
+        for mid, d, ang, pose in frames:
+            sim.set_pose(*pose)
+            sim.step(10)
+            t = time.perf_counter()
+            rgb = sim.camera_image()
+            render.append(time.perf_counter() - t)
+            if mid is not None:
+                total[(d, ang)] += 1
+            for name, fn in METHODS:
+                costs = []
+                for _ in range(2):                   # the lower of two runs
+                    t = time.thread_time()
+                    found = fn(rgb)
+                    costs.append(time.thread_time() - t)
+                (ms_marker if mid else ms_empty)[name].append(1e3 * min(costs))
+                if mid is None:
+                    wrong[name] += bool(found)
+                else:
+                    ok[name][(d, ang)] += found == [mid]
+                    wrong[name] += any(s != mid for s in found)
+    finally:
+        sim.close()
+
+    # cv_bridge's share in the node: sensor_msgs/Image rgb8 -> grey array
+    msg_ms = float('nan')
+    try:
+        from cv_bridge import CvBridge
+        from sensor_msgs.msg import Image
+        from progetto_esame.nodes.qr_detector import grey_from_msg
+        m = Image(height=720, width=1280, encoding='rgb8', step=3840, data=rgb.tobytes())
+        bridge = CvBridge()
+        costs = []
+        for _ in range(20):
+            t = time.thread_time()
+            grey_from_msg(m, bridge)
+            costs.append(time.thread_time() - t)
+        msg_ms = 1e3 * float(np.median(costs))
+    except ImportError as e:
+        print('(cv_bridge not available: %s)' % e)
+
+    n_marker = sum(total.values())
+    print('# QR detector benchmark: %d frames with a marker, %d without, renderer %s, '
+          '%.0f ms per rendered frame, %.0f s in all'
+          % (n_marker, a.empty, sim.renderer_name, 1e3 * np.median(render),
+             time.monotonic() - t_start))
+    print()
+    print('Distance: horizontal, camera to marker centre. Angle: off the marker\'s normal. '
+          'Physical limits: below ~0.65 m the top of the marker (0.38 m high) is above the '
+          'level camera\'s view (0.077 m high, vertical half-FOV 25.1 deg); a 0.16 m symbol of '
+          '23 modules spans 5.3 cos(angle) / distance pixels per module at fx = 767 px, '
+          'under 2 (Nyquist) beyond 2.7 m head-on and 1.9 m at 45 deg.')
+    for name, _ in METHODS:
+        if name.startswith(('report', 'ROI, binary + rectified + upscaled')):
+            print()
+            print('## Detection rate (decoded frames / frames), %s' % name)
+            print('| angle \\ distance (m) | ' + ' | '.join('%g' % d for d in DISTANCES) + ' |')
+            print('|---|' + '---|' * len(DISTANCES))
+            for ang in ANGLES:
+                cells = []
+                for d in DISTANCES:
+                    n = total[(d, ang)]
+                    cells.append('%d/%d' % (ok[name][(d, ang)], n) if n else '-')
+                print('| %d deg | %s |' % (ang, ' | '.join(cells)))
+    print()
+    print('## Every method: reliable envelope and CPU cost')
+    print('Reliable envelope: per viewing angle, the distances from 0.7 m up to the last one '
+          'where every frame decoded (all cells in between at 100 %). ms: CPU per frame, RGB '
+          'array in, symbols out; median and maximum over the frames with a marker, median '
+          'over the empty ones.')
+    print()
+    print('| method | decoded | wrong | reliable envelope (deg: m) | ms median | ms max | '
+          'ms empty |')
+    print('|---|---|---|---|---|---|---|')
+    for name, _ in METHODS:
+        env = []
+        for ang in ANGLES:
+            reach = None
+            for d in DISTANCES:
+                if d < 0.7 or not total[(d, ang)]:
+                    continue
+                if ok[name][(d, ang)] == total[(d, ang)]:
+                    reach = d
+                else:
+                    break
+            env.append('%d: %s' % (ang, '%.1f' % reach if reach else '-'))
+        decoded = sum(ok[name].values())
+        print('| %s | %d/%d (%.0f %%) | %d | %s | %.1f | %.1f | %.1f |' % (
+            name, decoded, n_marker, 100.0 * decoded / max(n_marker, 1), wrong[name],
+            ', '.join(env), np.median(ms_marker[name]), np.max(ms_marker[name]),
+            np.median(ms_empty[name]) if ms_empty[name] else float('nan')))
+    print()
+    print('In the node, cv_bridge + grey conversion of a 1280x720 rgb8 message adds %.1f ms.'
+          % msg_ms)
+
+
+if __name__ == '__main__':
+    main()
