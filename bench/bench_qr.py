@@ -31,7 +31,7 @@ from progetto_esame.world import load_world  # noqa: E402
 
 DISTANCES = (0.5, 0.6, 0.7, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
 ANGLES = (0, 15, 30, 45, 60)
-BEARINGS = (0.0, 0.3, -0.3)        # rad, marker left (+) / right (-) of the optical axis
+BEARINGS = (0.0, 0.15, -0.15, 0.3, -0.3)   # rad, marker left (+) / right (-) of the optical axis
 
 
 class _OpenCVSecondStage:
@@ -203,9 +203,9 @@ def main():
 
     n_marker = sum(total.values())
     print('# QR detector benchmark: %d frames with a marker, %d without, renderer %s, '
-          '%.0f ms per rendered frame, %.0f s in all'
+          '%.0f ms per rendered frame, %.0f s in all, load average %.1f'
           % (n_marker, a.empty, sim.renderer_name, 1e3 * np.median(render),
-             time.monotonic() - t_start))
+             time.monotonic() - t_start, os.getloadavg()[0]))
     print()
     print('Distance: horizontal, camera to marker centre. Angle: off the marker\'s normal. '
           'Physical limits: below ~0.65 m the top of the marker (0.38 m high) is above the '
@@ -226,30 +226,36 @@ def main():
                 print('| %d deg | %s |' % (ang, ' | '.join(cells)))
     print()
     print('## Every method: reliable envelope and CPU cost')
-    print('Reliable envelope: per viewing angle, the distances from 0.7 m up to the last one '
-          'where every frame decoded (all cells in between at 100 %). ms: CPU per frame, RGB '
-          'array in, symbols out; median and maximum over the frames with a marker, median '
-          'over the empty ones.')
+    print('Envelope: per viewing angle, the distances (m) from the first to the last where at '
+          'least 80 %% of the frames decoded (%d frames a cell), every distance in between too. '
+          'ms: CPU per frame, RGB array in, symbols out, over the frames with a marker (median, '
+          '95th percentile, maximum) and the empty ones (median).' % a.samples)
     print()
-    print('| method | decoded | wrong | reliable envelope (deg: m) | ms median | ms max | '
-          'ms empty |')
-    print('|---|---|---|---|---|---|---|')
+    print('| method | decoded, all | decoded, 0.7-3 m at 0-45 deg | wrong | envelope at >= 80 %% '
+          '(deg: m) | ms median | ms p95 | ms max | ms empty |')
+    print('|---|---|---|---|---|---|---|---|---|')
+    issue = [(d, ang) for d in DISTANCES for ang in ANGLES if 0.7 <= d <= 3.0 and ang <= 45]
+    n_issue = sum(total[c] for c in issue)
     for name, _ in METHODS:
         env = []
         for ang in ANGLES:
-            reach = None
-            for d in DISTANCES:
-                if d < 0.7 or not total[(d, ang)]:
-                    continue
-                if ok[name][(d, ang)] == total[(d, ang)]:
-                    reach = d
-                else:
-                    break
-            env.append('%d: %s' % (ang, '%.1f' % reach if reach else '-'))
+            good = [d for d in DISTANCES
+                    if total[(d, ang)] and ok[name][(d, ang)] >= 0.8 * total[(d, ang)]]
+            span = None
+            if good:
+                ds = [d for d in DISTANCES if total[(d, ang)]]
+                i = j = ds.index(good[0])
+                while j + 1 < len(ds) and ds[j + 1] in good:
+                    j += 1
+                span = '%.1f-%.1f' % (ds[i], ds[j])
+            env.append('%d: %s' % (ang, span or '-'))
         decoded = sum(ok[name].values())
-        print('| %s | %d/%d (%.0f %%) | %d | %s | %.1f | %.1f | %.1f |' % (
-            name, decoded, n_marker, 100.0 * decoded / max(n_marker, 1), wrong[name],
-            ', '.join(env), np.median(ms_marker[name]), np.max(ms_marker[name]),
+        in_issue = sum(ok[name][c] for c in issue)
+        t = np.array(ms_marker[name])
+        print('| %s | %d/%d (%.0f %%) | %.0f %% | %d | %s | %.1f | %.1f | %.1f | %.1f |' % (
+            name, decoded, n_marker, 100.0 * decoded / max(n_marker, 1),
+            100.0 * in_issue / max(n_issue, 1), wrong[name], ', '.join(env),
+            np.median(t), np.percentile(t, 95), t.max(),
             np.median(ms_empty[name]) if ms_empty[name] else float('nan')))
     print()
     print('In the node, cv_bridge + grey conversion of a 1280x720 rgb8 message adds %.1f ms.'

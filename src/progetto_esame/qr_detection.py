@@ -25,12 +25,15 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-__all__ = ['REPORT_THRESHOLD', 'STAGES', 'SUPPORTED_ENCODINGS', 'ImageFormatError', 'Symbol',
-           'QRDetector', 'grey_image', 'binarize', 'candidate_regions', 'marker_quad',
-           'rectify', 'zbar_decode', 'viewing_pose', 'robot_fits', 'markers_in_view']
+__all__ = ['REPORT_THRESHOLD', 'STAGES', 'DEFAULT_STAGES', 'SUPPORTED_ENCODINGS',
+           'ImageFormatError', 'Symbol', 'QRDetector', 'grey_image', 'binarize',
+           'candidate_regions', 'marker_quad', 'rectify', 'zbar_decode', 'viewing_pose',
+           'robot_fits', 'markers_in_view']
 
 REPORT_THRESHOLD = 50
 STAGES = ('binary', 'rectified', 'grey', 'upscaled')
+# the node's default: the report's stage, then the two that buy the most envelope
+DEFAULT_STAGES = ('binary', 'rectified', 'upscaled')
 SUPPORTED_ENCODINGS = ('rgb8', 'bgr8', 'rgba8', 'bgra8', 'mono8')
 _CHANNELS = {'rgb8': 3, 'bgr8': 3, 'rgba8': 4, 'bgra8': 4, 'mono8': 1}
 
@@ -125,7 +128,8 @@ def candidate_regions(binary: np.ndarray, cell: int = 8, margin: float = 0.25,
     pixels is); neighbouring dark cells form a cluster, clusters closer than 30 % of
     their size are merged (a symbol's light modules split its dark ones), and each
     box gets ``margin`` of its size (plus one cell) around it, for zbar's quiet zone.
-    At most ``max_regions`` boxes, the ones with most dark cells first."""
+    At most ``max_regions`` boxes, the ones with most dark cells first (and only the
+    4 ``max_regions`` largest clusters are merged)."""
     import cv2
     h, w = binary.shape
     sw, sh = max(1, w // cell), max(1, h // cell)
@@ -135,11 +139,13 @@ def candidate_regions(binary: np.ndarray, cell: int = 8, margin: float = 0.25,
     grown = cv2.dilate(pooled.astype(np.uint8), np.ones((3, 3), np.uint8))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(grown, connectivity=8)
     sx, sy = w / float(sw), h / float(sh)
+    dark = np.bincount(labels[pooled], minlength=n)       # dark cells per cluster
+    # a busy frame: only the largest clusters (merging is quadratic in their number)
+    keep = [i for i in np.argsort(dark[1:])[::-1][:4 * max_regions] + 1]
     boxes = []
-    for i in range(1, n):
+    for i in keep:
         x, y, bw, bh, _ = stats[i]
-        dark = int(np.count_nonzero(pooled[labels == i]))
-        boxes.append([x * sx, y * sy, (x + bw) * sx, (y + bh) * sy, dark])
+        boxes.append([x * sx, y * sy, (x + bw) * sx, (y + bh) * sy, int(dark[i])])
     merged = _merge_boxes([b[:4] for b in boxes], 0.3)
     weight = []
     for m in merged:   # dark cells of the clusters inside each merged box
@@ -247,7 +253,7 @@ class QRDetector:
     """
 
     def __init__(self, threshold: int = REPORT_THRESHOLD,
-                 stages: Sequence[str] = ('binary', 'rectified'), roi: bool = True,
+                 stages: Sequence[str] = DEFAULT_STAGES, roi: bool = True,
                  max_dark_fraction: float = 0.25, max_regions: int = 8):
         threshold = int(threshold)
         if not 0 <= threshold <= 255:
@@ -361,6 +367,11 @@ def viewing_pose(marker, distance: float, angle: float, bearing: float = 0.0,
     return cx - camera_x * math.cos(yaw), cy - camera_x * math.sin(yaw), yaw
 
 
+def _wrap(a: float) -> float:
+    """The angle ``a`` in (-pi, pi]."""
+    return math.atan2(math.sin(a), math.cos(a))
+
+
 def robot_fits(world, x: float, y: float, radius: float = 0.2) -> bool:
     """True when a disc of ``radius`` m at (x, y) is inside the world and touches no solid
     (the robot's base is 0.165 m in radius)."""
@@ -382,9 +393,8 @@ def markers_in_view(world, pose, hfov: float = CAMERA_HFOV, max_distance: float 
     for m in world.markers:
         dx, dy = cx - m.x, cy - m.y
         d = math.hypot(dx, dy)
-        angle = math.atan2(math.sin(math.atan2(dy, dx) - m.facing),
-                           math.cos(math.atan2(dy, dx) - m.facing))
-        bearing = math.atan2(math.sin(math.atan2(-dy, -dx) - yaw), math.cos(math.atan2(-dy, -dx) - yaw))
+        angle = _wrap(math.atan2(dy, dx) - m.facing)
+        bearing = _wrap(math.atan2(-dy, -dx) - yaw)
         if d > max_distance or abs(angle) >= math.pi / 2 or abs(bearing) > hfov / 2:
             continue
         ex, ey = -math.sin(m.facing) * m.size / 2, math.cos(m.facing) * m.size / 2

@@ -110,7 +110,8 @@ class TestQRDetector(unittest.TestCase):
                 pub.publish(msg)    # again and again: a newer camera frame may replace it
                 return any('skipped an image' in s and why in s
                            for s in self.log_lines('/opencv', Log.WARN))
-            self.assertTrue(wait_for(warned, 60.0, poll=0.1), '%s: %s' % (why, self.log_lines('/opencv')))
+            self.assertTrue(wait_for(warned, 60.0, poll=0.1),
+                            '%s: %s' % (why, self.log_lines('/opencv')))
         pub.unregister()
         n = self.qr.count
         self.assertTrue(wait_for(lambda: self.qr.count > n, 60.0), 'no symbol after the bad images')

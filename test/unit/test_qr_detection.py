@@ -49,7 +49,8 @@ def feasible_pose(marker_id, distance, angle_deg, bearing):
             seen = [v for v in markers_in_view(WORLD, pose) if v[0].id == marker_id]
             if robot_fits(WORLD, pose[0], pose[1]) and seen:
                 return pose
-    raise AssertionError('no feasible pose for %s at %.1f m, %d deg' % (marker_id, distance, angle_deg))
+    raise AssertionError('no feasible pose for %s at %.1f m, %d deg'
+                         % (marker_id, distance, angle_deg))
 
 
 @pytest.fixture(scope='module')
@@ -161,7 +162,8 @@ def test_every_supported_encoding_decodes_the_same(sim):
         assert [s.data for s in det.detect(img, enc)] == ['id1'], enc
 
 
-@pytest.mark.parametrize('encoding', ['mono16', '16UC1', '32FC1', 'bayer_rggb8', 'yuv422', '8UC3', ''])
+@pytest.mark.parametrize('encoding',
+                         ['mono16', '16UC1', '32FC1', 'bayer_rggb8', 'yuv422', '8UC3', ''])
 def test_unsupported_encodings_are_refused_with_the_reason(encoding):
     img = np.zeros((720, 1280, 3), np.uint8)
     with pytest.raises(ImageFormatError, match='unsupported encoding'):
@@ -258,8 +260,8 @@ def test_node_converts_every_supported_message_encoding(sim, bridge):
         assert np.array_equal(grey_from_msg(image_msg(arr, enc), bridge), grey), enc
     # rows padded beyond width * 3 bytes (a legal step) convert too
     assert np.array_equal(grey_from_msg(image_msg(rgb, 'rgb8', step=3848), bridge), grey)
-    assert [s.data for s in QRDetector().detect_grey(grey_from_msg(image_msg(rgb, 'rgb8'), bridge))] \
-        == ['id2']
+    decoded = QRDetector().detect_grey(grey_from_msg(image_msg(rgb, 'rgb8'), bridge))
+    assert [s.data for s in decoded] == ['id2']
 
 
 def test_node_refuses_bad_messages_with_the_reason(bridge):

@@ -1,4 +1,4 @@
-"""opencv: the report's QR marker detector node (launched as ``opencv``, executable ``qr_detector``).
+"""opencv: the report's QR marker detector node (executable ``qr_detector``, named ``opencv``).
 
 Converts each camera image with cv_bridge, runs :class:`progetto_esame.qr_detection.QRDetector`
 (grey-scale, the report's fixed threshold 50, zbar; regions of interest and fallback
@@ -37,10 +37,9 @@ import rospy
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
-from progetto_esame.qr_detection import (REPORT_THRESHOLD, SUPPORTED_ENCODINGS, ImageFormatError,
-                                         QRDetector, grey_image)
+from progetto_esame.qr_detection import (DEFAULT_STAGES, REPORT_THRESHOLD, SUPPORTED_ENCODINGS,
+                                         ImageFormatError, QRDetector, grey_image)
 
-DEFAULT_STAGES = ('binary', 'rectified', 'upscaled')
 _BYTES_PER_PIXEL = {'rgb8': 3, 'bgr8': 3, 'rgba8': 4, 'bgra8': 4, 'mono8': 1}
 
 
@@ -152,8 +151,8 @@ class QRDetectorNode:
                 5.0, 'opencv: skipped an image from %s: %s' % (self.sub.resolved_name, e))
             return []
         except Exception as e:   # zbar or OpenCV failing on one frame must not stop the node
-            rospy.logerr_throttle_identical(
-                5.0, 'opencv: decoding failed on an image (%s: %s); skipped' % (type(e).__name__, e))
+            rospy.logerr_throttle_identical(5.0, 'opencv: decoding failed on an image (%s: %s); '
+                                            'skipped' % (type(e).__name__, e))
             return []
         self.cpu_time += time.thread_time() - t0
         self.processed += 1
