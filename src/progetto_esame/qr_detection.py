@@ -4,17 +4,19 @@ The report's pipeline is: grey-scale, binarise with the fixed threshold 50, scan
 binary image with zbar, publish every symbol found. :class:`QRDetector` keeps that
 as its first stage and makes it cheap and longer-ranged:
 
-* **regions of interest**: after the threshold, only the dark pixels (< 50) can be
+* **regions of interest**: after the threshold only the dark pixels (<= 50) can be
   QR modules; :func:`candidate_regions` groups them on a coarse grid and zbar scans
-  those crops instead of the whole 1280x720 frame (zbar on a full frame costs
-  ~15 ms, a crop well under 1 ms). A frame whose dark pixels cover too much of it
-  is scanned whole, as in the report.
+  those crops instead of the whole 1280x720 frame: the same symbols for ~2 ms a frame
+  instead of ~10-15 ms. A frame whose dark pixels cover too much of it is scanned
+  whole, as in the report.
 * **fallback stages**, tried on a region only when the previous ones decoded
   nothing in it: ``rectified`` finds the marker's quadrilateral, warps it to a
   fronto-parallel square at several pixels per module (:func:`rectify`) and
-  binarises that with Otsu's threshold: it roughly doubles the viewing angle
-  and adds ~1 m of range; ``grey`` hands zbar the raw grey crop (its own
-  binarisation); ``upscaled`` the grey crop enlarged 2x.
+  binarises that with Otsu's threshold; ``upscaled`` hands zbar the grey region
+  enlarged 2x; ``grey`` the raw grey region (zbar's own binarisation). On the
+  simulator's frames the report's stage alone decodes reliably to ~1 m (0-45 deg
+  off the marker's normal); with ``rectified`` and ``upscaled`` (the default) to
+  2-2.5 m, most frames to 3 m head-on, for ~3 ms a frame.
 
 The stage names are the values of the node's ``~stages`` parameter; the benchmark
 ``bench/bench_qr.py`` measures what each one buys. Nothing here imports rospy.
@@ -26,7 +28,7 @@ from typing import List, Optional, Sequence, Tuple
 import numpy as np
 
 __all__ = ['REPORT_THRESHOLD', 'STAGES', 'DEFAULT_STAGES', 'SUPPORTED_ENCODINGS',
-           'ImageFormatError', 'Symbol', 'QRDetector', 'grey_image', 'binarize',
+           'ImageFormatError', 'Symbol', 'QRDetector', 'bytes_per_pixel', 'grey_image', 'binarize',
            'candidate_regions', 'marker_quad', 'rectify', 'zbar_decode', 'viewing_pose',
            'robot_fits', 'markers_in_view']
 
@@ -34,8 +36,8 @@ REPORT_THRESHOLD = 50
 STAGES = ('binary', 'rectified', 'grey', 'upscaled')
 # the node's default: the report's stage, then the two that buy the most envelope
 DEFAULT_STAGES = ('binary', 'rectified', 'upscaled')
-SUPPORTED_ENCODINGS = ('rgb8', 'bgr8', 'rgba8', 'bgra8', 'mono8')
-_CHANNELS = {'rgb8': 3, 'bgr8': 3, 'rgba8': 4, 'bgra8': 4, 'mono8': 1}
+# the sensor_msgs encodings the detector takes, and their bytes per pixel
+SUPPORTED_ENCODINGS = {'rgb8': 3, 'bgr8': 3, 'rgba8': 4, 'bgra8': 4, 'mono8': 1}
 
 
 class ImageFormatError(ValueError):
@@ -57,6 +59,15 @@ class Symbol:
         return float(p[:, 0].mean()), float(p[:, 1].mean())
 
 
+def bytes_per_pixel(encoding: str) -> int:
+    """Bytes per pixel of a supported sensor_msgs ``encoding``; :class:`ImageFormatError`
+    naming the supported ones for any other."""
+    if encoding not in SUPPORTED_ENCODINGS:
+        raise ImageFormatError('unsupported encoding %r (supported: %s)'
+                               % (encoding, ', '.join(SUPPORTED_ENCODINGS)))
+    return SUPPORTED_ENCODINGS[encoding]
+
+
 def grey_image(image: np.ndarray, encoding: str = 'rgb8') -> np.ndarray:
     """The 8-bit grey image of ``image`` given in a sensor_msgs encoding.
 
@@ -64,15 +75,12 @@ def grey_image(image: np.ndarray, encoding: str = 'rgb8') -> np.ndarray:
     weights; anything else, an empty image or a shape that does not match the
     encoding raises :class:`ImageFormatError` (the caller logs it and goes on)."""
     import cv2
-    if encoding not in _CHANNELS:
-        raise ImageFormatError('unsupported encoding %r (supported: %s)'
-                               % (encoding, ', '.join(SUPPORTED_ENCODINGS)))
+    n = bytes_per_pixel(encoding)
     a = np.asarray(image)
     if a.dtype != np.uint8:
         raise ImageFormatError('%s image of type %s, expected uint8' % (encoding, a.dtype))
     if a.ndim == 3 and a.shape[2] == 1:
         a = a[:, :, 0]
-    n = _CHANNELS[encoding]
     if (n == 1 and a.ndim != 2) or (n > 1 and (a.ndim != 3 or a.shape[2] != n)):
         raise ImageFormatError('%s image of shape %s, expected (H, W%s)'
                                % (encoding, a.shape, '' if n == 1 else ', %d' % n))
@@ -181,7 +189,7 @@ def marker_quad(crop: np.ndarray, threshold: int = REPORT_THRESHOLD) -> Optional
     border = np.concatenate([crop[0], crop[-1], crop[:, 0], crop[:, -1]])
     background = float(np.median(border))
     bright = float(np.percentile(crop, 98))
-    dark = crop < threshold
+    dark = crop <= threshold
     if not dark.any():
         return None
     kernel = np.ones((3, 3), np.uint8)

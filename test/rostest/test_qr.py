@@ -117,6 +117,9 @@ class TestQRDetector(unittest.TestCase):
         self.assertTrue(wait_for(lambda: self.qr.count > n, 60.0), 'no symbol after the bad images')
         self.assertEqual(self.qr.last.data, 'id2')
         self.assertFalse(self.log_lines('/opencv', Log.ERROR))
+        # and in the whole run, nothing but id2 on either detector's topic
+        self.assertEqual({m.data for _, m in self.qr.snapshot()}, {'id2'})
+        self.assertEqual({m.data for _, m in self.qr_no_pose.snapshot()}, {'id2'})
 
 
 if __name__ == '__main__':

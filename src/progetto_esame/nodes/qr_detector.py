@@ -37,21 +37,16 @@ import rospy
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
-from progetto_esame.qr_detection import (DEFAULT_STAGES, REPORT_THRESHOLD, SUPPORTED_ENCODINGS,
-                                         ImageFormatError, QRDetector, grey_image)
-
-_BYTES_PER_PIXEL = {'rgb8': 3, 'bgr8': 3, 'rgba8': 4, 'bgra8': 4, 'mono8': 1}
-
+from progetto_esame.qr_detection import (DEFAULT_STAGES, REPORT_THRESHOLD, ImageFormatError,
+                                         QRDetector, bytes_per_pixel, grey_image)
 
 def grey_from_msg(msg, bridge):
     """The 8-bit grey image of a sensor_msgs/Image; :class:`ImageFormatError` (with the
     reason) for an encoding the detector does not take or an empty or corrupt image."""
-    if msg.encoding not in SUPPORTED_ENCODINGS:
-        raise ImageFormatError('unsupported encoding %r (supported: %s)'
-                               % (msg.encoding, ', '.join(SUPPORTED_ENCODINGS)))
+    n = bytes_per_pixel(msg.encoding)
     if msg.width == 0 or msg.height == 0:
         raise ImageFormatError('empty %s image (%d x %d)' % (msg.encoding, msg.width, msg.height))
-    row = msg.width * _BYTES_PER_PIXEL[msg.encoding]
+    row = msg.width * n
     if msg.step < row or len(msg.data) < msg.step * (msg.height - 1) + row:
         raise ImageFormatError('corrupt %s image: %d x %d with step %d needs %d bytes, has %d'
                                % (msg.encoding, msg.width, msg.height, msg.step,
@@ -61,7 +56,6 @@ def grey_from_msg(msg, bridge):
             array = bridge.imgmsg_to_cv2(msg, desired_encoding='passthrough')
         else:
             # padded rows: this cv_bridge (1.16) ignores step, so read them through strides
-            n = _BYTES_PER_PIXEL[msg.encoding]
             array = np.ndarray(shape=(msg.height, msg.width, n), dtype=np.uint8,
                                buffer=bytes(msg.data) if isinstance(msg.data, list) else msg.data,
                                strides=(msg.step, n, 1))
