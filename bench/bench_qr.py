@@ -23,9 +23,11 @@ from collections import defaultdict
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'src'))
-from progetto_esame.qr_detection import (QRDetector, grey_image, markers_in_view,  # noqa: E402
-                                         rectify, robot_fits, viewing_pose, zbar_decode,
-                                         candidate_regions, binarize)
+from progetto_esame.qr import qr_modules  # noqa: E402
+from progetto_esame.qr_detection import (CAMERA_HFOV, CAMERA_Z, QRDetector,  # noqa: E402
+                                         binarize, candidate_regions, grey_image,
+                                         markers_in_view, rectify, robot_fits, viewing_pose,
+                                         zbar_decode)
 from progetto_esame.simulation import SimConfig, Simulation  # noqa: E402
 from progetto_esame.world import load_world  # noqa: E402
 
@@ -145,11 +147,18 @@ def main():
     ap.add_argument('--empty', type=int, default=30, help='frames without a marker')
     ap.add_argument('--renderer', default='auto', help="egl, tiny or auto")
     ap.add_argument('--seed', type=int, default=1)
+    ap.add_argument('--marker-size', type=float, default=None,
+                    help='side (m) of every marker instead of the world file\'s (a what-if)')
+    ap.add_argument('--marker-height', type=float, default=None,
+                    help='height (m) of every marker\'s centre instead of the world file\'s')
     a = ap.parse_args()
     import cv2
     cv2.setNumThreads(1)
     rng = np.random.default_rng(a.seed)
     world = load_world()
+    for m in world.markers:
+        m.size = a.marker_size or m.size
+        m.height = a.marker_height or m.height
     sim = Simulation(world, config=SimConfig(renderer=a.renderer))
     frames = [(mid, d, ang, pose) for mid, d, ang, pose in envelope_poses(world, a.samples, rng)]
     frames += [(None, None, None, pose) for pose in empty_poses(world, a.empty, rng)]
@@ -207,11 +216,20 @@ def main():
           % (n_marker, a.empty, sim.renderer_name, 1e3 * np.median(render),
              time.monotonic() - t_start, os.getloadavg()[0]))
     print()
-    print('Distance: horizontal, camera to marker centre. Angle: off the marker\'s normal. '
-          'Physical limits: below ~0.65 m the top of the marker (0.38 m high) is above the '
-          'level camera\'s view (0.077 m high, vertical half-FOV 25.1 deg); a 0.16 m symbol of '
-          '23 modules spans 5.3 cos(angle) / distance pixels per module at fx = 767 px, '
-          'under 2 (Nyquist) beyond 2.7 m head-on and 1.9 m at 45 deg.')
+    m = world.markers[0]
+    modules = qr_modules(m.id).shape[0]
+    fx = 640.0 / math.tan(CAMERA_HFOV / 2)
+    tan_v = math.tan(CAMERA_HFOV / 2) * 720 / 1280.0
+    per_module = fx * m.size / modules            # pixels per module at 1 m, head-on
+    print('Markers: %.2f m, centre %.2f m high (%d modules with the border). Distance: '
+          'horizontal, camera to marker centre. Angle: off the marker\'s normal. Physical '
+          'limits: below %.2f m the top of the marker (%.2f m high) is above the level '
+          'camera\'s view (%.3f m high, vertical half-FOV %.1f deg); a module spans '
+          '%.2f cos(angle) / distance pixels (fx = %.0f px): under 2 (Nyquist) beyond %.1f m '
+          'head-on and %.1f m at 45 deg.'
+          % (m.size, m.height, modules, (m.height + m.size / 2 - CAMERA_Z) / tan_v,
+             m.height + m.size / 2, CAMERA_Z, math.degrees(math.atan(tan_v)), per_module, fx,
+             per_module / 2, per_module * math.cos(math.pi / 4) / 2))
     for name, _ in METHODS:
         if name.startswith(('report', 'ROI, binary + rectified + upscaled')):
             print()

@@ -15,6 +15,7 @@ import math
 import threading
 import time
 
+import cv2
 import numpy as np
 import pytest
 
@@ -23,10 +24,6 @@ from progetto_esame.qr_detection import (STAGES, ImageFormatError, QRDetector, c
                                          binarize, grey_image, markers_in_view, robot_fits,
                                          viewing_pose)
 from progetto_esame.world import load_world
-
-cv2 = pytest.importorskip('cv2')
-pytest.importorskip('pyzbar')
-pytest.importorskip('pybullet')
 
 MARKERS = ('id1', 'id2', 'id3')
 # (distance m, viewing angle deg, preferred bearing rad)
@@ -246,8 +243,8 @@ def image_msg(array, encoding, step=None):
 
 @pytest.fixture(scope='module')
 def bridge():
-    cv_bridge = pytest.importorskip('cv_bridge')
-    return cv_bridge.CvBridge()
+    from cv_bridge import CvBridge
+    return CvBridge()
 
 
 def test_node_converts_every_supported_message_encoding(sim, bridge):
