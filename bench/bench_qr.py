@@ -249,7 +249,7 @@ def main():
           'ms: CPU per frame, RGB array in, symbols out, over the frames with a marker (median, '
           '95th percentile, maximum) and the empty ones (median).' % a.samples)
     print()
-    print('| method | decoded, all | decoded, 0.7-3 m at 0-45 deg | wrong | envelope at >= 80 %% '
+    print('| method | decoded, all | decoded, 0.7-3 m at 0-45 deg | wrong | envelope at >= 80 % '
           '(deg: m) | ms median | ms p95 | ms max | ms empty |')
     print('|---|---|---|---|---|---|---|---|---|')
     issue = [(d, ang) for d in DISTANCES for ang in ANGLES if 0.7 <= d <= 3.0 and ang <= 45]

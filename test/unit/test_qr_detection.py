@@ -5,8 +5,8 @@ Envelope asserted: distance (horizontal, camera to marker centre) 0.7-2.0 m at 0
 off the marker's normal and 0.7-1.5 m at 45 deg, for id1, id2 and id3, the marker
 centred or 0.3 rad off the optical axis; the report's own pipeline (whole frame,
 threshold 50, zbar) at 0.7-1.0 m. bench/bench_qr.py samples more densely and further:
-beyond these the default still decodes most frames up to 2.5 m (0-30 deg) and 2 m
-(45 deg). Not tested because not physically possible: closer than ~0.65 m the
+the default decodes at least 80 % of the frames up to 2.5 m head-on and at 30 deg, 2 m at
+15 and 45 deg, about half of them at 3 m head-on. Not tested because not physically possible: closer than ~0.65 m the
 marker's top is out of the level camera's view; from 2 m at 45 deg id2 cannot be seen
 from inside room 2 (3 m deep, the marker 1.3 m from its south wall); beyond ~2.7 m
 head-on (1.9 m at 45 deg) a module is under 2 pixels.
