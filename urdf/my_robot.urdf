@@ -56,9 +56,11 @@
       <geometry><cylinder radius="0.033" length="0.023"/></geometry>
       <material name="black"/>
     </visual>
+    <!-- a sphere of the wheel's radius: it touches the floor under the middle of the
+         tread. A flat cylinder touches with one rim (+-11.5 mm, switching side), which
+         moves the axle's effective centre and ruins the odometry on curves. -->
     <collision>
-      <origin xyz="0 0 0" rpy="-1.5707963 0 0"/>
-      <geometry><cylinder radius="0.033" length="0.023"/></geometry>
+      <geometry><sphere radius="0.033"/></geometry>
     </collision>
   </link>
   <joint name="joint_left_wheel" type="continuous">
@@ -80,9 +82,11 @@
       <geometry><cylinder radius="0.033" length="0.023"/></geometry>
       <material name="black"/>
     </visual>
+    <!-- a sphere of the wheel's radius: it touches the floor under the middle of the
+         tread. A flat cylinder touches with one rim (+-11.5 mm, switching side), which
+         moves the axle's effective centre and ruins the odometry on curves. -->
     <collision>
-      <origin xyz="0 0 0" rpy="-1.5707963 0 0"/>
-      <geometry><cylinder radius="0.033" length="0.023"/></geometry>
+      <geometry><sphere radius="0.033"/></geometry>
     </collision>
   </link>
   <joint name="joint_right_wheel" type="continuous">

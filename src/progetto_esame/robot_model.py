@@ -54,8 +54,8 @@ def load_robot_model(path: Optional[str] = None) -> RobotModel:
     links = {l.get('name'): l for l in root.findall('link')}
     joints = {j.get('name'): j for j in root.findall('joint')}
 
-    def cyl(link):
-        c = links[link].find('collision/geometry/cylinder')
+    def cyl(link):      # the visual is the true shape (the wheels collide as spheres)
+        c = links[link].find('visual/geometry/cylinder')
         return float(c.get('radius')), float(c.get('length'))
 
     def mass(link):
