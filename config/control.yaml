@@ -1,0 +1,17 @@
+# control node (progetto_esame/nodes/control.py). The report's values; rho and D
+# default to the URDF's (0.033 m, 0.24 m).
+v_max: 0.066              # m/s, output limit
+omega_max: 0.275          # rad/s, output limit
+xi: 0.7                   # k1 = k3 = 2 xi sqrt(omega_d^2 + b v_d^2)
+b: 10.0                   # k2 = b
+# feasibility of the reference (added to the report's law, see progetto_esame.control)
+v_ref_max: 0.0594         # m/s: 0.9 v_max, the feedback keeps 10 % to catch up
+omega_ref_max: 0.2475     # rad/s: 0.9 omega_max
+a_ref_max: 0.4            # m/s^2: reference tangential acceleration
+a_max: 0.5                # m/s^2: slew limit of the commanded v (no wheel slip)
+alpha_max: 3.0            # rad/s^2: slew limit of the commanded omega
+max_lag: 0.03             # m: a robot further behind makes the reference wait
+max_lag_yaw: 0.35         # rad
+max_dt: 0.05              # s: longest control interval integrated at once
+planner_timeout: 0.5      # s of sim time without planner_msg: stop the robot
+odom_timeout: 0.5         # s of sim time without odometry: stop the robot
