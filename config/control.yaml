@@ -8,10 +8,13 @@ b: 10.0                   # k2 = b
 v_ref_max: 0.0594         # m/s: 0.9 v_max, the feedback keeps 10 % to catch up
 omega_ref_max: 0.2475     # rad/s: 0.9 omega_max
 a_ref_max: 0.4            # m/s^2: reference tangential acceleration
+alpha_ref_max: 2.5        # rad/s^2: reference heading acceleration (also caps theta_acc)
+tau_heading: 0.1          # s: pace at which the reference heading joins the velocity's direction
+tau_omega_ff: 0.05        # s: low-pass of the velocity direction's turning rate (40 Hz planner steps)
 a_max: 0.5                # m/s^2: slew limit of the commanded v (no wheel slip)
 alpha_max: 3.0            # rad/s^2: slew limit of the commanded omega
 max_lag: 0.03             # m: a robot further behind makes the reference wait
 max_lag_yaw: 0.35         # rad
-max_dt: 0.05              # s: longest control interval integrated at once
+max_dt: 0.25              # s: longest control interval integrated at once (below odom_timeout)
 planner_timeout: 0.5      # s of sim time without planner_msg: stop the robot
 odom_timeout: 0.5         # s of sim time without odometry: stop the robot

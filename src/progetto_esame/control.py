@@ -26,7 +26,9 @@ omega_max (a robot cannot catch up with a reference that runs at its own top spe
   * the reference's speed is capped at ``v_ref_max`` and its heading rate at
     ``omega_ref_max``, both a margin below the output limits, which leaves the
     feedback room to remove errors;
-  * the reference's tangential acceleration is capped at ``a_ref_max``;
+  * the reference's tangential acceleration is capped at ``a_ref_max`` and its
+    heading acceleration at ``alpha_ref_max`` (also theta_acc), below the command
+    slew limits, so the robot can follow it without lag;
   * the commanded (v, omega) change at most ``a_max``, ``alpha_max`` per second, so
     the wheels never slip on a command step (a step of 2 rad/s makes the simulated
     wheels slip ~1 mm);
@@ -61,16 +63,21 @@ class ControlParams:
     v_ref_max: float = 0.0594       # reference speed cap (m/s): 0.9 v_max
     omega_ref_max: float = 0.2475   # reference heading-rate cap (rad/s): 0.9 omega_max
     a_ref_max: float = 0.4          # reference tangential acceleration cap (m/s^2)
+    alpha_ref_max: float = 2.5      # reference heading acceleration cap (rad/s^2)
+    tau_heading: float = 0.1        # s: the reference heading joins V's direction at this pace
+    tau_omega_ff: float = 0.05      # s: low-pass of V's turning rate (the planner's 40 Hz steps)
     a_max: float = 0.5              # slew limit of the commanded v (m/s^2)
     alpha_max: float = 3.0          # slew limit of the commanded omega (rad/s^2)
     max_lag: float = 0.03           # m: beyond this position error the reference waits
     max_lag_yaw: float = 0.35       # rad: the same for the heading error
-    max_dt: float = 0.05            # s: longer control intervals are shortened to this
+    max_dt: float = 0.25            # s: longer control intervals (odometry lost) are shortened
 
     def check(self):
         """Raises ValueError naming the first parameter that makes no sense."""
         for name in ('rho', 'wheel_separation', 'v_max', 'omega_max', 'b', 'a_ref_max',
-                     'a_max', 'alpha_max', 'max_lag', 'max_lag_yaw', 'max_dt'):
+                     'alpha_ref_max', 'tau_heading', 'tau_omega_ff', 'a_max', 'alpha_max',
+                     'max_lag',
+                     'max_lag_yaw', 'max_dt'):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError('%s = %r must be finite and > 0' % (name, v))
@@ -127,14 +134,24 @@ def _clip(v, lo, hi):
     return lo if v < lo else hi if v > hi else v
 
 
+def _wrap_ccw(a):
+    """``a`` wrapped to (-pi, pi]: a half turn is counter-clockwise."""
+    a = wrap_angle(a)
+    return math.pi if a <= -math.pi + 1e-12 else a
+
+
 @dataclass
 class ReferenceState:
-    """The reference unicycle: pose (theta unwrapped), speed v >= 0, heading rate omega."""
+    """The reference: the contract's desired velocity vector (vx, vy) and the unicycle
+    that follows it: pose (theta unwrapped), speed v >= 0, heading rate omega."""
     x: float = 0.0
     y: float = 0.0
     theta: float = 0.0
     v: float = 0.0
     omega: float = 0.0
+    vx: float = 0.0
+    vy: float = 0.0
+    omega_ff: float = 0.0       # V's turning rate, low-passed (rad/s)
 
     def pose(self) -> Tuple[float, float, float]:
         return self.x, self.y, wrap_angle(self.theta)
@@ -143,43 +160,63 @@ class ReferenceState:
 class ReferenceGenerator:
     """Integrates the planner's commands into a feasible reference (pose, v_d, omega_d).
 
-    The desired velocity is kept as speed v >= 0 along the desired heading theta:
-    that is the contract's velocity vector, whose direction is the heading. One
-    step of the acceleration (acc_x, acc_y) turns the velocity vector v (cos theta,
-    sin theta) into v + a dt; its new direction gives the heading change (omega_d
-    dt, the discrete form of (ydd xd_dot - xdd yd_dot) / |xd_dot|^2) and its
-    component along the new heading the new speed. The heading change is capped at
-    omega_ref_max dt, the speed change at a_ref_max dt and the speed at v_ref_max. A
-    force pointing behind the reference therefore brakes it to 0 and turns it in
-    place (counter-clockwise when exactly behind) until the force is ahead.
+    The desired velocity vector V = (xd_dot, yd_dot) is the contract's: the planner's
+    acceleration integrated, its norm saturated at v_ref_max. Its direction turns at
+    (ydd xd_dot - xdd yd_dot) / (xd_dot^2 + yd_dot^2). The reference is a unicycle
+    whose heading follows the direction of V and whose speed is V's component along
+    that heading, within the robot's means: heading rate <= omega_ref_max, heading
+    acceleration <= alpha_ref_max, speed in [0, v_ref_max] changing <= a_ref_max.
+    Its heading rate is V's turning rate (feed-forward, capped, low-passed with
+    tau_omega_ff: the planner's force comes in 40 Hz steps) plus a correction of
+    the heading error phi, sign(phi) min(|phi| / tau_heading, sqrt(2 alpha_ref_max
+    |phi|)): linear near the direction, and braking in time (no overshoot) after a
+    jump of V's direction. So a smooth V is followed exactly, and a force pointing
+    behind brakes the reference to 0 and turns it in place (counter-clockwise when
+    exactly behind) until V is ahead.
     """
 
     def __init__(self, params: ControlParams):
         self.p = params
         self.s = ReferenceState()
 
-    def hold(self, pose: Tuple[float, float, float]):
-        """Puts the reference at ``pose``, at rest."""
-        self.s = ReferenceState(pose[0], pose[1], pose[2], 0.0, 0.0)
+    def hold(self, pose: Tuple[float, float, float], v: float = 0.0):
+        """Puts the reference at ``pose`` with speed ``v`` (default at rest) along it."""
+        self.s = ReferenceState(pose[0], pose[1], pose[2], v, 0.0,
+                                v * math.cos(pose[2]), v * math.sin(pose[2]))
 
     def step_accel(self, acc_x: float, acc_y: float, dt: float):
         """Advances dt with the world-frame acceleration (m/s^2) of the planner."""
         p, s = self.p, self.s
-        c, sn = math.cos(s.theta), math.sin(s.theta)
-        u = s.v + (acc_x * c + acc_y * sn) * dt          # new velocity, reference frame
-        w = (-acc_x * sn + acc_y * c) * dt
-        dth = math.atan2(w, u) if (u != 0.0 or w != 0.0) else 0.0
-        dth = _clip(dth, -p.omega_ref_max * dt, p.omega_ref_max * dt)
-        speed = u * math.cos(dth) + w * math.sin(dth)
-        speed = _clip(speed, s.v - p.a_ref_max * dt, s.v + p.a_ref_max * dt)
+        had_dir = s.vx != 0.0 or s.vy != 0.0
+        old = math.atan2(s.vy, s.vx)
+        s.vx += acc_x * dt
+        s.vy += acc_y * dt
+        n = math.hypot(s.vx, s.vy)
+        if n > p.v_ref_max:
+            s.vx, s.vy, n = s.vx * p.v_ref_max / n, s.vy * p.v_ref_max / n, p.v_ref_max
+        target, ang = 0.0, s.theta
+        if n > 0.0:
+            ang = math.atan2(s.vy, s.vx)
+            raw = _wrap_ccw(ang - old) / dt if had_dir else 0.0
+            raw = _clip(raw, -p.omega_ref_max, p.omega_ref_max)
+            ff = s.omega_ff + min(1.0, dt / p.tau_omega_ff) * (raw - s.omega_ff)
+            s.omega_ff = ff
+            phi = _wrap_ccw(ang - (s.theta + ff * dt))
+            corr = min(abs(phi) / p.tau_heading, math.sqrt(2.0 * p.alpha_ref_max * abs(phi)))
+            target = ff + math.copysign(corr, phi)
+        omega = _clip(target, s.omega - p.alpha_ref_max * dt, s.omega + p.alpha_ref_max * dt)
+        s.omega = _clip(omega, -p.omega_ref_max, p.omega_ref_max)
+        along = n * math.cos(ang - (s.theta + s.omega * dt))
+        speed = _clip(along, s.v - p.a_ref_max * dt, s.v + p.a_ref_max * dt)
         s.v = _clip(speed, 0.0, p.v_ref_max)
-        s.omega = dth / dt
 
     def step_turn(self, theta_acc: float, dt: float):
-        """Advances dt turning in place: theta_acc (rad/s^2) integrated into omega_d."""
+        """Advances dt turning in place: theta_acc (rad/s^2, capped at alpha_ref_max)
+        integrated into omega_d; the desired velocity is zero."""
         p, s = self.p, self.s
-        s.v = 0.0
-        s.omega = _clip(s.omega + theta_acc * dt, -p.omega_ref_max, p.omega_ref_max)
+        s.v = s.vx = s.vy = s.omega_ff = 0.0
+        acc = _clip(theta_acc, -p.alpha_ref_max, p.alpha_ref_max)
+        s.omega = _clip(s.omega + acc * dt, -p.omega_ref_max, p.omega_ref_max)
 
     def advance(self, dt: float):
         """Moves the reference pose along (v, omega) for dt (after a step_* call)."""
@@ -221,6 +258,7 @@ class TrackingController:
         self.t: Optional[float] = None
         self._cmd = (0.0, 0.0)       # last commanded (v, omega), for the slew limits
         self._held = False           # reference not yet placed at the robot
+        self._scale = 1.0            # reference time scale of the interval being run
 
     def set_command(self, acc_x: float, acc_y: float, theta_acc: float, stay_still: bool):
         """Takes a planner message; returns False (and changes nothing) if it is not finite."""
@@ -253,7 +291,14 @@ class TrackingController:
             self._cmd = cmd
 
     def update(self, t: float, pose: Tuple[float, float, float]) -> ControlOutput:
-        """One control step at time t (s) with the robot pose (x, y, yaw): the commands."""
+        """One control step at time t (s) with the robot pose (x, y, yaw): the commands.
+
+        The reference pose is first moved to t with the velocities chosen at the
+        previous step; then its velocities for the coming interval (assumed as long as
+        the last one) are integrated from the planner's command and used as the law's
+        feed-forward, so that the commands applied from t on match the reference's
+        motion from t on (no one-step lag of the feed-forward).
+        """
         p = self.p
         dt = 0.0 if self.t is None else t - self.t
         if self.t is None or dt > 0.0:
@@ -262,6 +307,9 @@ class TrackingController:
         if self.mode == STAY or not self._held:
             self.ref.hold(pose)
             self._held = True
+            self._scale = 1.0
+        elif dt > 0.0:
+            self.ref.advance(dt * self._scale)
         if self.mode == STAY:
             v, omega = self._cmd            # non-zero only after a soft halt
             if dt > 0.0:
@@ -280,10 +328,9 @@ class TrackingController:
                 self.ref.step_turn(self.theta_acc, dt * scale)
             else:
                 self.ref.step_accel(self.acc[0], self.acc[1], dt * scale)
-            self.ref.advance(dt * scale)
+        self._scale = scale
         s = self.ref.s
         v_d, omega_d = s.v * scale, s.omega * scale
-        e = tracking_error(pose, s.pose())
         v, omega = dlov_control(e, v_d, omega_d, p.xi, p.b)
         saturated = abs(v) > p.v_max or abs(omega) > p.omega_max
         v = _clip(v, -p.v_max, p.v_max)

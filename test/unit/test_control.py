@@ -68,27 +68,29 @@ def test_reference_speeds_up_at_a_ref_max_to_v_ref_max_in_a_straight_line():
 
 
 def test_reference_omega_d_is_the_contract_formula():
-    """Unsaturated: omega_d = (ydd xd_dot - xdd yd_dot) / (xd_dot^2 + yd_dot^2), v_d = |xd_dot|."""
+    """Unsaturated: omega_d = (ydd xd_dot - xdd yd_dot) / (xd_dot^2 + yd_dot^2), v_d = |xd_dot|,
+    heading along the velocity (after the first 0.5 s, in which omega_d ramps up at
+    alpha_ref_max and the heading joins the velocity's direction)."""
     ref = ReferenceGenerator(P)
-    ref.hold((0.0, 0.0, 0.0))
-    ref.s.v = 0.04
+    ref.hold((0.0, 0.0, 0.0), v=0.04)
     xd, yd = 0.04, 0.0
-    for _ in range(300):
+    for k in range(300):
         ax, ay = 0.001, 0.002                    # gentle, well below every cap
         ref.step_accel(ax, ay, DT)
         formula = (ay * xd - ax * yd) / (xd * xd + yd * yd)
-        assert ref.s.omega == pytest.approx(formula, rel=2e-2)
         xd, yd = xd + ax * DT, yd + ay * DT      # the contract's velocity vector
-        assert ref.s.v == pytest.approx(math.hypot(xd, yd), rel=1e-5)
-        assert wrap_angle(ref.s.theta + ref.s.omega * DT - math.atan2(yd, xd)) == \
-            pytest.approx(0.0, abs=1e-6)
+        if k >= 50:
+            assert ref.s.omega == pytest.approx(formula, rel=2e-2)
+            assert ref.s.v == pytest.approx(math.hypot(xd, yd), rel=1e-5)
+            assert wrap_angle(ref.s.theta + ref.s.omega * DT - math.atan2(yd, xd)) == \
+                pytest.approx(0.0, abs=1e-5)
+        assert abs(ref.s.omega) <= 0.06
         ref.advance(DT)
 
 
 def test_reference_turns_at_most_omega_ref_max_and_brakes_for_a_force_behind():
     ref = ReferenceGenerator(P)
-    ref.hold((0.0, 0.0, 0.0))
-    ref.s.v = P.v_ref_max
+    ref.hold((0.0, 0.0, 0.0), v=P.v_ref_max)
     omegas, speeds = [], []
     for _ in range(2000):                        # force towards -x: the reference turns round
         ref.step_accel(-20.0, 0.0, DT)
@@ -96,16 +98,18 @@ def test_reference_turns_at_most_omega_ref_max_and_brakes_for_a_force_behind():
         omegas.append(ref.s.omega)
         speeds.append(ref.s.v)
     assert max(abs(w) for w in omegas) <= P.omega_ref_max + 1e-12
+    assert max(abs(b - a) for a, b in zip(omegas, omegas[1:])) <= P.alpha_ref_max * DT + 1e-12
     assert min(speeds) == 0.0                    # braked to a stop, then turned in place
     assert omegas[200] == pytest.approx(P.omega_ref_max)     # counter-clockwise tie-break
-    assert wrap_angle(ref.s.theta - math.pi) == pytest.approx(0.0, abs=1e-9)
+    assert wrap_angle(ref.s.theta - math.pi) == pytest.approx(0.0, abs=1e-6)
     assert ref.s.v == pytest.approx(P.v_ref_max)             # and goes on towards -x
+    overshoot = max(ref_theta - math.pi for ref_theta in np_cumsum(omegas, DT))
+    assert overshoot < 1e-3                                  # it braked in time
 
 
 def test_turn_in_place_integrates_theta_acc():
     ref = ReferenceGenerator(P)
-    ref.hold((3.0, 4.0, 1.0))
-    ref.s.v = 0.05
+    ref.hold((3.0, 4.0, 1.0), v=0.05)
     for k in range(100):
         ref.step_turn(-0.5, DT)
         ref.advance(DT)
@@ -113,6 +117,34 @@ def test_turn_in_place_integrates_theta_acc():
         assert ref.s.omega == pytest.approx(max(-0.5 * DT * (k + 1), -P.omega_ref_max))
     assert (ref.s.x, ref.s.y) == (3.0, 4.0)
     assert ref.s.theta < 1.0 - 0.1
+
+
+def np_cumsum(omegas, dt):
+    total, out = 0.0, []
+    for w in omegas:
+        total += w * dt
+        out.append(total)
+    return out
+
+
+def test_reference_heading_is_smooth_through_a_curvature_switch():
+    """The model's curvature flips sign at once; the reference's omega_d ramps at alpha_ref_max."""
+    ref = ReferenceGenerator(P)
+    ref.hold((0.0, 0.0, 0.0), v=P.v_ref_max)
+    cmd = figure8_command(P.v_ref_max, 0.35, 0.0)
+    omegas = []
+    for k in range(8000):
+        ax, ay, _, _ = cmd(k * DT)
+        ref.step_accel(ax, ay, DT)
+        ref.advance(DT)
+        omegas.append(ref.s.omega)
+    steps = [abs(b - a) for a, b in zip(omegas, omegas[1:])]
+    assert max(steps) <= P.alpha_ref_max * DT + 1e-12
+    assert max(abs(w) for w in omegas) <= P.omega_ref_max
+    lap = int(2 * math.pi * 0.35 / P.v_ref_max / DT)
+    first, second = sorted(omegas[lap // 2:lap]), sorted(omegas[lap + lap // 2:2 * lap])
+    assert first[len(first) // 2] == pytest.approx(P.v_ref_max / 0.35, rel=0.01)
+    assert second[len(second) // 2] == pytest.approx(-P.v_ref_max / 0.35, rel=0.01)
 
 
 # ---------------------------------------------------------------- closed loop
@@ -154,6 +186,33 @@ def circle_command(speed, radius, heading0):
     return cmd
 
 
+def figure8_command(speed, radius, heading0):
+    """Two tangent circles, left then right, a full turn each (as scripted_planner.py)."""
+    lap = 2.0 * math.pi * radius / speed
+    state = {'t': 0.0, 'th': heading0}
+
+    def cmd(t):
+        k = (1.0 if (t % (2 * lap)) < lap else -1.0) / radius
+        state['th'] += speed * k * (t - state['t'])
+        state['t'] = t
+        th = state['th']
+        a_n = speed * speed * k
+        return (0.5 * math.cos(th) - a_n * math.sin(th),
+                0.5 * math.sin(th) + a_n * math.cos(th), 0.0, False)
+    return cmd
+
+
+def test_closed_loop_figure_eight_on_the_unicycle():
+    ctl = TrackingController(P)
+    robot = Unicycle(5.5, 1.5, math.pi / 2)
+    outs = run(ctl, robot, figure8_command(P.v_ref_max, 0.35, math.pi / 2), 74.0)
+    tail = outs[200:]
+    assert max(math.hypot(o.error[0], o.error[1]) for o in tail) < 5e-4
+    assert max(abs(o.error[2]) for o in tail) < math.radians(0.2)
+    assert math.hypot(robot.x - 5.5, robot.y - 1.5) < 0.05            # the eight closes
+    assert not any(o.saturated for o in outs)
+
+
 @pytest.mark.parametrize('offset', [(0.0, 0.0, 0.0), (-0.02, 0.015, 0.15), (0.01, -0.02, -0.2)])
 def test_closed_loop_converges_on_a_circle_from_an_offset(offset):
     ctl = TrackingController(P)
@@ -166,7 +225,7 @@ def test_closed_loop_converges_on_a_circle_from_an_offset(offset):
     yaw = max(abs(o.error[2]) for o in tail)
     assert pos < 1e-3 and yaw < math.radians(0.2)
     first = outs[0].error
-    assert math.hypot(first[0], first[1]) > 0.9 * math.hypot(offset[0], offset[1])
+    assert math.hypot(first[0], first[1]) >= 0.9 * math.hypot(offset[0], offset[1])
     assert all(o.mode == ACCEL for o in outs)
     assert sum(abs(o.omega_d) for o in tail) / len(tail) == pytest.approx(P.v_ref_max / 0.5,
                                                                          rel=0.02)
@@ -259,3 +318,15 @@ def test_soft_halt_ramps_down_at_the_slew_limits():
     assert outs[-1].wheel_left == 0.0 and outs[-1].wheel_right == 0.0
     ctl.halt()                                   # a hard halt zeroes at once
     assert ctl.update(11.0, robot.pose()).v == 0.0
+
+
+def test_a_gap_in_the_odometry_does_not_leave_the_reference_behind():
+    """A 0.135 s gap between two odometry poses (readings dropped under load): the
+    reference advances by the whole gap, as the robot did with the held commands."""
+    ctl = TrackingController(P)
+    robot = Unicycle(0.0, 0.0, 0.0)
+    outs = run(ctl, robot, lambda t: (1.0, 0.0, 0.0, False), 10.0)
+    last = outs[-1]
+    robot.drive(last.wheel_left, last.wheel_right, 0.135 - DT)     # no update meanwhile
+    out = ctl.update(10.0 - DT + 0.135, robot.pose())
+    assert abs(out.error[0]) < 2e-4

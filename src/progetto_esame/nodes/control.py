@@ -12,7 +12,9 @@ yd_dot) / (xd_dot^2 + yd_dot^2)).
 What it adds to keep the reference feasible (see progetto_esame.control): the
 reference runs at most at ``~v_ref_max`` and ``~omega_ref_max`` (0.9 of the output
 limits, so the feedback has room to catch up), accelerates at most at
-``~a_ref_max``; the commands change at most at ``~a_max`` and ``~alpha_max`` (no wheel
+``~a_ref_max`` and ``~alpha_ref_max``, its heading follows the desired velocity's
+direction through a filter (``~tau_heading``, ``~tau_omega_ff``: the planner's force
+comes in 40 Hz steps); the commands change at most at ``~a_max`` and ``~alpha_max`` (no wheel
 slip on command steps); a reference the robot lags behind by more than ``~max_lag``
 (m) or ``~max_lag_yaw`` (rad) slows down and waits for it; v and omega are clipped to
 ``~v_max`` and ``~omega_max``.
@@ -45,8 +47,9 @@ at once from full speed makes the wheels slip).
     ``~rho`` (m), ``~D`` (m): default the URDF's (``~urdf``); ``~v_max`` (0.066 m/s),
     ``~omega_max`` (0.275 rad/s), ``~xi`` (0.7), ``~b`` (k2 = b = 10);
     ``~v_ref_max`` (0.0594 m/s), ``~omega_ref_max`` (0.2475 rad/s), ``~a_ref_max``
-    (0.4 m/s^2), ``~a_max`` (0.5 m/s^2), ``~alpha_max`` (3 rad/s^2), ``~max_lag``
-    (0.03 m), ``~max_lag_yaw`` (0.35 rad), ``~max_dt`` (0.05 s);
+    (0.4 m/s^2), ``~alpha_ref_max`` (2.5 rad/s^2), ``~tau_heading`` (0.1 s),
+    ``~tau_omega_ff`` (0.05 s), ``~a_max`` (0.5 m/s^2), ``~alpha_max`` (3 rad/s^2), ``~max_lag``
+    (0.03 m), ``~max_lag_yaw`` (0.35 rad), ``~max_dt`` (0.25 s);
     ``~planner_timeout`` (0.5 s), ``~odom_timeout`` (0.5 s).
 """
 import dataclasses
