@@ -30,7 +30,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_clock, wait_for  # noqa: E402
 
 from progetto_esame.control import ControlParams, max_wheel_speed  # noqa: E402
-from progetto_esame.msg import odom_msg  # noqa: E402
+from progetto_esame.msg import odom_msg, planner_msg  # noqa: E402
 from progetto_esame.odometry import wrap_angle  # noqa: E402
 from progetto_esame.world import load_world  # noqa: E402
 
@@ -48,6 +48,26 @@ def yaw_of(q):
 
 def stamp(m):
     return m.header.stamp.to_sec()
+
+
+def lower_priority(node, niceness):
+    """Makes ``node``'s process nicer, so the nodes under test get the CPU first.
+
+    The simulator does not wait for anybody: on a loaded machine (other sessions'
+    work) it kept stepping while odom and control waited for a CPU, and the robot
+    drove on stale commands for up to 0.4 s of sim time. With the simulator at a
+    lower priority it is the one that slows down (in wall time) instead. On an idle
+    machine nothing changes.
+    """
+    import rosgraph
+    import xmlrpc.client
+    try:
+        api = rosgraph.Master(rospy.get_name()).lookupNode(node)
+        _, _, pid = xmlrpc.client.ServerProxy(api).getPid(rospy.get_name())
+        os.setpriority(os.PRIO_PROCESS, int(pid), niceness)
+        rospy.loginfo('%s (pid %s) now at niceness %d', node, pid, niceness)
+    except Exception as e:   # noqa: BLE001 (a test aid, never a reason to fail)
+        rospy.logwarn('could not lower the priority of %s: %s', node, e)
 
 
 class Run:
@@ -71,6 +91,9 @@ class Run:
         self.left = np.array([(t, m.data) for t, m in recs['left'].snapshot()])
         self.right = np.array([(t, m.data) for t, m in recs['right'].snapshot()])
         self.nav = [m for _, m in recs['nav'].snapshot()]
+        # receive time (sim s), acc_x, acc_y, theta_acc, stay_still
+        self.planner = np.array([(t, m.acc_x, m.acc_y, m.theta_acc, m.stay_still)
+                                 for t, m in recs['planner'].snapshot()], dtype=float)
         self.phases = phases                      # [(type, t0, t1)]
         self.odom_vs_gt = self._match(self.odom, self.gt)
         self.des_vs_gt = self._match(self.des, self.gt)
@@ -99,7 +122,8 @@ class Run:
     def save(self, path):
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         np.savez(path, odom=self.odom, gt=self.gt, err=self.err, cmd=self.cmd, des=self.des,
-                 left=self.left, right=self.right, odom_vs_gt=self.odom_vs_gt,
+                 left=self.left, right=self.right, planner=self.planner,
+                 odom_vs_gt=self.odom_vs_gt,
                  des_vs_gt=self.des_vs_gt,
                  phases=np.array([(k, t0, t1) for k, t0, t1 in self.phases], dtype=object),
                  allow_pickle=True)
@@ -131,9 +155,11 @@ class ControlRunChecks(unittest.TestCase):
             'left': Recorder('/my_robot/joint_left_controller/command', Float64),
             'right': Recorder('/my_robot/joint_right_controller/command', Float64),
             'phase': Recorder('/scripted_planner/phase', String),
+            'planner': Recorder('/my_robot/cmd_planner', planner_msg),
         }
         cls.collisions = Recorder('/my_robot/collisions', UInt32)
         assert wait_clock(120.0), 'no /clock'
+        lower_priority('/sim_bridge', 10)
         # the script: the planner's start delay, the phases, then stay_still for ever
         n_phases = len(script) + 2
         wall0 = time.monotonic()
@@ -223,7 +249,8 @@ class ControlRunChecks(unittest.TestCase):
         r = self.data
         t0, t1 = r.phase(self.motion)
         e = r.window(r.err, t0 + self.settle, t1)
-        self.assertGreater(len(e), 6500)
+        # one per odometry message; the control skips stale ones after a stall
+        self.assertGreater(len(e), 0.8 * 100.0 * (t1 - t0 - self.settle))
         pos, yaw = np.hypot(e[:, 1], e[:, 2]), np.abs(e[:, 3])
         true = r.window(r.des_vs_gt, t0 + self.settle, t1)
         tpos = np.hypot(true[:, 1], true[:, 2])
@@ -281,19 +308,23 @@ class StraightChecks(ControlRunChecks):
                         math.radians(1.0))
 
     def _stopped_within(self, t0, t1, delay):
-        """Wheel commands all zero from ``delay`` s into the window, and the robot still."""
+        """Wheel commands all zero from ``delay`` s into the window, and the robot still.
+
+        The window's ends are the planner's sim time, the commands' the test's receive
+        time: on a loaded machine the two processes' /clock differ by tens of ms, hence
+        the 0.1 s margins."""
         r = self.data
         for side in (r.left, r.right):
-            w = r.window(side, t0 + delay, t1)
+            w = r.window(side, t0 + delay, t1 - 0.1)
             self.assertGreater(len(w), 10)
             self.assertTrue(np.all(w[:, 1] == 0.0), w[w[:, 1] != 0.0][:5])
-        g = r.window(r.gt, t0 + delay + 0.3, t1)
+        g = r.window(r.gt, t0 + delay + 0.3, t1 - 0.1)
         self.assertLess(np.abs(g[:, 4]).max(), 1e-3)
         self.assertLess(np.abs(g[:, 5]).max(), 1e-2)
 
     def test_stay_still_stops_at_once(self):
         t0, t1 = self.data.phase('stay', 1)
-        self._stopped_within(t0, t1, 0.05)
+        self._stopped_within(t0, t1, 0.1)
 
     def test_turn_in_place(self):
         r = self.data

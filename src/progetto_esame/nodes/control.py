@@ -109,7 +109,8 @@ class ControlNode:
         self.pub_err = rospy.Publisher('~tracking_error', Vector3Stamped, queue_size=20)
         self.pub_cmd = rospy.Publisher('~cmd_vel', TwistStamped, queue_size=20)
         rospy.Subscriber('my_robot/cmd_planner', planner_msg, self._on_planner, queue_size=10)
-        rospy.Subscriber('my_robot/odom', odom_msg, self._on_odom, queue_size=10,
+        # queue 1: after a stall (a loaded machine) act on the newest pose, not on a backlog
+        rospy.Subscriber('my_robot/odom', odom_msg, self._on_odom, queue_size=1,
                          tcp_nodelay=True)
         self.timer = rospy.Timer(rospy.Duration(0.1), self._watchdog)
 
