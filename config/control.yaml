@@ -13,8 +13,10 @@ tau_heading: 0.1          # s: pace at which the reference heading joins the vel
 tau_omega_ff: 0.05        # s: low-pass of the velocity direction's turning rate (40 Hz planner steps)
 a_max: 0.5                # m/s^2: slew limit of the commanded v (no wheel slip)
 alpha_max: 3.0            # rad/s^2: slew limit of the commanded omega
+max_slew_dt: 0.05         # s: largest change of a command per step is a_max, alpha_max times this
+stay_still_ramp: false    # true: stay_still ramps the wheels down (~0.13 s) instead of at once
 max_lag: 0.03             # m: a robot further behind makes the reference wait
 max_lag_yaw: 0.35         # rad
-max_dt: 0.25              # s: longest control interval integrated at once (below odom_timeout)
+max_dt: 0.5               # s: longest control interval integrated at once (= odom_timeout)
 planner_timeout: 0.5      # s of sim time without planner_msg: stop the robot
 odom_timeout: 0.5         # s of sim time without odometry: stop the robot

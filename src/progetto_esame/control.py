@@ -68,15 +68,20 @@ class ControlParams:
     tau_omega_ff: float = 0.05      # s: low-pass of V's turning rate (the planner's 40 Hz steps)
     a_max: float = 0.5              # slew limit of the commanded v (m/s^2)
     alpha_max: float = 3.0          # slew limit of the commanded omega (rad/s^2)
+    max_slew_dt: float = 0.05       # s: even after a long interval a command changes at most
+    #                                 a_max, alpha_max times this (it is applied as a step)
+    stay_still_ramp: bool = False   # True: stay_still ramps the wheels down at the slew
+    #                                 limits (~0.13 s) instead of stopping them at once
     max_lag: float = 0.03           # m: beyond this position error the reference waits
     max_lag_yaw: float = 0.35       # rad: the same for the heading error
-    max_dt: float = 0.25            # s: longer control intervals (odometry lost) are shortened
+    max_dt: float = 0.5             # s: longer control intervals are shortened (= odom_timeout:
+    #                                 beyond it the node stops the robot anyway)
 
     def check(self):
         """Raises ValueError naming the first parameter that makes no sense."""
         for name in ('rho', 'wheel_separation', 'v_max', 'omega_max', 'b', 'a_ref_max',
                      'alpha_ref_max', 'tau_heading', 'tau_omega_ff', 'a_max', 'alpha_max',
-                     'max_lag',
+                     'max_slew_dt', 'max_lag',
                      'max_lag_yaw', 'max_dt'):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -272,7 +277,8 @@ class TrackingController:
             mode = ACCEL
         if mode == STAY and self.mode != STAY:
             self._held = False
-            self._cmd = (0.0, 0.0)
+            if not self.p.stay_still_ramp:
+                self._cmd = (0.0, 0.0)
         self.mode = mode
         self.acc = (float(acc_x), float(acc_y))
         self.theta_acc = float(theta_acc)
@@ -283,12 +289,11 @@ class TrackingController:
 
         ``soft``: the commands ramp down to zero at the slew limits (a_max, alpha_max:
         at most ~0.13 s) instead of at once; a stop at once from full speed makes
-        the simulated wheels slip (~0.05 deg of odometry yaw error).
+        the simulated wheels slip (up to ~0.1 deg of odometry yaw error).
         """
         cmd = self._cmd
         self.set_command(0.0, 0.0, 0.0, True)
-        if soft:
-            self._cmd = cmd
+        self._cmd = cmd if soft else (0.0, 0.0)
 
     def update(self, t: float, pose: Tuple[float, float, float]) -> ControlOutput:
         """One control step at time t (s) with the robot pose (x, y, yaw): the commands.
@@ -310,11 +315,12 @@ class TrackingController:
             self._scale = 1.0
         elif dt > 0.0:
             self.ref.advance(dt * self._scale)
+        slew = min(dt, p.max_slew_dt)
         if self.mode == STAY:
-            v, omega = self._cmd            # non-zero only after a soft halt
+            v, omega = self._cmd            # non-zero only while ramping down
             if dt > 0.0:
-                v = _clip(0.0, v - p.a_max * dt, v + p.a_max * dt)
-                omega = _clip(0.0, omega - p.alpha_max * dt, omega + p.alpha_max * dt)
+                v = _clip(0.0, v - p.a_max * slew, v + p.a_max * slew)
+                omega = _clip(0.0, omega - p.alpha_max * slew, omega + p.alpha_max * slew)
             self._cmd = (v, omega)
             wl, wr = wheel_speeds(v, omega, p.rho, p.wheel_separation)
             return ControlOutput(v, omega, wl, wr, ref=self.ref.s.pose(), mode=STAY)
@@ -336,8 +342,9 @@ class TrackingController:
         v = _clip(v, -p.v_max, p.v_max)
         omega = _clip(omega, -p.omega_max, p.omega_max)
         if dt > 0.0:
-            v = _clip(v, self._cmd[0] - p.a_max * dt, self._cmd[0] + p.a_max * dt)
-            omega = _clip(omega, self._cmd[1] - p.alpha_max * dt, self._cmd[1] + p.alpha_max * dt)
+            v = _clip(v, self._cmd[0] - p.a_max * slew, self._cmd[0] + p.a_max * slew)
+            omega = _clip(omega, self._cmd[1] - p.alpha_max * slew,
+                          self._cmd[1] + p.alpha_max * slew)
         else:
             v, omega = self._cmd
         self._cmd = (v, omega)

@@ -320,13 +320,36 @@ def test_soft_halt_ramps_down_at_the_slew_limits():
     assert ctl.update(11.0, robot.pose()).v == 0.0
 
 
-def test_a_gap_in_the_odometry_does_not_leave_the_reference_behind():
-    """A 0.135 s gap between two odometry poses (readings dropped under load): the
-    reference advances by the whole gap, as the robot did with the held commands."""
+@pytest.mark.parametrize('gap', [0.135, 0.402])
+def test_a_gap_in_the_odometry_does_not_leave_the_reference_behind(gap):
+    """A gap between two odometry poses (readings dropped by the simulator under
+    load; 0.135 and 0.402 s were seen): the reference advances by the whole gap, as
+    the robot did with the held commands."""
     ctl = TrackingController(P)
     robot = Unicycle(0.0, 0.0, 0.0)
     outs = run(ctl, robot, lambda t: (1.0, 0.0, 0.0, False), 10.0)
     last = outs[-1]
-    robot.drive(last.wheel_left, last.wheel_right, 0.135 - DT)     # no update meanwhile
-    out = ctl.update(10.0 - DT + 0.135, robot.pose())
+    robot.drive(last.wheel_left, last.wheel_right, gap - DT)       # no update meanwhile
+    out = ctl.update(10.0 - DT + gap, robot.pose())
     assert abs(out.error[0]) < 2e-4
+
+
+def test_after_a_long_interval_commands_change_by_one_nominal_step():
+    ctl = TrackingController(P)
+    robot = Unicycle(0.0, 0.0, 0.0)
+    outs = run(ctl, robot, lambda t: (1.0, 0.0, 0.0, False), 1.0)
+    before = outs[-1]
+    ctl.set_command(0.0, 0.0, 1.0, False)        # now turn: omega wants to jump
+    out = ctl.update(1.0 - DT + 0.2, robot.pose())
+    assert abs(out.v - before.v) <= P.a_max * P.max_slew_dt + 1e-12
+    assert abs(out.omega - before.omega) <= P.alpha_max * P.max_slew_dt + 1e-12
+
+
+def test_stay_still_ramp_option():
+    p = ControlParams(stay_still_ramp=True)
+    ctl = TrackingController(p)
+    robot = Unicycle(0.0, 0.0, 0.0)
+    run(ctl, robot, lambda t: (1.0, 0.0, 0.0, False), 3.0)
+    outs = run(ctl, robot, lambda t: (0.0, 0.0, 0.0, True), 0.3, t0=3.0)
+    assert outs[0].v == pytest.approx(P.v_ref_max - P.a_max * DT, abs=1e-3)
+    assert outs[-1].v == 0.0 and all(o.mode == STAY for o in outs)

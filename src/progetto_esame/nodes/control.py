@@ -23,9 +23,10 @@ The control runs once per ``my_robot/odom`` message (100 Hz by default), with th
 planner's latest command held in between (it comes at ~40 Hz). The robot stops
 with a warning when no planner message came for ``~planner_timeout`` s or no
 odometry for ``~odom_timeout`` s (sim time); it stays still until the first
-planner message. ``stay_still`` and a missing odometry stop the wheels at once; a
-stale planner ramps them down at ``~a_max``, ``~alpha_max`` (within ~0.13 s: a stop
-at once from full speed makes the wheels slip).
+planner message. ``stay_still`` (as the contract says; ``~stay_still_ramp`` true
+ramps instead) and a missing odometry stop the wheels at once; a stale planner
+ramps them down at ``~a_max``, ``~alpha_max`` (within ~0.13 s: a stop at once from
+full speed and turning makes the simulated wheels slip, ~0.1 deg of odometry yaw).
 
 :ROS Publishers:
     ``my_robot/joint_left_controller/command``, ``my_robot/joint_right_controller/command``
@@ -48,8 +49,9 @@ at once from full speed makes the wheels slip).
     ``~omega_max`` (0.275 rad/s), ``~xi`` (0.7), ``~b`` (k2 = b = 10);
     ``~v_ref_max`` (0.0594 m/s), ``~omega_ref_max`` (0.2475 rad/s), ``~a_ref_max``
     (0.4 m/s^2), ``~alpha_ref_max`` (2.5 rad/s^2), ``~tau_heading`` (0.1 s),
-    ``~tau_omega_ff`` (0.05 s), ``~a_max`` (0.5 m/s^2), ``~alpha_max`` (3 rad/s^2), ``~max_lag``
-    (0.03 m), ``~max_lag_yaw`` (0.35 rad), ``~max_dt`` (0.25 s);
+    ``~tau_omega_ff`` (0.05 s), ``~a_max`` (0.5 m/s^2), ``~alpha_max`` (3 rad/s^2),
+    ``~max_slew_dt`` (0.05 s), ``~stay_still_ramp`` (false), ``~max_lag``
+    (0.03 m), ``~max_lag_yaw`` (0.35 rad), ``~max_dt`` (0.5 s);
     ``~planner_timeout`` (0.5 s), ``~odom_timeout`` (0.5 s).
 """
 import dataclasses
@@ -78,7 +80,8 @@ class ControlNode:
                 names[f.name] = f.name
         for param, attr in names.items():
             try:
-                setattr(p, attr, float(gp('~' + param, getattr(p, attr))))
+                kind = bool if isinstance(getattr(p, attr), bool) else float
+                setattr(p, attr, kind(gp('~' + param, getattr(p, attr))))
             except (TypeError, ValueError):
                 rospy.logfatal('control: ~%s = %r is not a number', param, gp('~' + param))
                 raise SystemExit(1)
@@ -127,7 +130,7 @@ class ControlNode:
             if self.stale or first:
                 rospy.loginfo('control: planner messages %s', 'back' if self.stale else 'arrive')
                 self.stale = False
-            if msg.stay_still and self.moving:
+            if msg.stay_still and self.moving and not self.ctl.p.stay_still_ramp:
                 self._send_wheels(0.0, 0.0)       # stop at once, not at the next odometry
 
     def _on_odom(self, msg):
