@@ -173,48 +173,37 @@ def plot(d, scenario):
     ax.legend()
     save(fig, 'fig18_planner_force')
 
-    # figures 19-22: odometry errors
+    def stacked(panels, title, name):
+        """One figure of panels sharing the time axis: (t, y, label, limit or None)."""
+        fig, axs = plt.subplots(len(panels), 1, figsize=(8, 9), sharex=True)
+        for a, (t, y, label, lim) in zip(axs, panels):
+            a.plot(t, y, lw=0.8)
+            if lim is not None:
+                a.axhline(lim, color='r', ls='--', lw=0.8)
+                a.axhline(-lim, color='r', ls='--', lw=0.8)
+            a.set_ylabel(label)
+            a.grid(True)
+        axs[0].set_title('%s: %s' % (scenario, title))
+        axs[-1].set_xlabel('t (s)')
+        save(fig, name)
+
     e = d['odom_vs_gt']
-    fig, axs = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
-    for a, y, label in zip(axs, (np.degrees(e[:, 3]), np.hypot(e[:, 1], e[:, 2]), e[:, 1], e[:, 2]),
-                           ('yaw error (deg)', 'position error norm (m)', 'error on x (m)',
-                            'error on y (m)')):
-        a.plot(e[:, 0], y)
-        a.set_ylabel(label)
-        a.grid(True)
-    axs[0].set_title('%s: odometry - ground truth (figs. 19-22)' % scenario)
-    axs[-1].set_xlabel('t (s)')
-    save(fig, 'fig19-22_odometry_error')
-
-    # figures 23, 24, 26: tracking error of the centre (world frame) and orientation
+    stacked([(e[:, 0], np.degrees(e[:, 3]), 'yaw error (deg)', None),
+             (e[:, 0], np.hypot(e[:, 1], e[:, 2]), 'position error norm (m)', None),
+             (e[:, 0], e[:, 1], 'error on x (m)', None),
+             (e[:, 0], e[:, 2], 'error on y (m)', None)],
+            'odometry - ground truth (figs. 19-22)', 'fig19-22_odometry_error')
     w = world_tracking_error(d)
-    fig, axs = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
-    for a, y, label in zip(axs, (w[:, 1], w[:, 2], np.hypot(w[:, 1], w[:, 2]), np.degrees(w[:, 3])),
-                           ('x_d - x (m)', 'y_d - y (m)', 'norm (m)', 'theta_d - theta (deg)')):
-        a.plot(w[:, 0], y)
-        a.set_ylabel(label)
-        a.grid(True)
-    axs[0].set_title('%s: control error, reference - odometry (figs. 23, 24, 26)' % scenario)
-    axs[-1].set_xlabel('t (s)')
-    save(fig, 'fig23-26_tracking_error')
-
-    # figures 25, 27, 28, 29: commanded velocities and wheel commands
-    c = d['cmd']
-    limit = max_wheel_speed(p)
-    fig, axs = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
-    for a, (t, y), label, lim in zip(
-            axs, ((c[:, 0], c[:, 2]), (c[:, 0], c[:, 1]), (d['left'][:, 0], d['left'][:, 1]),
-                  (d['right'][:, 0], d['right'][:, 1])),
-            ('omega (rad/s)', 'v (m/s)', 'left wheel (rad/s)', 'right wheel (rad/s)'),
-            (p.omega_max, p.v_max, limit, limit)):
-        a.plot(t, y, lw=0.8)
-        a.axhline(lim, color='r', ls='--', lw=0.8)
-        a.axhline(-lim, color='r', ls='--', lw=0.8)
-        a.set_ylabel(label)
-        a.grid(True)
-    axs[0].set_title('%s: commands and their limits (figs. 25, 27-29)' % scenario)
-    axs[-1].set_xlabel('t (s)')
-    save(fig, 'fig25-29_commands')
+    stacked([(w[:, 0], w[:, 1], 'x_d - x (m)', None), (w[:, 0], w[:, 2], 'y_d - y (m)', None),
+             (w[:, 0], np.hypot(w[:, 1], w[:, 2]), 'norm (m)', None),
+             (w[:, 0], np.degrees(w[:, 3]), 'theta_d - theta (deg)', None)],
+            'control error, reference - odometry (figs. 23, 24, 26)', 'fig23-26_tracking_error')
+    c, limit = d['cmd'], max_wheel_speed(p)
+    stacked([(c[:, 0], c[:, 2], 'omega (rad/s)', p.omega_max),
+             (c[:, 0], c[:, 1], 'v (m/s)', p.v_max),
+             (d['left'][:, 0], d['left'][:, 1], 'left wheel (rad/s)', limit),
+             (d['right'][:, 0], d['right'][:, 1], 'right wheel (rad/s)', limit)],
+            'commands and their limits (figs. 25, 27-29)', 'fig25-29_commands')
     return files
 
 
