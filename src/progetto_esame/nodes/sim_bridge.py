@@ -28,9 +28,13 @@ sleeps (never rospy.Rate: that would wait on the /clock this node publishes).
     ~laser_rate ~camera_rate ~ground_truth_rate`` (Hz, sim time), camera
     ``~camera_width ~camera_height ~camera_hfov ~renderer``, laser
     ``~laser_noise_stddev``, wheels ``~wheel_max_torque ~max_wheel_speed``, slip
-    noise ``~wheel_slip_stddev ~wheel_slip_bias_stddev ~seed``.
+    noise ``~wheel_slip_stddev ~wheel_slip_bias_stddev ~seed``; lockstep
+    ``~sync_topics`` (list of stamped topics, e.g. the odometry, the bridge may not
+    run ahead of by more than ``~sync_max_lag`` s of sim time; a topic silent for
+    ``~sync_timeout`` wall seconds is not waited for; empty: free running).
 """
 import math
+import struct
 import threading
 import time
 
@@ -60,6 +64,24 @@ class _Every:
         if self.next <= t:              # skip missed ticks after a long pause
             self.next = t + self.period
         return True
+
+
+class _SyncTopic:
+    """Header stamp of the latest message on a topic, read from the raw bytes (no
+    deserialisation: any message whose first field is a std_msgs/Header)."""
+
+    def __init__(self, topic):
+        self.topic = topic
+        self.stamp = None          # sim seconds
+        self.wall = None           # wall time it arrived
+        self.sub = rospy.Subscriber(topic, rospy.AnyMsg, self._cb, queue_size=1)
+
+    def _cb(self, msg):
+        buf = msg._buff
+        if len(buf) >= 12:
+            secs, nsecs = struct.unpack_from('<II', buf, 4)
+            self.stamp = secs + nsecs * 1e-9
+            self.wall = time.monotonic()
 
 
 class SimBridge:
@@ -128,6 +150,11 @@ class SimBridge:
             t.header.frame_id, t.child_frame_id = 'world', 'map'
             t.transform.rotation.w = 1.0
             self._static.sendTransform(t)
+        # lockstep: do not run ahead of the nodes that close the control loop
+        self.sync = [_SyncTopic(t) for t in gp('~sync_topics', []) or []]
+        self.sync_max_lag = float(gp('~sync_max_lag', 0.02))
+        self.sync_timeout = float(gp('~sync_timeout', 1.0))
+        self.sync_waits = 0
         self._scan_template = self._make_scan_template()
         self._info = self._make_camera_info()
 
@@ -248,6 +275,8 @@ class SimBridge:
                 self.pub_contacts.publish(UInt32(sim.contact_count))
                 rospy.logwarn('sim_bridge: contact #%d of the robot with %s at t = %.2f s',
                               sim.contact_count, sim.last_contact, t)
+            if self.sync:
+                self._wait_for_sync(t)
             now = time.monotonic()
             if self.rtf_target > 0:
                 ahead = wall0 + (t - sim0) / self.rtf_target - now
@@ -256,9 +285,29 @@ class SimBridge:
                 elif ahead < -1.0:       # far behind (a slow frame): do not rush to catch up
                     wall0, sim0 = now, t
             if now - log_wall >= 10.0:
-                rospy.loginfo('sim_bridge: sim time %.1f s, real-time factor %.2f',
-                              t, (t - log_sim) / (now - log_wall))
+                rospy.loginfo('sim_bridge: sim time %.1f s, real-time factor %.2f%s',
+                              t, (t - log_sim) / (now - log_wall),
+                              ', waited for %s %d times' % (
+                                  ' '.join(s.topic for s in self.sync), self.sync_waits)
+                              if self.sync else '')
                 log_wall, log_sim = now, t
+
+    def _wait_for_sync(self, t):
+        """Holds the simulation while a ~sync_topics publisher lags more than
+        ~sync_max_lag of sim time behind it, so a loaded machine runs the whole loop
+        slower instead of letting the nodes act on stale data. A topic silent for
+        ~sync_timeout wall seconds is not waited for (a node that stopped or died)."""
+        waited = False
+        while not rospy.is_shutdown():
+            now = time.monotonic()
+            late = [s for s in self.sync if s.stamp is not None
+                    and t - s.stamp > self.sync_max_lag and now - s.wall < self.sync_timeout]
+            if not late:
+                break
+            if not waited:
+                waited = True
+                self.sync_waits += 1
+            time.sleep(0.0002)
 
     def close(self):
         self.sim.close()
