@@ -1,0 +1,192 @@
+"""The report's exploration routine, as a state machine fed with poses and scans (no ROS).
+
+At an area's reference point the robot spins 360 deg looking for markers; then it
+repeats the main cycle "1 m forward, spin 360 deg" until an obstacle ahead is closer
+than 2.2 m. Then it picks left or right at random, takes the other side if the chosen
+one is blocked, turns 180 deg if both are, and goes on with the main cycle. Looking
+for the marker is the camera's and the mission's business: the mission simply stops
+the routine when the wanted marker is seen.
+
+The report leaves open when a room is done. Here (:class:`ExploreParams`): after
+``max_cycles`` forward-and-spin cycles (6: with the initial spin that is seven full
+looks around from points 1 m apart), or when the robot is boxed in (``max_turns``
+turns in a row without a free direction), or after ``time_budget`` seconds of sim time
+in the area. Forward steps whose end would leave the room's bounds (less
+``room_margin``) count as blocked, so the routine explores the room it was sent to.
+"""
+import math
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from .potential_field import MAIN_DIRECTIONS, Command, Navigator, Scan, clearances, wrap_angle
+
+__all__ = ['ExploreParams', 'Explorer', 'Spin']
+
+
+@dataclass
+class ExploreParams:
+    """Numbers of the exploration routine (the report's as defaults)."""
+    step: float = 1.0                 # m driven straight in each main cycle
+    obstacle_distance: float = 2.2    # m: a direction with an obstacle closer than this is blocked
+    spin_acc: float = 1.0             # rad/s^2: theta_acc of spins and turns
+    spin_timeout: float = 60.0        # s: a 360 deg spin takes 23 s at 0.275 rad/s
+    turn_tolerance: float = 0.03      # rad: a spin or turn stops this short of its angle
+    step_timeout: float = 45.0        # s: 1 m takes 15 s at 0.066 m/s
+    max_cycles: int = 6               # forward-and-spin cycles, then the area is done
+    max_turns: int = 4                # turns in a row without a step: boxed in, done
+    time_budget: float = 480.0        # s of sim time in one area
+    room_margin: float = 0.4          # m kept inside the room's bounds by the steps
+    corridor_half_width: float = 0.25  # m: robot radius 0.165 + margin
+
+
+class Spin:
+    """Turns on the spot by ``angle`` (rad, + = counter-clockwise), measured on the yaw.
+
+    The yaw's wrapped increments are summed, so a full 2 pi turn is measured
+    correctly; ``theta_acc`` of the command has the angle's sign."""
+
+    def __init__(self, angle: float, acc: float, tolerance: float, timeout: float):
+        self.angle = float(angle)
+        self.acc = abs(float(acc))
+        self.tolerance = float(tolerance)
+        self.timeout = float(timeout)
+        self.turned = 0.0
+        self._last = None
+        self._t0 = None
+        self.done = False
+        self.timed_out = False
+
+    def step(self, t: float, yaw: float) -> Command:
+        """The command for this step; sets ``done`` once the angle is covered."""
+        if self._last is None:
+            self._last, self._t0 = yaw, t
+        self.turned += wrap_angle(yaw - self._last)
+        self._last = yaw
+        if abs(self.turned) >= abs(self.angle) - self.tolerance:
+            self.done = True
+        elif t - self._t0 > self.timeout:
+            self.done = self.timed_out = True
+        if self.done:
+            return Command(stay_still=True)
+        return Command(theta_acc=math.copysign(self.acc, self.angle))
+
+
+class Explorer:
+    """The exploration routine for one area (state in ``state``, ending with ``'done'``).
+
+    ``bounds`` (xmin, ymin, xmax, ymax) is the room the routine must stay in, or None.
+    ``navigator`` drives the 1 m steps with the potential field (escapes disabled: a
+    step that cannot be completed just ends the step). ``events`` collects what
+    happened, for the node to log."""
+
+    def __init__(self, navigator: Navigator, params: ExploreParams = None,
+                 rng: np.random.Generator = None, bounds: Optional[Sequence[float]] = None,
+                 name: str = 'area'):
+        self.nav = navigator
+        self.p = params or ExploreParams()
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.bounds = bounds
+        self.name = name
+        self.state = 'start'
+        self.reason = ''
+        self.cycles = 0
+        self.turns_in_a_row = 0
+        self.t_start = None
+        self.events = []
+        self._spin = None
+        self._t_step = 0.0
+
+    @property
+    def done(self) -> bool:
+        return self.state == 'done'
+
+    def _inside(self, x: float, y: float) -> bool:
+        if self.bounds is None:
+            return True
+        xmin, ymin, xmax, ymax = self.bounds
+        m = self.p.room_margin
+        return xmin + m <= x <= xmax - m and ymin + m <= y <= ymax - m
+
+    def blocked(self, pose: Sequence[float], scan: Scan) -> dict:
+        """For each main direction: True when an obstacle is closer than
+        ``obstacle_distance`` along it, or a step that way would leave the room."""
+        free = clearances(scan, self.p.corridor_half_width)
+        out = {}
+        for name, a in MAIN_DIRECTIONS.items():
+            h = pose[2] + a
+            end = (pose[0] + self.p.step * math.cos(h), pose[1] + self.p.step * math.sin(h))
+            out[name] = free[name] < self.p.obstacle_distance or not self._inside(*end)
+        return out
+
+    def _finish(self, t: float, reason: str) -> Command:
+        self.state = 'done'
+        self.reason = reason
+        self.events.append('%s explored (%s): %d cycles in %.0f s' % (
+            self.name, reason, self.cycles, t - self.t_start))
+        self.nav.set_goal(None)
+        return Command(stay_still=True)
+
+    def _start_spin(self, angle: float, state: str) -> None:
+        self._spin = Spin(angle, self.p.spin_acc, self.p.turn_tolerance, self.p.spin_timeout)
+        self.state = state
+
+    def step(self, t: float, pose: Sequence[float], scan: Scan) -> Command:
+        """One step of the routine at sim time ``t`` from ``pose`` (x, y, yaw)."""
+        if self.state == 'done':
+            return Command(stay_still=True)
+        if self.t_start is None:
+            self.t_start = t
+            self.events.append('%s: exploring from (%.2f, %.2f)' % (self.name, pose[0], pose[1]))
+            self._start_spin(2.0 * math.pi, 'spin')
+        if t - self.t_start > self.p.time_budget:
+            return self._finish(t, 'time budget of %.0f s used' % self.p.time_budget)
+        if self.state in ('spin', 'spin_cycle', 'turn'):
+            cmd = self._spin.step(t, pose[2])
+            if not self._spin.done:
+                return cmd
+            if self._spin.timed_out:
+                self.events.append('%s: turn of %.0f deg timed out after %.0f deg' % (
+                    self.name, math.degrees(self._spin.angle), math.degrees(self._spin.turned)))
+            if self.state == 'spin_cycle' and self.cycles >= self.p.max_cycles:
+                return self._finish(t, '%d cycles done' % self.cycles)
+            self.state = 'check'
+            return Command(stay_still=True)
+        if self.state == 'check':
+            return self._check(t, pose, scan)
+        if self.state == 'forward':
+            cmd = self.nav.step(t, pose, scan)
+            if self.nav.status in ('reached', 'failed') or t - self._t_step > self.p.step_timeout:
+                self.cycles += 1
+                self.nav.set_goal(None)
+                self._start_spin(2.0 * math.pi, 'spin_cycle')
+                return Command(stay_still=True)
+            return cmd
+        raise RuntimeError('unknown exploration state %r' % self.state)
+
+    def _check(self, t: float, pose: Sequence[float], scan: Scan) -> Command:
+        blocked = self.blocked(pose, scan)
+        if not blocked['heading']:
+            self.turns_in_a_row = 0
+            goal = (pose[0] + self.p.step * math.cos(pose[2]),
+                    pose[1] + self.p.step * math.sin(pose[2]))
+            self.nav.set_goal(goal, t, allow_escape=False)
+            self._t_step = t
+            self.state = 'forward'
+            return Command(stay_still=True)
+        if self.turns_in_a_row >= self.p.max_turns:
+            return self._finish(t, 'boxed in')
+        self.turns_in_a_row += 1
+        side = ('left', 'right')[int(self.rng.integers(2))]
+        other = 'right' if side == 'left' else 'left'
+        if blocked[side]:
+            side = other
+        if blocked[side]:
+            angle, side = math.pi, 'back'
+        else:
+            angle = MAIN_DIRECTIONS[side]
+        self.events.append('%s: obstacle ahead at (%.2f, %.2f), turning %s' % (
+            self.name, pose[0], pose[1], side))
+        self._start_spin(angle, 'turn')
+        return Command(stay_still=True)

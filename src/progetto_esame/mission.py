@@ -1,0 +1,305 @@
+"""The mission of the report, as a sequencer fed with poses, scans and markers (no ROS).
+
+The robot visits the rooms in order (default room 3, room 2, room 1, as in the
+report's run): it drives to each room's reference point with the potential field
+(escaping local minima) and runs the exploration routine there. Every marker seen is
+recorded with where the robot was; the wanted one ends the exploration at once.
+When it is found, or every room is explored, the robot drives back to its start and
+the mission is finished (the node then saves the map).
+
+A user may send the robot to another area at any time (:meth:`Mission.request_area`,
+the node's ``rosparam set /x_f`` ``/y_f``): that area is driven to and explored next,
+then the interrupted room is started again and the mission goes on. Goals that are
+not finite numbers, lie outside the world or inside a known wall or obstacle are
+refused with the reason (:func:`validate_goal`).
+"""
+import math
+from dataclasses import dataclass, field
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .exploration import Explorer, ExploreParams
+from .potential_field import Command, Navigator, NavParams, Scan
+
+__all__ = ['Area', 'MissionParams', 'Mission', 'validate_goal', 'distance_to_solids']
+
+
+@dataclass
+class Area:
+    """Somewhere to explore: a room of the world, an area the user asked for, or home."""
+    name: str
+    x: float
+    y: float
+    bounds: Optional[Tuple[float, float, float, float]] = None
+    kind: str = 'room'          # 'room', 'user' or 'start'
+
+
+@dataclass
+class MissionParams:
+    """What the mission does: rooms in order, the marker wanted, how hard to try."""
+    rooms: List[str] = field(default_factory=lambda: ['room3', 'room2', 'room1'])
+    wanted_marker: str = 'id1'
+    goal_clearance: float = 0.25      # m: goals closer than this to a known solid are refused
+    home_attempts: int = 3            # drives home (each with its escapes) before giving up
+
+
+def distance_to_solids(world, x: float, y: float) -> float:
+    """Distance (m) from (x, y) to the nearest footprint edge of a wall or obstacle;
+    0 when the point lies inside one."""
+    segs = world.segments()
+    if len(segs) == 0:
+        return math.inf
+    p, e = segs[:, :2], segs[:, 2:] - segs[:, :2]
+    t = np.clip(((x - p[:, 0]) * e[:, 0] + (y - p[:, 1]) * e[:, 1])
+                / np.maximum((e ** 2).sum(1), 1e-12), 0.0, 1.0)
+    d = float(np.hypot(p[:, 0] + t * e[:, 0] - x, p[:, 1] + t * e[:, 1] - y).min())
+    for s in world.solids:
+        if hasattr(s, 'corners'):
+            c = s.corners()
+            # inside a convex footprint: on the left of every counter-clockwise edge
+            ex, ey = np.roll(c, -1, 0)[:, 0] - c[:, 0], np.roll(c, -1, 0)[:, 1] - c[:, 1]
+            if np.all(ex * (y - c[:, 1]) - ey * (x - c[:, 0]) >= 0.0):
+                return 0.0
+        elif math.hypot(x - s.cx, y - s.cy) <= s.radius:
+            return 0.0
+    return d
+
+
+def validate_goal(world, x, y, clearance: float = 0.25) -> Tuple[bool, str]:
+    """Checks a requested destination: (True, '') or (False, the reason)."""
+    try:
+        fx, fy = float(x), float(y)
+    except (TypeError, ValueError):
+        return False, 'not numbers: x_f=%r, y_f=%r' % (x, y)
+    if isinstance(x, bool) or isinstance(y, bool):
+        return False, 'not numbers: x_f=%r, y_f=%r' % (x, y)
+    if not (math.isfinite(fx) and math.isfinite(fy)):
+        return False, 'not finite: x_f=%r, y_f=%r' % (x, y)
+    if not world.inside(fx, fy):
+        return False, '(%.2f, %.2f) is outside the world %s, bounds %s' % (
+            fx, fy, world.name, list(world.bounds))
+    d = distance_to_solids(world, fx, fy)
+    if d < clearance:
+        return False, '(%.2f, %.2f) is %s a wall or obstacle' % (
+            fx, fy, 'inside' if d == 0.0 else '%.2f m from' % d)
+    return True, ''
+
+
+class Mission:
+    """Rooms in order, markers, the user's areas, home. Feed it with :meth:`step`.
+
+    ``phase`` is ``'goto'`` (driving to ``area``), ``'explore'``, ``'return'`` (driving
+    home) or ``'finished'``. ``events`` collects lines for the node to log."""
+
+    def __init__(self, world, params: MissionParams = None, nav_params: NavParams = None,
+                 explore_params: ExploreParams = None, rng: np.random.Generator = None):
+        self.world = world
+        self.p = params or MissionParams()
+        self.explore_params = explore_params or ExploreParams()
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.nav = Navigator(nav_params or NavParams(), self.rng, bounds=world.bounds)
+        self.events: List[str] = []
+        self.queue: List[Area] = []
+        for name in self.p.rooms:
+            try:
+                r = world.room(name)
+            except KeyError as e:
+                self.events.append('skipping room %r: %s' % (name, e.args[0]))
+                continue
+            self.queue.append(Area(r.name, r.reference[0], r.reference[1], tuple(r.bounds)))
+        self.home = Area('start', world.start[0], world.start[1], None, 'start')
+        self.area: Optional[Area] = None
+        self.phase = 'idle'
+        self.explorer: Optional[Explorer] = None
+        self.markers: List[dict] = []
+        self.found = False
+        self.visited: List[dict] = []
+        self.home_reached = False
+        self.t_start = None
+        self.t_end = None
+        self._home_tries = 0
+        self._user_areas = 0
+        self._visit = None
+
+    # ------------------------------------------------------------ queries
+    @property
+    def finished(self) -> bool:
+        return self.phase == 'finished'
+
+    @property
+    def destination(self) -> Optional[Tuple[float, float]]:
+        """The area being driven to or explored (what /x_f, /y_f hold)."""
+        a = self.home if self.phase in ('return', 'finished') else self.area
+        return None if a is None else (a.x, a.y)
+
+    @property
+    def goal(self) -> Optional[Tuple[float, float]]:
+        """Where the potential field pulls right now (an escape or a 1 m step goal too)."""
+        return self.nav.target
+
+    # ------------------------------------------------------------ inputs
+    def on_marker(self, t: float, text: str, pose: Optional[Sequence[float]]) -> None:
+        """A decoded QR symbol ``text`` seen at sim time ``t`` from robot ``pose``."""
+        text = str(text).strip()
+        if not text:
+            return
+        if any(m['id'] == text for m in self.markers):
+            return
+        x, y = (float(pose[0]), float(pose[1])) if pose is not None else (math.nan, math.nan)
+        area = self.area.name if self.area is not None and self.phase in ('goto', 'explore') else ''
+        self.markers.append({'id': text, 'x': x, 'y': y, 't': float(t), 'area': area})
+        wanted = text == self.p.wanted_marker
+        self.events.append('marker %r seen at t=%.1f s from (%.2f, %.2f)%s' % (
+            text, t, x, y, ': the wanted one' if wanted else ''))
+        if wanted and not self.found:
+            self.found = True
+            if self.phase in ('goto', 'explore', 'idle'):
+                self._end_visit(t, 'found %s' % text)
+                self.queue = []
+                self._go_home(t, 'wanted marker %r found' % text)
+
+    def request_area(self, t: float, x, y) -> Tuple[bool, str]:
+        """A user's new destination: explored next, then the mission goes on."""
+        ok, why = validate_goal(self.world, x, y, self.p.goal_clearance)
+        if not ok:
+            return False, why
+        if self.finished:
+            return False, 'the mission is finished'
+        x, y = float(x), float(y)
+        room = self.world.room_at(x, y)
+        self._user_areas += 1
+        area = Area('user_area_%d' % self._user_areas, x, y,
+                    tuple(room.bounds) if room is not None else None, 'user')
+        if self.phase in ('goto', 'explore') and self.area is not None:
+            interrupted = self.area
+            self._end_visit(t, 'interrupted by the user')
+            if interrupted.kind == 'room':
+                self.queue.insert(0, interrupted)       # started again afterwards
+        self.queue.insert(0, area)
+        self._home_tries = 0
+        self.events.append('user area (%.2f, %.2f)%s: explored next' % (
+            x, y, ' in %s' % room.name if room is not None else ''))
+        self._next_area(t)
+        return True, ''
+
+    # ------------------------------------------------------------ sequencing
+    def _go_home(self, t: float, why: str) -> None:
+        self.phase = 'return'
+        self.area = None
+        self.explorer = None
+        self._home_tries += 1
+        self.nav.set_goal((self.home.x, self.home.y), t)
+        self.events.append('%s: going back to the start (%.2f, %.2f)' % (
+            why, self.home.x, self.home.y))
+
+    def _next_area(self, t: float) -> None:
+        self.explorer = None
+        if not self.queue:
+            self._go_home(t, 'wanted marker found' if self.found else 'every room explored')
+            return
+        self.area = self.queue.pop(0)
+        self.phase = 'goto'
+        self._visit = {'name': self.area.name, 'x': self.area.x, 'y': self.area.y,
+                       't_start': float(t), 'result': ''}
+        self.visited.append(self._visit)
+        self.nav.set_goal((self.area.x, self.area.y), t)
+        self.events.append('going to %s (%.2f, %.2f)' % (self.area.name, self.area.x, self.area.y))
+
+    def _end_visit(self, t: float, result: str) -> None:
+        if self._visit is not None and not self._visit['result']:
+            self._visit['result'] = result
+            self._visit['t_end'] = float(t)
+            if self.explorer is not None:
+                self._visit['cycles'] = self.explorer.cycles
+        self._visit = None
+
+    def _explore(self, t: float, how: str) -> None:
+        self.phase = 'explore'
+        a = self.area
+        self.explorer = Explorer(self.nav, self.explore_params, self.rng, a.bounds, a.name)
+        self.events.append('%s %s' % (a.name, how))
+
+    def step(self, t: float, pose: Sequence[float], scan: Scan) -> Command:
+        """One planning step at sim time ``t`` (s) from robot ``pose`` (x, y, yaw)."""
+        if self.t_start is None:
+            self.t_start = t
+            self.events.append('mission: rooms %s, wanted marker %r' % (
+                [a.name for a in self.queue], self.p.wanted_marker))
+            if self.phase == 'idle':
+                self._next_area(t)
+        if self.phase == 'finished':
+            return Command(stay_still=True)
+        if self.phase == 'goto':
+            cmd = self.nav.step(t, pose, scan)
+            self._drain_nav()
+            if self.nav.status == 'reached':
+                self._explore(t, 'reached')
+                return Command(stay_still=True)
+            if self.nav.status == 'failed':
+                a = self.area
+                if a.bounds is not None and (a.bounds[0] <= pose[0] <= a.bounds[2]
+                                             and a.bounds[1] <= pose[1] <= a.bounds[3]):
+                    self._explore(t, 'reference point not reached: exploring from here')
+                elif a.bounds is None and math.hypot(a.x - pose[0], a.y - pose[1]) < 1.5:
+                    self._explore(t, 'not reached: exploring from here')
+                else:
+                    self.events.append('%s unreachable from (%.2f, %.2f): skipped' % (
+                        a.name, pose[0], pose[1]))
+                    self._end_visit(t, 'unreachable')
+                    self._next_area(t)
+                return Command(stay_still=True)
+            return cmd
+        if self.phase == 'explore':
+            cmd = self.explorer.step(t, pose, scan)
+            self._drain_nav()
+            self.events.extend(self.explorer.events)
+            self.explorer.events = []
+            if self.explorer.done:
+                self._end_visit(t, 'explored (%s)' % self.explorer.reason)
+                self._next_area(t)
+                return Command(stay_still=True)
+            return cmd
+        if self.phase == 'return':
+            cmd = self.nav.step(t, pose, scan)
+            self._drain_nav()
+            if self.nav.status == 'reached':
+                self.home_reached = True
+                return self._finish(t, 'back at the start (%.2f, %.2f)' % (pose[0], pose[1]))
+            if self.nav.status == 'failed':
+                if self._home_tries < self.p.home_attempts:
+                    self._go_home(t, 'start not reached yet')
+                else:
+                    return self._finish(t, 'gave up reaching the start: stopped at (%.2f, %.2f)'
+                                        % (pose[0], pose[1]))
+            return cmd
+        raise RuntimeError('unknown mission phase %r' % self.phase)
+
+    def _drain_nav(self) -> None:
+        self.events.extend(self.nav.log)
+        self.nav.log = []
+
+    def _finish(self, t: float, why: str) -> Command:
+        self.phase = 'finished'
+        self.t_end = t
+        self.nav.set_goal(None)
+        self.events.append('mission finished: %s' % why)
+        return Command(stay_still=True)
+
+    def result(self, outcome: Optional[str] = None) -> dict:
+        """The mission's summary: outcome, rooms visited in order, markers found, times.
+
+        ``outcome`` overrides the computed one ('interrupted' when the node is stopped
+        before the end)."""
+        if outcome is None:
+            outcome = ('found' if self.found else 'not_found') if self.finished else 'unfinished'
+        return {
+            'outcome': outcome,
+            'wanted_marker': self.p.wanted_marker,
+            'found': self.found,
+            'home_reached': self.home_reached,
+            'rooms_visited': [dict(v) for v in self.visited],
+            'markers': [dict(m) for m in self.markers],
+            't_start': self.t_start,
+            't_end': self.t_end,
+        }
