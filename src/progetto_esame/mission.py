@@ -22,7 +22,7 @@ import numpy as np
 from .exploration import Explorer, ExploreParams
 from .potential_field import Command, Navigator, NavParams, Scan
 
-__all__ = ['Area', 'MissionParams', 'Mission', 'validate_goal', 'distance_to_solids']
+__all__ = ['Area', 'MissionParams', 'Mission', 'GotoMission', 'validate_goal', 'distance_to_solids']
 
 
 @dataclass
@@ -303,3 +303,87 @@ class Mission:
             't_start': self.t_start,
             't_end': self.t_end,
         }
+
+
+class GotoMission:
+    """Just drive: to the destination given, then to each new one (no exploration).
+
+    The planner node's ``~mode goto``: the same interface as :class:`Mission`, for
+    sending the robot somewhere with the potential field (and its local-minimum
+    escapes) and for the planner's integration tests. Never finishes by itself."""
+
+    def __init__(self, world, goal: Optional[Sequence[float]] = None,
+                 nav_params: NavParams = None, rng: np.random.Generator = None,
+                 goal_clearance: float = 0.25):
+        self.world = world
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.nav = Navigator(nav_params or NavParams(), self.rng, bounds=world.bounds)
+        self.goal_clearance = goal_clearance
+        self.events: List[str] = []
+        self.markers: List[dict] = []
+        self.reached: List[dict] = []
+        self.phase = 'idle'
+        self.area = None
+        self._dest = None
+        self._pending = None if goal is None else (float(goal[0]), float(goal[1]))
+        self.t_start = None
+
+    finished = False
+
+    @property
+    def destination(self):
+        return self._dest
+
+    @property
+    def goal(self):
+        return self.nav.target
+
+    def request_area(self, t: float, x, y) -> Tuple[bool, str]:
+        """A new destination, checked as :func:`validate_goal` does."""
+        ok, why = validate_goal(self.world, x, y, self.goal_clearance)
+        if not ok:
+            return False, why
+        self._pending = (float(x), float(y))
+        return True, ''
+
+    def on_marker(self, t: float, text: str, pose) -> None:
+        """Markers are only recorded."""
+        text = str(text).strip()
+        if text and not any(m['id'] == text for m in self.markers):
+            self.markers.append({'id': text, 't': float(t),
+                                 'x': float(pose[0]) if pose else math.nan,
+                                 'y': float(pose[1]) if pose else math.nan, 'area': ''})
+            self.events.append('marker %r seen at t=%.1f s' % (text, t))
+
+    def step(self, t: float, pose: Sequence[float], scan: Scan) -> Command:
+        """Drives to the destination; stays still once there."""
+        if self.t_start is None:
+            self.t_start = t
+        if self._pending is not None:
+            self._dest, self._pending = self._pending, None
+            self.nav.set_goal(self._dest, t)
+            self.phase = 'goto'
+            self._t_goal = t
+            self.events.append('going to (%.2f, %.2f)' % self._dest)
+        if self._dest is None:
+            return Command(stay_still=True)
+        was = self.nav.status
+        cmd = self.nav.step(t, pose, scan)
+        self.events.extend(self.nav.log)
+        self.nav.log = []
+        if self.nav.status != was and self.nav.status in ('reached', 'failed'):
+            self.phase = self.nav.status
+            self.reached.append({'x': self._dest[0], 'y': self._dest[1],
+                                 'result': self.nav.status, 't': float(t),
+                                 'duration': float(t - self._t_goal),
+                                 'escapes': self.nav.escapes})
+            self.events.append('goal (%.2f, %.2f) %s after %.1f s, %d escapes, robot at '
+                               '(%.2f, %.2f)' % (self._dest[0], self._dest[1], self.nav.status,
+                                                 t - self._t_goal, self.nav.escapes,
+                                                 pose[0], pose[1]))
+        return cmd
+
+    def result(self, outcome: Optional[str] = None) -> dict:
+        """What was driven to, and how it went."""
+        return {'outcome': outcome or 'goto', 'goals': [dict(g) for g in self.reached],
+                'markers': [dict(m) for m in self.markers], 't_start': self.t_start}

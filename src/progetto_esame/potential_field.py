@@ -284,16 +284,20 @@ def choose_escape_goal(pose: Sequence[float], free: Dict[str, float], rng: np.ra
                        goal: Optional[Sequence[float]] = None, min_clearance: float = 1.5,
                        min_distance: float = 1.0, max_distance: float = 2.5,
                        margin: float = 0.5, bounds: Optional[Sequence[float]] = None,
-                       exclude: Sequence[str] = ()) -> Optional[Tuple[float, float, str]]:
+                       exclude: Sequence[str] = (),
+                       far_fraction: float = 1.0) -> Optional[Tuple[float, float, str]]:
     """A random goal along a free main direction, as the report escapes local minima.
 
     ``free`` are the clearances of :func:`clearances`; a direction is free when its
     clearance is at least ``min_clearance``. The direction is drawn at random among
     the free ones, leaving out those in ``exclude`` and, when ``goal`` is given, those
-    pointing more than 120 deg away from it (each only while something else is free):
+    pointing more than 100 deg away from it (each only while something else is free):
     going back the way the robot came, or straight away from the goal, only leads
-    back into the same minimum. The distance is uniform in
-    [min_distance, min(max_distance, clearance - margin)]. Goals outside ``bounds``
+    back into the same minimum. The distance is uniform in [far_fraction hi, hi],
+    hi = min(max_distance, clearance - margin) (at least min_distance): with the
+    default far_fraction 1 the goal is as far along the free direction as the
+    clearance allows, which is what clears the end of the wall that held the robot
+    (a short random hop is pulled straight back in). Goals outside ``bounds``
     (xmin, ymin, xmax, ymax) are pulled back inside. Returns (x, y, direction), or
     None when no direction is free."""
     x, y, yaw = pose
@@ -303,13 +307,14 @@ def choose_escape_goal(pose: Sequence[float], free: Dict[str, float], rng: np.ra
     if goal is not None:
         to_goal = math.atan2(goal[1] - y, goal[0] - x)
         keep = [n for n in names
-                if abs(wrap_angle(yaw + MAIN_DIRECTIONS[n] - to_goal)) <= 2.0 * math.pi / 3]
+                if abs(wrap_angle(yaw + MAIN_DIRECTIONS[n] - to_goal)) <= math.radians(100.0)]
         names = keep or names
     if not names:
         return None
     name = names[int(rng.integers(len(names)))]
     hi = min(max_distance, free[name] - margin)
-    dist = float(rng.uniform(min_distance, hi)) if hi > min_distance else min_distance
+    lo = max(min_distance, far_fraction * hi)
+    dist = float(rng.uniform(lo, hi)) if hi > lo else max(min_distance, hi)
     a = yaw + MAIN_DIRECTIONS[name]
     gx, gy = x + dist * math.cos(a), y + dist * math.sin(a)
     if bounds is not None:
@@ -333,6 +338,7 @@ class NavParams:
     escape_min_distance: float = 1.0     # m: random goal distance range
     escape_max_distance: float = 2.5
     escape_margin: float = 0.5           # m kept from the obstacle along the chosen direction
+    escape_far_fraction: float = 1.0     # distance drawn in [f, 1] x the room along the direction
     escape_tolerance: float = 0.25       # m: an escape goal counts as reached
     escape_stuck_window: float = 20.0    # s: an escape goal without progress is abandoned (a
                                          # half turn on the spot alone takes 11 s)
@@ -403,7 +409,8 @@ class Navigator:
             exclude = ('back',)
         g = choose_escape_goal(pose, free, self.rng, self.goal, self.p.escape_min_clearance,
                                self.p.escape_min_distance, self.p.escape_max_distance,
-                               self.p.escape_margin, self.bounds, exclude)
+                               self.p.escape_margin, self.bounds, exclude,
+                               self.p.escape_far_fraction)
         if g is None:
             best = max(free, key=free.get)
             d = max(0.3, 0.5 * free[best])

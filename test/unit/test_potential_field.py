@@ -254,10 +254,19 @@ def test_clearances_match_geometry():
 def test_escape_goal_only_along_free_directions():
     rng = np.random.default_rng(0)
     free = {'heading': 0.6, 'left': 1.0, 'back': 3.3, 'right': 1.0}
+    dists = []
     for _ in range(20):
-        x, y, name = choose_escape_goal((3.0, 3.0, 0.0), free, rng, goal=(6.0, 3.0))
+        x, y, name = choose_escape_goal((3.0, 3.0, 0.0), free, rng, goal=(6.0, 3.0),
+                                        far_fraction=0.0)
         assert name == 'back'               # the only free one, even though it leads away
-        assert 1.0 <= 3.0 - x <= 2.8 + 1e-9 and y == pytest.approx(3.0)
+        assert y == pytest.approx(3.0)
+        dists.append(3.0 - x)
+    # uniform between min_distance 1.0 and min(max_distance 2.5, clearance 3.3 - margin 0.5)
+    assert 1.0 <= min(dists) < 1.4 and 2.1 < max(dists) <= 2.5 + 1e-9
+    # the default: as far as the clearance allows
+    x, y, name = choose_escape_goal((3.0, 3.0, 0.0), free, rng, goal=(6.0, 3.0),
+                                    max_distance=5.0)
+    assert (name, x, y) == ('back', pytest.approx(3.0 - 2.8), pytest.approx(3.0))
     assert choose_escape_goal((0, 0, 0), {'heading': 1.0, 'left': 1.0, 'back': 0.5,
                                           'right': 1.4}, rng) is None
 

@@ -1,0 +1,55 @@
+# planner node: potential field, local-minimum escape, exploration routine.
+# Defaults are the report's numbers (section "Planner Node" and "Exploration routine");
+# the rest are this project's choices, explained in progetto_esame.potential_field
+# and progetto_esame.exploration.
+
+# attractive force: k_a e/|e| when |e| > attractive_switch, k_a e otherwise
+k_a: 20.0
+attractive_switch: 1.0     # m
+# repulsive force: sum_i k_r/eta_i^2 (1/eta_i - 1/eta_0)^(gamma-1), away from obstacle i
+k_r: 4.0
+eta_0: 1.2                 # m: range of influence; runs of rays closer than this are obstacles
+gamma: 2.0
+max_run: 20                # rays: a longer run is split in two (the corner fix)
+corner_prominence: 0.05    # m: split a long run at a range peak this high (a corner), else mid-way
+
+# driving to a goal
+goal_tolerance: 0.15       # m
+near_goal_radius: 0.6      # m: held this close by obstacles for near_goal_window s = arrived
+near_goal_window: 5.0      # s
+align_angle: 1.75          # rad: a target further off the heading is faced on the spot first
+align_done: 0.3            # rad
+spin_acc: 1.0              # rad/s^2: theta_acc of every turn on the spot
+
+# local minima: no stuck_progress m closer in stuck_window s = stuck; then up to
+# escape_goals random goals along a free main direction (heading, left, back, right),
+# each driven to for at most escape_time s (the report's 60 s), then the goal again
+stuck_window: 20.0         # s
+stuck_progress: 0.2        # m
+escape_time: 60.0          # s
+escape_goals: 2
+escape_min_clearance: 1.5  # m: a main direction is free when its corridor is clear this far
+escape_min_distance: 1.0   # m
+escape_max_distance: 2.5   # m
+escape_margin: 0.5         # m kept short of the obstacle along the chosen direction
+escape_far_fraction: 1.0   # the goal distance is drawn in [f, 1] of the free room (1: as far as it goes)
+escape_tolerance: 0.25     # m
+escape_stuck_window: 20.0  # s
+max_escapes: 6             # for one goal, then it is given up as unreachable
+corridor_half_width: 0.25  # m: robot radius 0.165 + margin
+
+# exploration routine: spin 360 at the reference point, then "step forward, spin 360"
+# until an obstacle is closer than obstacle_distance ahead, then left/right at random
+step: 1.0                  # m
+obstacle_distance: 2.2     # m
+spin_timeout: 60.0         # s (a 360 deg spin takes 23 s at 0.275 rad/s)
+turn_tolerance: 0.03       # rad
+step_timeout: 45.0         # s
+# when a room is done (the report leaves it open): max_cycles forward-and-spin cycles,
+# or max_turns turns in a row with no free direction, or time_budget s in the room
+max_cycles: 6
+max_turns: 4
+time_budget: 480.0         # s of sim time
+room_margin: 0.4           # m: the steps stay this far inside the room's bounds
+
+seed: 0                    # random choices (escape goals, left/right): same seed, same run

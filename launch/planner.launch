@@ -1,0 +1,26 @@
+<launch>
+  <!-- The planner node: potential field, exploration routine, mission, map saving.
+       Needs odometry (control.launch), the laser (sim.launch), and for the mission the
+       QR node (/opencv/qr_data) and the SLAM (/map).
+       mode:=goto only drives to /x_f, /y_f (goal:="[x, y]" to start with). -->
+  <arg name="world" default="$(find progetto_esame)/config/world.yaml"/>
+  <arg name="mode" default="mission" doc="mission (rooms, markers, home, map) or goto"/>
+  <arg name="goal" default="" doc="goto mode: first destination, e.g. [3.0, 2.0]"/>
+  <arg name="rooms" default="" doc="rooms in order, e.g. [room1, room3]; empty: mission.yaml's"/>
+  <arg name="wanted_marker" default="" doc="empty: mission.yaml's (id1)"/>
+  <arg name="map_folder" default="" doc="empty: the package's maps/ folder"/>
+  <arg name="seed" default="0"/>
+  <arg name="required" default="false" doc="end the launch when the planner exits"/>
+
+  <node pkg="progetto_esame" type="planner" name="planner" output="screen" required="$(arg required)">
+    <rosparam command="load" file="$(find progetto_esame)/config/planner.yaml"/>
+    <rosparam command="load" file="$(find progetto_esame)/config/mission.yaml"/>
+    <param name="world" value="$(arg world)"/>
+    <param name="mode" value="$(arg mode)"/>
+    <param name="seed" value="$(arg seed)"/>
+    <rosparam param="goal" subst_value="true" if="$(eval arg('goal') != '')">$(arg goal)</rosparam>
+    <rosparam param="rooms" subst_value="true" if="$(eval arg('rooms') != '')">$(arg rooms)</rosparam>
+    <param name="wanted_marker" value="$(arg wanted_marker)" if="$(eval arg('wanted_marker') != '')"/>
+    <param name="map_folder" value="$(arg map_folder)" if="$(eval arg('map_folder') != '')"/>
+  </node>
+</launch>

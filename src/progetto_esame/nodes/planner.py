@@ -1,0 +1,435 @@
+"""planner: the report's Planner node: potential field, exploration, mission, map saving.
+
+On every laser scan it runs the mission (progetto_esame.mission) with the latest
+odometry pose and publishes the potential field's force on ``my_robot/cmd_planner``
+as the desired acceleration (or ``theta_acc`` for the spins, ``stay_still`` to stop).
+The destination is kept in the global params ``/x_f``, ``/y_f``: the node writes them
+for every destination, and a user's ``rosparam set /x_f X; rosparam set /y_f Y``
+while it runs is noticed within a second (polled every ``~param_poll`` s of wall
+time, taken once both values stood still for ``~param_settle`` s) and becomes the
+next area to explore; bad values are refused with an error, the current goal kept
+and the params written back. At the end of the mission (or when the node is
+stopped) the latest ``/map`` is saved in map_server's format into ``~map_folder``
+(falling back to ROS_HOME, then the temp folder, if that cannot be written), the
+result is published and logged, and the node exits.
+
+``~mode goto`` only drives to ``/x_f``, ``/y_f`` (initially ``~goal``, or the params'
+values) and to each new destination, with no exploration; it never exits by itself.
+
+:ROS Publishers:
+    ``my_robot/cmd_planner`` (progetto_esame/planner_msg): at the laser rate
+    ``~force`` (visualization_msgs/Marker): the force as an arrow (1 m per
+    ``1 / ~force_arrow_scale`` m/s^2) at the robot, frame ``~frame_id``, 10 Hz
+    ``~goal`` (geometry_msgs/PointStamped): where the field pulls now (the area, an
+    escape goal, a 1 m step), frame ``~frame_id``
+    ``~status`` (std_msgs/String, latched): "phase area navigator-status" on change
+    ``~result`` (std_msgs/String, latched): the mission's result as JSON: outcome
+    (found / not_found / interrupted), rooms visited in order, markers found with the
+    robot's position when first seen, map path, sim times; also set as param ``~result``
+:ROS Subscribers:
+    ``my_robot/odom`` (progetto_esame/odom_msg): world-frame pose
+    ``my_robot/laser/scan`` (sensor_msgs/LaserScan)
+    ``opencv/qr_data`` (std_msgs/String): decoded QR symbols
+    ``map`` (nav_msgs/OccupancyGrid): kept to be saved at the end
+:ROS Parameters:
+    ``~world`` (world yaml, default the package's config/world.yaml), ``~urdf``
+    (laser mount), ``~mode`` (mission | goto), ``~goal`` ([x, y], goto mode), ``~seed``;
+    field: ``~k_a`` (20), ``~attractive_switch`` (1 m), ``~k_r`` (4), ``~eta_0`` (1.2 m),
+    ``~gamma`` (2), ``~max_run`` (20 rays), ``~corner_prominence`` (0.05 m);
+    navigation: ``~goal_tolerance``, ``~near_goal_radius``, ``~near_goal_window``,
+    ``~stuck_window``, ``~stuck_progress``, ``~escape_time`` (60 s), ``~escape_goals``,
+    ``~escape_min_clearance``, ``~escape_min_distance``, ``~escape_max_distance``,
+    ``~escape_margin``, ``~escape_far_fraction``, ``~escape_tolerance``, ``~escape_stuck_window``,
+    ``~max_escapes``, ``~corridor_half_width``, ``~align_angle``, ``~align_done``,
+    ``~spin_acc``; exploration: ``~step`` (1 m), ``~obstacle_distance`` (2.2 m),
+    ``~spin_timeout``, ``~turn_tolerance``, ``~step_timeout``, ``~max_cycles``,
+    ``~max_turns``, ``~time_budget``, ``~room_margin``; mission: ``~rooms``
+    ([room3, room2, room1]), ``~wanted_marker`` (id1), ``~goal_clearance``,
+    ``~home_attempts``, ``~map_folder`` (the package's maps/), ``~map_name`` (map);
+    node: ``~frame_id`` (odom), ``~odom_timeout`` (1 s), ``~param_poll`` (0.1 s),
+    ``~param_settle`` (0.7 s), ``~force_arrow_scale`` (0.05), ``~exit_when_done`` (true).
+"""
+import dataclasses
+import json
+import math
+import os
+import tempfile
+import threading
+import time
+
+import numpy as np
+import rospy
+from geometry_msgs.msg import Point, PointStamped
+from nav_msgs.msg import OccupancyGrid
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import String
+from visualization_msgs.msg import Marker
+
+from progetto_esame.exploration import ExploreParams
+from progetto_esame.map_io import MapData, save_map_with_fallback
+from progetto_esame.mission import GotoMission, Mission, MissionParams
+from progetto_esame.msg import odom_msg, planner_msg
+from progetto_esame.potential_field import FieldParams, NavParams, Scan
+from progetto_esame.robot_model import load_robot_model
+from progetto_esame.world import WorldFileError, default_world_path, load_world
+
+
+def _read_params(cls, obj=None, skip=()):
+    """A dataclass instance with each numeric field read from ``~<field>`` (default the
+    field's); a value of the wrong type is logged and the default kept."""
+    obj = obj if obj is not None else cls()
+    for f in dataclasses.fields(cls):
+        if f.name in skip or f.type not in (int, float, 'int', 'float'):
+            continue
+        default = getattr(obj, f.name)
+        v = rospy.get_param('~' + f.name, default)
+        try:
+            if isinstance(v, bool):
+                raise ValueError
+            v = int(v) if f.type in (int, 'int') else float(v)
+            if not math.isfinite(v):
+                raise ValueError
+        except (TypeError, ValueError):
+            rospy.logerr('planner: ~%s = %r is not a finite number: using %r', f.name, v, default)
+            v = default
+        setattr(obj, f.name, v)
+    return obj
+
+
+def package_maps_folder():
+    """The package's maps/ folder (where the report saves the map)."""
+    try:
+        import rospkg
+        return os.path.join(rospkg.RosPack().get_path('progetto_esame'), 'maps')
+    except Exception:                                   # not in a ROS package path
+        here = os.path.dirname(os.path.abspath(__file__))
+        return os.path.normpath(os.path.join(here, '..', '..', '..', 'maps'))
+
+
+def ros_home():
+    """ROS_HOME, or ~/.ros as ROS uses by default."""
+    return os.environ.get('ROS_HOME') or os.path.join(os.path.expanduser('~'), '.ros')
+
+
+def _yaw(q):
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+class PlannerNode:
+    """Holds the mission, feeds it with the topics, publishes its commands."""
+
+    def __init__(self):
+        gp = rospy.get_param
+        world_path = gp('~world', default_world_path())
+        try:
+            self.world = load_world(world_path)
+        except WorldFileError as e:
+            rospy.logfatal('planner: %s', e)
+            raise SystemExit(1)
+        try:
+            model = load_robot_model(gp('~urdf', None))
+            self.laser_xy = model.mount('laser')[:2]
+        except Exception as e:                          # noqa: BLE001 (any URDF problem)
+            rospy.logwarn('planner: laser mount not read from the URDF (%s): using x 0.1 m', e)
+            self.laser_xy = (0.1, 0.0)
+        field = _read_params(FieldParams)
+        nav = _read_params(NavParams, skip=('field',))
+        nav.field = field
+        explore = _read_params(ExploreParams)
+        seed = gp('~seed', 0)
+        try:
+            seed = int(seed)
+        except (TypeError, ValueError):
+            rospy.logerr('planner: ~seed = %r is not an integer: using 0', seed)
+            seed = 0
+        self.rng = np.random.default_rng(seed)
+        self.mode = str(gp('~mode', 'mission'))
+        self.frame_id = str(gp('~frame_id', 'odom'))
+        self.odom_timeout = float(gp('~odom_timeout', 1.0))
+        self.param_poll = float(gp('~param_poll', 0.1))
+        self.param_settle = float(gp('~param_settle', 0.7))
+        self.arrow_scale = float(gp('~force_arrow_scale', 0.05))
+        self.exit_when_done = bool(gp('~exit_when_done', True))
+        self.map_folder = str(gp('~map_folder', '') or package_maps_folder())
+        self.map_name = str(gp('~map_name', 'map'))
+        if self.mode == 'goto':
+            goal = gp('~goal', None)
+            if goal is not None:
+                ok = isinstance(goal, (list, tuple)) and len(goal) == 2
+                if not ok:
+                    rospy.logerr('planner: ~goal = %r is not [x, y]: ignored', goal)
+                    goal = None
+            self.mission = GotoMission(self.world, None, nav, self.rng,
+                                       float(gp('~goal_clearance', 0.25)))
+            if goal is not None:
+                ok, why = self.mission.request_area(0.0, goal[0], goal[1])
+                if not ok:
+                    rospy.logerr('planner: ~goal refused: %s', why)
+            desc = 'goto mode'
+        elif self.mode == 'mission':
+            mp = _read_params(MissionParams)
+            rooms = gp('~rooms', mp.rooms)
+            if isinstance(rooms, str):
+                rooms = [r.strip() for r in rooms.replace(',', ' ').split()]
+            if not isinstance(rooms, (list, tuple)):
+                rospy.logerr('planner: ~rooms = %r is not a list of room names: using %s',
+                             rooms, mp.rooms)
+                rooms = mp.rooms
+            mp.rooms = [str(r) for r in rooms]
+            mp.wanted_marker = str(gp('~wanted_marker', mp.wanted_marker))
+            self.mission = Mission(self.world, mp, nav, explore, self.rng)
+            desc = 'rooms %s, wanted marker %r' % (mp.rooms, mp.wanted_marker)
+        else:
+            rospy.logfatal('planner: ~mode must be mission or goto, got %r', self.mode)
+            raise SystemExit(1)
+        rospy.loginfo('planner: world %s (%s), %s, k_a %g, k_r %g, eta_0 %g, gamma %g, '
+                      'split > %d rays, seed %d, map folder %s', self.world.name, world_path,
+                      desc, field.k_a, field.k_r, field.eta_0, field.gamma, field.max_run,
+                      seed, self.map_folder)
+
+        self.lock = threading.RLock()
+        self.pose = None
+        self.t_pose = None
+        self.grid = None
+        self.done = False               # result given (mission over or interrupted)
+        self._written = None            # (x_f, y_f) this node wrote last
+        self._status = None
+        self._n = 0
+        self.pub_cmd = rospy.Publisher('my_robot/cmd_planner', planner_msg, queue_size=5)
+        self.pub_force = rospy.Publisher('~force', Marker, queue_size=5)
+        self.pub_goal = rospy.Publisher('~goal', PointStamped, queue_size=5)
+        self.pub_status = rospy.Publisher('~status', String, queue_size=5, latch=True)
+        self.pub_result = rospy.Publisher('~result', String, queue_size=1, latch=True)
+        rospy.Subscriber('my_robot/odom', odom_msg, self._on_odom, queue_size=5, tcp_nodelay=True)
+        rospy.Subscriber('my_robot/laser/scan', LaserScan, self._on_scan, queue_size=2)
+        rospy.Subscriber('opencv/qr_data', String, self._on_qr, queue_size=50)
+        rospy.Subscriber('map', OccupancyGrid, self._on_map, queue_size=1)
+        rospy.on_shutdown(self._on_shutdown)
+        self._poller = threading.Thread(target=self._poll_params, daemon=True)
+        self._poller.start()
+
+    # ------------------------------------------------------------- callbacks
+    def _on_odom(self, msg):
+        pose = (msg.position.x, msg.position.y, msg.yaw)
+        if not all(math.isfinite(v) for v in pose):
+            rospy.logwarn_throttle(2.0, 'planner: odometry ignored, not finite: %r', pose)
+            return
+        with self.lock:
+            self.pose = pose
+            self.t_pose = msg.header.stamp.to_sec()
+
+    def _on_map(self, msg):
+        info = msg.info
+        if info.width * info.height != len(msg.data) or info.width == 0:
+            rospy.logwarn_throttle(10.0, 'planner: /map ignored: %d x %d cells but %d values',
+                                   info.width, info.height, len(msg.data))
+            return
+        grid = MapData(np.asarray(msg.data, dtype=np.int8).reshape(info.height, info.width),
+                       float(info.resolution),
+                       (info.origin.position.x, info.origin.position.y,
+                        _yaw(info.origin.orientation)))
+        with self.lock:
+            self.grid = grid
+
+    def _on_qr(self, msg):
+        with self.lock:
+            if self.done:
+                return
+            self.mission.on_marker(rospy.get_time(), msg.data, self.pose)
+            self._log_events()
+
+    def _on_scan(self, msg):
+        t = msg.header.stamp.to_sec()
+        n = len(msg.ranges)
+        if n < 3 or not (math.isfinite(msg.angle_increment) and msg.angle_increment != 0.0
+                         and math.isfinite(msg.angle_min)):
+            rospy.logwarn_throttle(5.0, 'planner: scan ignored: %d ranges, angle_min %r, '
+                                   'increment %r', n, msg.angle_min, msg.angle_increment)
+            self._publish(planner_msg(stay_still=True))
+            return
+        with self.lock:
+            if self.pose is None:
+                rospy.loginfo_throttle(10.0, 'planner: waiting for my_robot/odom')
+                self._publish(planner_msg(stay_still=True))
+                return
+            if abs(t - self.t_pose) > self.odom_timeout:
+                rospy.logwarn_throttle(2.0, 'planner: odometry is %.2f s old at the scan: '
+                                       'stopping', t - self.t_pose)
+                self._publish(planner_msg(stay_still=True))
+                return
+            scan = Scan(np.asarray(msg.ranges, dtype=float), msg.angle_min, msg.angle_increment,
+                        msg.range_max, self.laser_xy[0], self.laser_xy[1])
+            pose = self.pose
+            if self.done:
+                self._publish(planner_msg(stay_still=True))
+                return
+            try:
+                cmd = self.mission.step(t, pose, scan)
+            except Exception:                           # noqa: BLE001 (never die on one scan)
+                rospy.logerr('planner: mission step failed; stopping the robot', exc_info=True)
+                self._publish(planner_msg(stay_still=True))
+                return
+            self._log_events()
+            self._publish(planner_msg(acc_x=cmd.acc_x, acc_y=cmd.acc_y,
+                                      theta_acc=cmd.theta_acc, stay_still=cmd.stay_still))
+            self._n += 1
+            if self._n % 4 == 0:
+                self._publish_markers(msg.header.stamp, pose)
+            self._write_destination()
+            self._publish_status()
+            finished = self.mission.finished and not self.done
+        if finished:
+            threading.Thread(target=self._finish, daemon=True).start()
+
+    # ------------------------------------------------------------- outputs
+    def _publish(self, m):
+        try:
+            self.pub_cmd.publish(m)
+        except rospy.ROSException:
+            pass                                        # shutting down
+
+    def _log_events(self):
+        for e in self.mission.events:
+            rospy.loginfo('planner: %s', e)
+        self.mission.events = []
+
+    def _publish_markers(self, stamp, pose):
+        f = self.mission.nav.force
+        m = Marker()
+        m.header.stamp, m.header.frame_id = stamp, self.frame_id
+        m.ns, m.id, m.type, m.action = 'planner_force', 0, Marker.ARROW, Marker.ADD
+        m.points = [Point(pose[0], pose[1], 0.2),
+                    Point(pose[0] + self.arrow_scale * f[0], pose[1] + self.arrow_scale * f[1], 0.2)]
+        m.scale.x, m.scale.y, m.scale.z = 0.03, 0.06, 0.08
+        m.color.r, m.color.g, m.color.b, m.color.a = 1.0, 0.3, 0.0, 1.0
+        m.pose.orientation.w = 1.0
+        self.pub_force.publish(m)
+        g = self.mission.goal
+        if g is not None:
+            p = PointStamped()
+            p.header.stamp, p.header.frame_id = stamp, self.frame_id
+            p.point.x, p.point.y = g[0], g[1]
+            self.pub_goal.publish(p)
+
+    def _publish_status(self):
+        area = getattr(self.mission.area, 'name', '') if self.mission.area is not None else ''
+        s = '%s %s %s' % (self.mission.phase, area or '-', self.mission.nav.status)
+        if s != self._status:
+            self._status = s
+            self.pub_status.publish(String(s))
+
+    def _write_destination(self):
+        d = self.mission.destination
+        if d is None or d == self._written:
+            return
+        self._written = (float(d[0]), float(d[1]))
+        rospy.set_param('/x_f', self._written[0])
+        rospy.set_param('/y_f', self._written[1])
+
+    # ------------------------------------------------------------- /x_f, /y_f
+    def _poll_params(self):
+        """Wall-clock loop: a user's new /x_f, /y_f becomes the next area."""
+        seen, since = None, 0.0
+        while not rospy.is_shutdown() and not self.done:
+            time.sleep(self.param_poll)
+            if self._written is None:                   # the mission has not started yet
+                continue
+            try:
+                now = (rospy.get_param('/x_f', None), rospy.get_param('/y_f', None))
+            except Exception:                           # noqa: BLE001 (master gone)
+                continue
+            if now == self._written:
+                seen = None
+                continue
+            if now != seen:                             # changed: wait until it stands still
+                seen, since = now, time.monotonic()
+                continue
+            if time.monotonic() - since < self.param_settle:
+                continue
+            seen = None
+            with self.lock:
+                if self.done:
+                    break
+                ok, why = self.mission.request_area(rospy.get_time(), now[0], now[1])
+                self._log_events()
+                if ok:
+                    rospy.loginfo('planner: new destination from /x_f, /y_f: (%s, %s)', *now)
+                    self._write_destination()
+                    if self._written != (float(now[0]), float(now[1])):
+                        self._written = (float(now[0]), float(now[1]))
+                else:
+                    d = self.mission.destination
+                    rospy.logerr('planner: refused /x_f = %r, /y_f = %r: %s; keeping the '
+                                 'current goal %s', now[0], now[1], why,
+                                 '(%.2f, %.2f)' % d if d else 'none')
+                    if d is not None:
+                        self._written = None
+                        self._write_destination()
+
+    # ------------------------------------------------------------- the end
+    def save_map(self):
+        """Saves the latest /map; returns the yaml path or '' (and says why)."""
+        with self.lock:
+            grid = self.grid
+        if grid is None:
+            rospy.logerr('planner: no /map received: no map to save')
+            return ''
+        folder = self.map_folder
+        try:                                            # a user may have changed it meanwhile
+            folder = str(rospy.get_param('~map_folder', '') or folder)
+        except Exception:                               # noqa: BLE001 (master already gone)
+            pass
+        path, errors = save_map_with_fallback(
+            [folder, ros_home(), tempfile.gettempdir()], self.map_name, grid)
+        for e in errors:
+            rospy.logerr('planner: %s', e)
+        if path is None:
+            rospy.logerr('planner: the map could not be saved anywhere')
+            return ''
+        if errors:
+            rospy.logwarn('planner: map saved in the fallback folder instead: %s', path)
+        rospy.loginfo('planner: map saved: %s (+ .pgm), %d x %d cells at %.3f m', path,
+                      grid.width, grid.height, grid.resolution)
+        return path
+
+    def _give_result(self, outcome=None):
+        with self.lock:
+            if self.done:
+                return None
+            self.done = True
+            result = self.mission.result(outcome)
+        result['map_path'] = self.save_map()
+        result['sim_time'] = rospy.get_time()
+        text = json.dumps(result)
+        try:
+            self.pub_result.publish(String(text))
+            rospy.set_param('~result', text)
+        except Exception:                               # noqa: BLE001 (shutting down)
+            pass
+        rospy.loginfo('planner: mission result: %s', text)
+        return result
+
+    def _finish(self):
+        r = self._give_result()
+        if r is None:
+            return
+        rospy.loginfo('planner: outcome %s; rooms %s; markers %s', r['outcome'],
+                      [v['name'] for v in r.get('rooms_visited', [])],
+                      [m['id'] for m in r.get('markers', [])])
+        if self.exit_when_done:
+            time.sleep(2.0)                             # let latched subscribers get the result
+            rospy.signal_shutdown('mission finished')
+
+    def _on_shutdown(self):
+        if not self.done:
+            rospy.loginfo('planner: stopped before the end of the mission: saving what was mapped')
+            self._give_result('interrupted' if self.mode == 'mission' else None)
+
+
+def main():
+    rospy.init_node('planner')
+    try:
+        PlannerNode()
+    except SystemExit:
+        raise
+    rospy.spin()
