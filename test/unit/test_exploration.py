@@ -117,20 +117,18 @@ def test_both_sides_blocked_turns_180():
 def test_left_right_choice_is_random_but_seeded():
     world = box_world(0, 0, 12, 12)
     pose = (10.0, 6.0, 0.0)                # wall ahead only: both sides free
-    angles = []
-    for seed in range(12):
-        ex = Explorer(Navigator(), ExploreParams(), np.random.default_rng(seed))
-        ex.t_start, ex.state = 0.0, 'check'
-        ex.step(1.0, pose, make_scan(world, pose))
-        angles.append(ex._spin.angle)
+
+    def turn_angles():
+        angles = []
+        for seed in range(12):
+            ex = Explorer(Navigator(), ExploreParams(), np.random.default_rng(seed))
+            ex.t_start, ex.state = 0.0, 'check'
+            ex.step(1.0, pose, make_scan(world, pose))
+            angles.append(ex._spin.angle)
+        return angles
+    angles = turn_angles()
     assert set(np.round(angles, 3)) == {round(math.pi / 2, 3), round(-math.pi / 2, 3)}
-    again = []
-    for seed in range(12):
-        ex = Explorer(Navigator(), ExploreParams(), np.random.default_rng(seed))
-        ex.t_start, ex.state = 0.0, 'check'
-        ex.step(1.0, pose, make_scan(world, pose))
-        again.append(ex._spin.angle)
-    assert again == angles
+    assert turn_angles() == angles
 
 
 def test_room_bounds_count_as_blocked():

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from planner_sim import KinematicRobot, make_scan, visible_markers  # noqa: E402
+from planner_sim import KinematicRobot, visible_markers  # noqa: E402
 
 from progetto_esame import mission as mission_mod  # noqa: E402
 from progetto_esame.exploration import ExploreParams  # noqa: E402

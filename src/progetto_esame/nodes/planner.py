@@ -56,6 +56,7 @@ import os
 import tempfile
 import threading
 import time
+import traceback
 
 import numpy as np
 import rospy
@@ -266,7 +267,8 @@ class PlannerNode:
             try:
                 cmd = self.mission.step(t, pose, scan)
             except Exception:                           # noqa: BLE001 (never die on one scan)
-                rospy.logerr('planner: mission step failed; stopping the robot', exc_info=True)
+                rospy.logerr_throttle(5.0, 'planner: mission step failed, stopping the robot: %s',
+                                      traceback.format_exc())
                 self._publish(planner_msg(stay_still=True))
                 return
             self._log_events()
