@@ -16,6 +16,7 @@ import rospy
 import rostest
 from nav_msgs.msg import Odometry
 from std_msgs.msg import String, UInt32
+from visualization_msgs.msg import Marker
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_clock, wait_for  # noqa: E402
@@ -42,6 +43,8 @@ class TestPlannerGoto(unittest.TestCase):
         cls.cmd = Recorder('/my_robot/cmd_planner', planner_msg)
         cls.status = Recorder('/planner/status', String)
         cls.contacts = Recorder('/my_robot/collisions', UInt32)
+        cls.force = Recorder('/planner/force', Marker)
+        cls.goal = Recorder('/planner/goal', Marker)
 
     def last_status(self):
         return self.status.last.data if self.status.last is not None else ''
@@ -86,6 +89,17 @@ class TestPlannerGoto(unittest.TestCase):
         self.assertGreater(rate, 30.0)
         self.assertLess(rate, 50.0)
         self.assertTrue(any(abs(m.acc_x) + abs(m.acc_y) > 1.0 for _, m in msgs))
+        # rviz markers: the force arrow at the robot, pulling towards the goal on average
+        arrows = [m for _, m in self.force.snapshot()]
+        self.assertGreater(len(arrows), 50)
+        self.assertTrue(all(m.header.frame_id == 'odom' and len(m.points) == 2 for m in arrows))
+        mean = [sum(m.points[1].x - m.points[0].x for m in arrows),
+                sum(m.points[1].y - m.points[0].y for m in arrows)]
+        to_goal = (GOAL_1[0] - 6.2, GOAL_1[1] - 0.7)
+        self.assertGreater(mean[0] * to_goal[0] + mean[1] * to_goal[1], 0.0)
+        dest = [m for _, m in self.goal.snapshot() if m.id == 1][-1]
+        self.assertAlmostEqual(dest.pose.position.x, GOAL_1[0])
+        self.assertAlmostEqual(dest.pose.position.y, GOAL_1[1])
 
     def test_2_bad_destinations_are_refused(self):
         for bad in ('abc', 'nan', '30.0'):

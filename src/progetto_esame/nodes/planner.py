@@ -20,8 +20,9 @@ values) and to each new destination, with no exploration; it never exits by itse
     ``my_robot/cmd_planner`` (progetto_esame/planner_msg): at the laser rate
     ``~force`` (visualization_msgs/Marker): the force as an arrow (1 m per
     ``1 / ~force_arrow_scale`` m/s^2) at the robot, frame ``~frame_id``, 10 Hz
-    ``~goal`` (geometry_msgs/PointStamped): where the field pulls now (the area, an
-    escape goal, a 1 m step), frame ``~frame_id``
+    ``~goal`` (visualization_msgs/Marker): spheres at where the field pulls now (id 0,
+    green: the area, an escape goal, a 1 m step) and at the destination /x_f, /y_f
+    (id 1, blue), frame ``~frame_id``, 10 Hz
     ``~status`` (std_msgs/String, latched): "phase area navigator-status" on change
     ``~result`` (std_msgs/String, latched): the mission's result as JSON: outcome
     (found / not_found / interrupted), rooms visited in order, markers found with the
@@ -60,7 +61,7 @@ import traceback
 
 import numpy as np
 import rospy
-from geometry_msgs.msg import Point, PointStamped
+from geometry_msgs.msg import Point
 from nav_msgs.msg import OccupancyGrid
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
@@ -198,7 +199,7 @@ class PlannerNode:
         self._n = 0
         self.pub_cmd = rospy.Publisher('my_robot/cmd_planner', planner_msg, queue_size=5)
         self.pub_force = rospy.Publisher('~force', Marker, queue_size=5)
-        self.pub_goal = rospy.Publisher('~goal', PointStamped, queue_size=5)
+        self.pub_goal = rospy.Publisher('~goal', Marker, queue_size=5)
         self.pub_status = rospy.Publisher('~status', String, queue_size=5, latch=True)
         self.pub_result = rospy.Publisher('~result', String, queue_size=1, latch=True)
         rospy.Subscriber('my_robot/odom', odom_msg, self._on_odom, queue_size=5, tcp_nodelay=True)
@@ -306,12 +307,21 @@ class PlannerNode:
         m.color.r, m.color.g, m.color.b, m.color.a = 1.0, 0.3, 0.0, 1.0
         m.pose.orientation.w = 1.0
         self.pub_force.publish(m)
-        g = self.mission.goal
-        if g is not None:
-            p = PointStamped()
-            p.header.stamp, p.header.frame_id = stamp, self.frame_id
-            p.point.x, p.point.y = g[0], g[1]
-            self.pub_goal.publish(p)
+        for i, (g, rgb) in enumerate(((self.mission.goal, (0.1, 0.9, 0.2)),
+                                      (self.mission.destination, (0.2, 0.4, 1.0)))):
+            s = Marker()
+            s.header.stamp, s.header.frame_id = stamp, self.frame_id
+            s.ns, s.id, s.type = 'planner_goal', i, Marker.SPHERE
+            if g is None:
+                s.action = Marker.DELETE
+            else:
+                s.action = Marker.ADD
+                s.pose.position.x, s.pose.position.y, s.pose.position.z = g[0], g[1], 0.1
+                s.pose.orientation.w = 1.0
+                s.scale.x = s.scale.y = s.scale.z = 0.2 if i == 0 else 0.3
+                s.color.r, s.color.g, s.color.b = rgb
+                s.color.a = 0.8
+            self.pub_goal.publish(s)
 
     def _publish_status(self):
         area = getattr(self.mission.area, 'name', '') if self.mission.area is not None else ''
