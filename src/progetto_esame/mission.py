@@ -9,7 +9,9 @@ the mission is finished (the node then saves the map).
 
 A user may send the robot to another area at any time (:meth:`Mission.request_area`,
 the node's ``rosparam set /x_f`` ``/y_f``): that area is driven to and explored next,
-then the interrupted room is started again and the mission goes on. Goals that are
+then the interrupted room is started again and the mission goes on. A new request
+while still driving to the user's area moves that area (setting /x_f, then /y_f,
+gives one area, not two). Goals that are
 not finite numbers, lie outside the world or inside a known wall or obstacle are
 refused with the reason (:func:`validate_goal`).
 """
@@ -168,9 +170,18 @@ class Mission:
             return False, 'the mission is finished'
         x, y = float(x), float(y)
         room = self.world.room_at(x, y)
+        bounds = tuple(room.bounds) if room is not None else None
+        if self.phase == 'goto' and self.area is not None and self.area.kind == 'user':
+            # not there yet: the user changed their mind, or set /x_f and /y_f one
+            # after the other; the same area moves, no new one
+            a = self.area
+            a.x, a.y, a.bounds = x, y, bounds
+            self._visit['x'], self._visit['y'] = x, y
+            self.nav.set_goal((x, y), t)
+            self.events.append('%s moved to (%.2f, %.2f)' % (a.name, x, y))
+            return True, ''
         self._user_areas += 1
-        area = Area('user_area_%d' % self._user_areas, x, y,
-                    tuple(room.bounds) if room is not None else None, 'user')
+        area = Area('user_area_%d' % self._user_areas, x, y, bounds, 'user')
         if self.phase in ('goto', 'explore') and self.area is not None:
             interrupted = self.area
             self._end_visit(t, 'interrupted by the user')

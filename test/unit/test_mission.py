@@ -171,6 +171,21 @@ def test_user_area_is_explored_next_then_the_mission_goes_on(stubbed):
     assert visits[0]['result'] == 'interrupted by the user'
 
 
+def test_second_request_before_arrival_moves_the_user_area(stubbed):
+    """/x_f then /y_f, noticed one at a time: one user area, at the final place."""
+    m = stubbed(nav=StubNav(steps=50))
+    m.step(0.0, (5.5, 1.5, 0.0), None)
+    assert m.request_area(1.0, 6.0, 6.0)[0]           # x_f changed first
+    assert m.request_area(2.0, 6.0, 2.2)[0]           # then y_f
+    assert m.area.name == 'user_area_1' and m.destination == (6.0, 2.2)
+    assert m.nav.goals[-1] == (6.0, 2.2)
+    assert m.area.bounds == tuple(WORLD.room('start_room').bounds)
+    run_until(m, lambda: m.finished)
+    names = [v['name'] for v in m.result()['rooms_visited']]
+    assert names == ['room3', 'user_area_1', 'room3', 'room2', 'room1']
+    assert m.result()['rooms_visited'][1]['y'] == 2.2
+
+
 def test_bad_user_area_keeps_the_current_goal(stubbed):
     m = stubbed()
     m.step(0.0, (5.5, 1.5, 0.0), None)
