@@ -8,3 +8,6 @@ map_folder: ''
 map_name: map
 goal_clearance: 0.25       # m: /x_f, /y_f closer than this to a known wall are refused
 home_attempts: 3           # drives home (each with its escapes) before giving up
+# the report: a marker that is not the wanted one is listed and the robot proceeds
+# to the next room (false: every room is explored to its end)
+next_room_on_marker: true

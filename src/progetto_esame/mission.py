@@ -3,8 +3,9 @@
 The robot visits the rooms in order (default room 3, room 2, room 1, as in the
 report's run): it drives to each room's reference point with the potential field
 (escaping local minima) and runs the exploration routine there. Every marker seen is
-recorded with where the robot was; the wanted one ends the exploration at once.
-When it is found, or every room is explored, the robot drives back to its start and
+recorded with where the robot was; the wanted one ends the exploration at once,
+another one found while exploring a room ends that room (the report: "otherwise adds
+the marker to the list and proceeds to the next room"). When it is found, or every room is explored, the robot drives back to its start and
 the mission is finished (the node then saves the map).
 
 A user may send the robot to another area at any time (:meth:`Mission.request_area`,
@@ -44,6 +45,9 @@ class MissionParams:
     wanted_marker: str = 'id1'
     goal_clearance: float = 0.25      # m: goals closer than this to a known solid are refused
     home_attempts: int = 3            # drives home (each with its escapes) before giving up
+    # the report: a marker that is not the wanted one is added to the list and the
+    # robot proceeds to the next room (False: explore the room to its end anyway)
+    next_room_on_marker: bool = True
 
 
 def distance_to_solids(world, x: float, y: float) -> float:
@@ -160,6 +164,11 @@ class Mission:
                 self._end_visit(t, 'found %s' % text)
                 self.queue = []
                 self._go_home(t, 'wanted marker %r found' % text)
+        elif (not wanted and self.p.next_room_on_marker and self.phase == 'explore'
+              and self.area is not None and self.area.kind == 'room'):
+            self._end_visit(t, 'found %s (not the wanted one)' % text)
+            self.events.append('%s: marker %r listed, on to the next room' % (self.area.name, text))
+            self._next_area(t)
 
     def request_area(self, t: float, x, y) -> Tuple[bool, str]:
         """A user's new destination: explored next, then the mission goes on."""

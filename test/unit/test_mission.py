@@ -135,8 +135,6 @@ def test_destination_follows_the_mission(stubbed):
 def test_wanted_marker_ends_the_exploration(stubbed):
     m = stubbed()
     run_until(m, lambda: m.phase == 'explore' and m.area.name == 'room2')
-    m.on_marker(10.0, 'id3', (7.2, 11.5, 0.0))          # not the wanted one: recorded only
-    assert m.phase == 'explore'
     m.on_marker(11.0, 'id1', (7.3, 11.6, 0.0))
     assert m.phase == 'return' and m.found
     run_until(m, lambda: m.finished)
@@ -144,8 +142,31 @@ def test_wanted_marker_ends_the_exploration(stubbed):
     r = m.result()
     assert r['outcome'] == 'found'
     assert [(k['id'], k['x'], k['y'], k['area']) for k in r['markers']] == [
-        ('id3', 7.2, 11.5, 'room2'), ('id1', 7.3, 11.6, 'room2')]
+        ('id1', 7.3, 11.6, 'room2')]
     assert r['rooms_visited'][-1]['result'] == 'found id1'
+
+
+def test_another_marker_ends_the_room_and_the_mission_goes_on(stubbed):
+    """The report: a marker that is not the wanted one is listed, next room."""
+    m = stubbed()
+    run_until(m, lambda: m.phase == 'explore' and m.area.name == 'room3')
+    m.on_marker(10.0, 'id3', (11.2, 5.0, 0.0))
+    assert not m.found and m.phase == 'goto' and m.area.name == 'room2'
+    m.on_marker(11.0, 'id3', (7.2, 10.0, 0.0))           # seen again: nothing changes
+    assert m.phase == 'goto' and m.area.name == 'room2'
+    run_until(m, lambda: m.finished)
+    r = m.result()
+    assert [v['name'] for v in r['rooms_visited']] == ['room3', 'room2', 'room1']
+    assert r['rooms_visited'][0]['result'] == 'found id3 (not the wanted one)'
+    assert [k['id'] for k in r['markers']] == ['id3'] and r['outcome'] == 'not_found'
+
+
+def test_another_marker_can_be_ignored_until_the_room_is_done(stubbed):
+    m = stubbed()
+    m.p.next_room_on_marker = False
+    run_until(m, lambda: m.phase == 'explore' and m.area.name == 'room3')
+    m.on_marker(10.0, 'id3', (11.2, 5.0, 0.0))
+    assert m.phase == 'explore' and m.area.name == 'room3'
 
 
 def test_markers_are_recorded_once(stubbed):

@@ -77,13 +77,22 @@ from progetto_esame.world import WorldFileError, default_world_path, load_world
 
 
 def _read_params(cls, obj=None, skip=()):
-    """A dataclass instance with each numeric field read from ``~<field>`` (default the
-    field's); a value of the wrong type is logged and the default kept."""
+    """A dataclass instance with each numeric or boolean field read from ``~<field>``
+    (default the field's); a value of the wrong type is logged and the default kept."""
     obj = obj if obj is not None else cls()
     for f in dataclasses.fields(cls):
-        if f.name in skip or f.type not in (int, float, 'int', 'float'):
+        if f.name in skip:
             continue
         default = getattr(obj, f.name)
+        if f.type in (bool, 'bool'):
+            v = rospy.get_param('~' + f.name, default)
+            if isinstance(v, bool):
+                setattr(obj, f.name, v)
+            else:
+                rospy.logerr('planner: ~%s = %r is not true/false: using %r', f.name, v, default)
+            continue
+        if f.type not in (int, float, 'int', 'float'):
+            continue
         v = rospy.get_param('~' + f.name, default)
         try:
             if isinstance(v, bool):

@@ -1,0 +1,76 @@
+<launch>
+  <!-- The whole mission: the pybullet simulation, robot_state_publisher, odometry,
+       slam_gmapping, the QR node, planner and control (and rviz with rviz:=true).
+       The planner is required: when the mission ends (map saved) the launch ends.
+
+       roslaunch progetto_esame mission.launch                       # the report's run
+       roslaunch progetto_esame mission.launch wanted_marker:=id2 rviz:=true
+       rosparam set /x_f 3.0; rosparam set /y_f 8.0                   # explore there next
+  -->
+  <arg name="world" default="$(find progetto_esame)/config/world.yaml"/>
+  <arg name="wanted_marker" default="id1" doc="the QR text that ends the exploration"/>
+  <arg name="rooms" default="[room3, room2, room1]" doc="rooms to explore, in order"/>
+  <arg name="map_folder" default="" doc="where map.pgm + map.yaml go; empty: the package's maps/"/>
+  <arg name="gui" default="false" doc="pybullet's own window"/>
+  <arg name="rviz" default="false"/>
+  <arg name="profile" default="fast" doc="simulator profile: fast (camera 2 Hz) or report (all sensors at the report's rates)"/>
+  <arg name="real_time_factor" default="0" doc="1 = real time, 0 = as fast as the machine allows"/>
+  <arg name="lockstep" default="true" doc="the simulation waits for the odometry when the machine is loaded"/>
+  <arg name="x0" default="" doc="start pose; empty: the world file's"/>
+  <arg name="y0" default=""/>
+  <arg name="yaw0" default=""/>
+  <arg name="wheel_slip_stddev" default="0.0"/>
+  <arg name="wheel_slip_bias_stddev" default="0.0"/>
+  <arg name="seed" default="0"/>
+  <arg name="record" default="false" doc="record a rosbag for tools/plot_run.py"/>
+  <arg name="bag" default="mission.bag" doc="a relative path is in ROS_HOME (~/.ros)"/>
+
+  <include file="$(find progetto_esame)/launch/sim.launch">
+    <arg name="world" value="$(arg world)"/>
+    <arg name="profile" value="$(arg profile)"/>
+    <arg name="gui" value="$(arg gui)"/>
+    <arg name="real_time_factor" value="$(arg real_time_factor)"/>
+    <arg name="lockstep" value="$(arg lockstep)"/>
+    <arg name="x0" value="$(arg x0)"/>
+    <arg name="y0" value="$(arg y0)"/>
+    <arg name="yaw0" value="$(arg yaw0)"/>
+    <arg name="wheel_slip_stddev" value="$(arg wheel_slip_stddev)"/>
+    <arg name="wheel_slip_bias_stddev" value="$(arg wheel_slip_bias_stddev)"/>
+    <arg name="seed" value="$(arg seed)"/>
+  </include>
+
+  <include file="$(find progetto_esame)/launch/control.launch">
+    <arg name="world" value="$(arg world)"/>
+    <arg name="x0" value="$(arg x0)"/>
+    <arg name="y0" value="$(arg y0)"/>
+    <arg name="yaw0" value="$(arg yaw0)"/>
+  </include>
+
+  <include file="$(find progetto_esame)/launch/slam.launch">
+    <arg name="scan" value="/my_robot/laser/scan"/>
+    <arg name="seed" value="$(arg seed)"/>
+  </include>
+
+  <include file="$(find progetto_esame)/launch/qr.launch"/>
+
+  <include file="$(find progetto_esame)/launch/planner.launch">
+    <arg name="world" value="$(arg world)"/>
+    <arg name="rooms" value="$(arg rooms)"/>
+    <arg name="wanted_marker" value="$(arg wanted_marker)"/>
+    <arg name="map_folder" value="$(arg map_folder)"/>
+    <arg name="seed" value="$(arg seed)"/>
+    <arg name="required" value="true"/>
+  </include>
+
+  <group if="$(arg rviz)">
+    <node pkg="rviz" type="rviz" name="rviz" args="-d $(find progetto_esame)/config/mission.rviz"/>
+  </group>
+
+  <group if="$(arg record)">
+    <node pkg="rosbag" type="record" name="recorder" args="-O $(arg bag) --lz4
+          /my_robot/ground_truth /my_robot/odom /my_robot/cmd_planner /my_robot/collisions
+          /my_robot/joint_left_controller/command /my_robot/joint_right_controller/command
+          /control/tracking_error /control/cmd_vel /control/desired_pose
+          /opencv/qr_data /map /tf /tf_static /planner/result /planner/status"/>
+  </group>
+</launch>
