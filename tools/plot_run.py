@@ -222,7 +222,7 @@ def main():
         if map_yaml:
             from progetto_esame.map_io import load_map
             m = load_map(map_yaml)
-            occ, res, origin = m.occupancy, m.resolution, m.origin[:2]
+            occ, res, origin = m.data.astype(np.int16), m.resolution, m.origin[:2]
         else:
             info = d['map'].info
             occ = np.array(d['map'].data, dtype=np.int16).reshape(info.height, info.width)

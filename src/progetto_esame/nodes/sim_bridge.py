@@ -37,6 +37,7 @@ import math
 import struct
 import threading
 import time
+import warnings
 
 import rospy
 from geometry_msgs.msg import TransformStamped
@@ -64,6 +65,17 @@ class _Every:
         if self.next <= t:              # skip missed ticks after a long pause
             self.next = t + self.period
         return True
+
+
+def _sync_publisher(topic, msg_type):
+    """A synchronous publisher (rospy's queue_size=None): publish() writes to the
+    subscribers' sockets in the calling thread. rospy's queued publishers hand every
+    message to one thread per subscriber and yield the GIL each time: at the bridge's
+    1000 Hz that costs 3-4x the CPU. A slow subscriber then holds the simulation back
+    rather than missing data, which suits a simulator."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', SyntaxWarning)   # "should be created with queue_size"
+        return rospy.Publisher(topic, msg_type, queue_size=None)
 
 
 class _SyncTopic:
@@ -126,12 +138,12 @@ class SimBridge:
                       {k: (1.0 / v.period if v.period else 0) for k, v in self.timers.items()},
                       self.rtf_target or 'max')
 
-        self.pub_clock = rospy.Publisher('/clock', Clock, queue_size=10)
-        self.pub_js = rospy.Publisher('my_robot/joint_states', JointState, queue_size=50)
-        self.pub_scan = rospy.Publisher('my_robot/laser/scan', LaserScan, queue_size=5)
-        self.pub_img = rospy.Publisher('my_robot/camera1/image_raw', Image, queue_size=2)
-        self.pub_info = rospy.Publisher('my_robot/camera1/camera_info', CameraInfo, queue_size=2)
-        self.pub_gt = rospy.Publisher('my_robot/ground_truth', Odometry, queue_size=20)
+        self.pub_clock = _sync_publisher('/clock', Clock)
+        self.pub_js = _sync_publisher('my_robot/joint_states', JointState)
+        self.pub_scan = _sync_publisher('my_robot/laser/scan', LaserScan)
+        self.pub_img = _sync_publisher('my_robot/camera1/image_raw', Image)
+        self.pub_info = _sync_publisher('my_robot/camera1/camera_info', CameraInfo)
+        self.pub_gt = _sync_publisher('my_robot/ground_truth', Odometry)
         self.pub_contacts = rospy.Publisher('my_robot/collisions', UInt32, queue_size=1,
                                             latch=True)
         self.pub_contacts.publish(UInt32(0))
