@@ -1,0 +1,153 @@
+"""gmapping's scan matcher, for all particles at once.
+
+Score of a pose: every end point e of the scan (base frame, placed with the pose)
+looks up the field of its cell, the mean hit point m of the closest occupied cell
+within ``kernelSize`` cells (see grid.py), and adds exp(-|e - m|^2 / sigma) (metres);
+end points with no occupied cell near add nothing. The log-likelihood used for
+the particle weights adds -|e - m|^2 / lsigma per end point, or
+nullLikelihood / lsigma (nullLikelihood = -0.5) for one with nothing near.
+
+The pose is optimised by gmapping's greedy hill climbing: from the odometry guess,
+try the six moves +-lstep in x and y (map frame) and +-astep in theta, take the
+best if it beats the current score; when none does, halve the steps; stop after
+``iterations`` halvings with no further gain. Every particle climbs in lockstep
+(vectorised over particles, moves and beams); finished particles drop out.
+"""
+import numpy as np
+
+__all__ = ['ScanMatcher', 'NULL_LIKELIHOOD']
+
+NULL_LIKELIHOOD = -0.5
+_FOUND = 1.0e6        # squared distances (cells^2) beyond this: no occupied cell near
+_MOVES = np.array([[1, 0, 0], [-1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, 1], [0, 0, -1]],
+                  dtype=float)
+
+
+class ScanMatcher:
+    """Scores, likelihoods and hill-climbing optimisation against the particles' grids."""
+
+    def __init__(self, grids, sigma=0.05, lsigma=0.075, lstep=0.05, astep=0.05,
+                 iterations=5, max_loops=200, search_radius=1.0):
+        self.grids = grids
+        self.sigma = float(sigma)
+        self.lsigma = float(lsigma)
+        self.lstep = float(lstep)
+        self.astep = float(astep)
+        self.iterations = int(iterations)
+        self.max_loops = int(max_loops)
+        self.search_radius = float(search_radius)   # m the climb may wander (lookup window)
+
+    def _window(self, p, poses, pts):
+        g = self.grids
+        pc = ((pts[:, 0] + 1j * pts[:, 1]) / g.delta).astype(np.complex64)
+        radius = float(np.abs(pc).max()) + self.search_radius / g.delta + 2.0
+        win = g.window(p, g.to_cells(poses[:, 0], poses[:, 1]), radius)
+        return win, pc
+
+    def _d2(self, win, k, poses, pc):
+        """Squared distances (n, m, B) in cells^2 from end points to their cells' field.
+
+        ``k`` (n,) window rows, ``poses`` (n, m, 3) map-frame poses, ``pc`` (B,) points."""
+        g = self.grids
+        f32 = np.float32
+        kk = k[:, None, None]
+        x0 = win.x0.astype(f32)[kk]
+        y0 = win.y0.astype(f32)[kk]
+        centre = g.to_cells(poses[..., 0], poses[..., 1])
+        # pose in window cells (float32: exact enough and several times faster)
+        ox = (centre.real - win.x0[k][:, None]).astype(f32)[..., None]
+        oy = (centre.imag - win.y0[k][:, None]).astype(f32)[..., None]
+        c = np.cos(poses[..., 2]).astype(f32)[..., None]
+        s = np.sin(poses[..., 2]).astype(f32)[..., None]
+        px, py = pc.real, pc.imag
+        fx = c * px
+        fx -= s * py
+        fx += ox                                                    # (n, m, B)
+        fy = s * px
+        fy += c * py
+        fy += oy
+        lim = f32(win.W - 1)
+        ix = np.clip(np.floor(fx), 0, lim)
+        iy = np.clip(np.floor(fy), 0, lim)
+        inv = f32(1.0 / 16)
+        tx = np.floor(ix * inv)
+        ty = np.floor(iy * inv)
+        wt = f32(win.wt)
+        tkey = (kk.astype(f32) * wt + ty) * wt + tx                 # exact small integers
+        inner = (iy - f32(16) * ty) * f32(16) + (ix - f32(16) * tx)
+        flat = win.lut[tkey.astype(np.int64)] << 8
+        flat += inner.astype(np.int64)
+        f = g.field.reshape(-1)[flat]
+        ex = fx + x0 - f.real
+        ey = fy + y0 - f.imag
+        return ex * ex + ey * ey
+
+    def _score(self, win, k, poses, pc):
+        if len(pc) == 0:
+            return np.zeros(poses.shape[:-1])
+        d2 = self._d2(win, k, poses, pc)
+        gain = np.float32(-self.grids.delta ** 2 / self.sigma)
+        return np.exp(d2 * gain).sum(axis=-1, dtype=np.float64)
+
+    def score(self, p, poses, pts):
+        """gmapping's match score (n, m) of poses (n, m, 3) for particles p (n,)."""
+        p = np.asarray(p, np.int64)
+        poses = np.asarray(poses, dtype=float)
+        pts = np.asarray(pts, dtype=float).reshape(-1, 2)
+        if len(pts) == 0:
+            return np.zeros(poses.shape[:-1])
+        win, pc = self._window(p, poses[:, 0, :], pts)
+        return self._score(win, np.arange(len(p)), poses, pc)
+
+    def score_and_likelihood(self, p, poses, pts):
+        """Score and log-likelihood (each (n,)) of one pose (n, 3) per particle."""
+        p = np.asarray(p, np.int64)
+        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        pts = np.asarray(pts, dtype=float).reshape(-1, 2)
+        if len(pts) == 0:
+            z = np.zeros(len(p))
+            return z, z.copy()
+        win, pc = self._window(p, poses, pts)
+        d2 = self._d2(win, np.arange(len(p)), poses[:, None, :], pc)[:, 0, :]
+        m2 = d2 * np.float32(self.grids.delta ** 2)                  # metres^2
+        s = np.exp(m2 * np.float32(-1.0 / self.sigma)).sum(axis=-1, dtype=np.float64)
+        ll = np.where(d2 < _FOUND, -m2.astype(np.float64), NULL_LIKELIHOOD) / self.lsigma
+        return s, ll.sum(axis=-1)
+
+    def optimize(self, p, poses, pts):
+        """Hill-climbs every particle's pose; returns (poses (n, 3), scores (n,))."""
+        p = np.asarray(p, np.int64)
+        cur = np.array(poses, dtype=float).reshape(-1, 3)
+        pts = np.asarray(pts, dtype=float).reshape(-1, 2)
+        n = len(p)
+        if len(pts) == 0 or n == 0:
+            return cur, np.zeros(n)
+        win, pc = self._window(p, cur, pts)
+        cur_score = self._score(win, np.arange(n), cur[:, None, :], pc)[:, 0]
+        best = np.full(n, -np.inf)
+        ld = np.full(n, self.lstep)
+        ad = np.full(n, self.astep)
+        refine = np.zeros(n, np.int64)
+        active = np.arange(n)
+        loops = 0
+        while active.size and loops < self.max_loops:
+            loops += 1
+            a = active
+            stuck = best[a] >= cur_score[a]
+            refine[a] += stuck
+            half = np.where(stuck, 0.5, 1.0)
+            ld[a] *= half
+            ad[a] *= half
+            best[a] = cur_score[a]
+            step = np.stack([ld[a], ld[a], ad[a]], 1)              # (na, 3)
+            cands = cur[a, None, :] + _MOVES[None, :, :] * step[:, None, :]
+            sc = self._score(win, a, cands, pc)                    # (na, 6)
+            j = np.argmax(sc, axis=1)
+            top = sc[np.arange(len(a)), j]
+            up = top > cur_score[a]
+            cur[a[up]] = cands[np.flatnonzero(up), j[up]]
+            cur_score[a[up]] = top[up]
+            keep = (cur_score[a] > best[a]) | (refine[a] < self.iterations)
+            active = a[keep]
+        cur[:, 2] = (cur[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        return cur, cur_score

@@ -1,0 +1,224 @@
+"""The Rao-Blackwellized particle filter: gmapping's GridSlamProcessor, in numpy.
+
+Each particle is a pose (x, y, theta of base_link in the map frame), a log weight
+and an occupancy grid (in :class:`~.grid.TiledGrids`, shared copy-on-write). Per
+laser scan (:meth:`GridSlamProcessor.process_scan`), as gmapping does:
+
+1. accumulate the odometry travel since the last integrated scan; unless it exceeds
+   linearUpdate (m) or angularUpdate (rad), or temporalUpdate (s) passed, stop here;
+2. move every particle with the motion model (motion_model.py);
+3. improved proposal: scan-match each particle's pose against its own map
+   (matcher.py); a match scoring below minimumScore keeps the odometry pose;
+4. weight: add the match log-likelihood to each particle's log weight;
+5. normalise with gmapping's gain 1 / (ogain N) and resample (low variance) when
+   Neff < resampleThreshold N;
+6. integrate the scan into every particle's map at its pose.
+
+The first scan initialises every particle at the odometry pose (so the map frame
+is the odometry frame at start) and is integrated without matching. The map of the
+best particle (largest log-likelihood accumulated over its whole history, as
+gmapping's weightSum) is the one published.
+"""
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import compose, inverse, relative
+from .grid import TiledGrids
+from .matcher import ScanMatcher
+from .motion_model import MotionModel
+from .params import GMappingParams
+from .resampling import neff, normalize_log_weights, systematic_resample, weight_entropy
+from .scan import LaserGeometry, prepare_scan
+
+__all__ = ['GridSlamProcessor', 'OccupancyMap']
+
+FULLNESS_THRESHOLD = 0.1     # gmapping's matcher: a cell is occupied when hits/visits > 0.1
+
+
+@dataclass
+class OccupancyMap:
+    """A nav_msgs/OccupancyGrid's content: row-major, row 0 at origin y; -1 unknown."""
+    data: np.ndarray          # (rows, cols) int8: -1 unknown, 0 free, 100 occupied
+    resolution: float         # m per cell
+    origin: tuple             # map-frame (x, y) of the lower-left corner of cell (0, 0)
+
+    @property
+    def shape(self):
+        return self.data.shape
+
+
+class GridSlamProcessor:
+    """gmapping's filter: feed it scans with their odometry poses, read poses and maps."""
+
+    def __init__(self, params=None, seed=None):
+        self.params = (params or GMappingParams()).validate()
+        self.rng = np.random.default_rng(seed)
+        pr = self.params
+        self.motion = MotionModel(pr.srr, pr.srt, pr.str, pr.stt)
+        self.n = pr.particles
+        self.geometry = None
+        self.reset()
+
+    # ------------------------------------------------------------ set-up
+    def reset(self):
+        """Forgets everything: the next scan starts a new map."""
+        pr = self.params
+        self.grids = TiledGrids(self.n, pr.delta, pr.xmin, pr.ymin, pr.xmax, pr.ymax)
+        self.matcher = ScanMatcher(self.grids, pr.sigma, pr.lsigma, pr.lstep, pr.astep,
+                                   pr.iterations)
+        self.poses = np.zeros((self.n, 3))
+        self.log_weights = np.zeros(self.n)
+        self.weight_sum = np.zeros(self.n)
+        self.count = 0                 # scans integrated
+        self.resamples = 0
+        self.matched_last = 0          # particles whose match passed minimumScore last time
+        self.last_scores = np.zeros(self.n)
+        self.neff = float(self.n)
+        self.last_odom = None          # odometry pose of the last scan seen
+        self.update_odom = None        # odometry pose of the last integrated scan
+        self.last_update_time = None
+        self.linear_distance = 0.0
+        self.angular_distance = 0.0
+        self.dropped_points = 0
+        self.timing = {}               # CPU seconds of each step of the last integrated scan
+
+    def configure_laser(self, geometry, range_min, range_max):
+        """Sets the laser's beams and limits; maxRange / maxUrange default from range_max."""
+        if not isinstance(geometry, LaserGeometry):
+            raise TypeError('geometry must be a LaserGeometry')
+        if not (math.isfinite(range_min) and math.isfinite(range_max)
+                and 0 <= range_min < range_max):
+            raise ValueError('laser range limits must be finite with 0 <= range_min < range_max,'
+                             ' got %r, %r' % (range_min, range_max))
+        self.geometry = geometry
+        self.range_min = float(range_min)
+        self.range_max = float(range_max)
+        pr = self.params
+        # slam_gmapping: maxRange = range_max - 0.01 and maxUrange = maxRange when unset
+        self.max_range = pr.maxRange if pr.maxRange is not None else self.range_max - 0.01
+        self.max_urange = pr.maxUrange if pr.maxUrange is not None else self.max_range
+
+    # ------------------------------------------------------------ the filter
+    def process_scan(self, ranges, odom_pose, stamp=0.0):
+        """Feeds one scan taken at odometry pose ``odom_pose`` (x, y, theta of the base).
+
+        Returns True when the scan was integrated (the poses and maps changed)."""
+        if self.geometry is None:
+            raise RuntimeError('configure_laser() first')
+        odom = np.asarray(odom_pose, dtype=float).reshape(3)
+        if not np.all(np.isfinite(odom)):
+            raise ValueError('odometry pose must be finite, got %s' % (odom,))
+        pr = self.params
+        if np.shape(ranges) != self.geometry.angles.shape:
+            raise ValueError('scan has %d beams, the laser %d'
+                             % (np.size(ranges), self.geometry.n_beams))
+        stamp = float(stamp)
+        if self.count == 0:
+            scan = self._prepare(ranges)
+            self.poses[:] = odom
+            self.last_odom = self.update_odom = odom
+            self.last_update_time = stamp
+            self._register(scan, np.zeros(1, np.int64))
+            self.grids.copy_particles(np.zeros(self.n, np.int64))
+            self.count = 1
+            return True
+        move = relative(self.last_odom, odom)
+        self.linear_distance += math.hypot(move[0], move[1])
+        self.angular_distance += abs(move[2])
+        self.last_odom = odom
+        due = (self.linear_distance >= pr.linearUpdate
+               or self.angular_distance >= pr.angularUpdate
+               or (pr.temporalUpdate >= 0 and stamp - self.last_update_time > pr.temporalUpdate))
+        if not due:
+            return False
+        t0 = time.process_time()
+        scan = self._prepare(ranges)
+        self.poses = self.motion.sample(self.poses, self.update_odom, odom, self.rng)
+        p = np.arange(self.n)
+        pts = scan.match_points
+        t1 = time.process_time()
+        matched, scores = self.matcher.optimize(p, self.poses, pts)
+        t2 = time.process_time()
+        take = scores > pr.minimumScore
+        self.poses[take] = matched[take]
+        self.matched_last = int(take.sum())
+        self.last_scores, ll = self.matcher.score_and_likelihood(p, self.poses, pts)
+        self.log_weights += ll
+        self.weight_sum += ll
+        w = normalize_log_weights(self.log_weights, 1.0 / (pr.ogain * self.n))
+        self.neff = neff(w)
+        t3 = time.process_time()
+        if self.neff < pr.resampleThreshold * self.n:
+            idx = systematic_resample(w, self.rng)
+            self.poses = self.poses[idx]
+            self.weight_sum = self.weight_sum[idx]
+            self.log_weights = np.zeros(self.n)
+            self.grids.copy_particles(idx)
+            self.resamples += 1
+            # copies of one parent are identical: integrate once, then share the result
+            _, first, inv = np.unique(idx, return_index=True, return_inverse=True)
+            self._register(scan, first)
+            self.grids.copy_particles(first[inv])
+        else:
+            self._register(scan, p)
+        t4 = time.process_time()
+        self.timing = {'prepare': t1 - t0, 'match': t2 - t1, 'weights': t3 - t2,
+                       'integrate': t4 - t3, 'total': t4 - t0}
+        self.update_odom = odom
+        self.last_update_time = stamp
+        self.linear_distance = self.angular_distance = 0.0
+        self.count += 1
+        return True
+
+    def _prepare(self, ranges):
+        pr = self.params
+        return prepare_scan(ranges, self.geometry, self.range_min, self.range_max,
+                            self.max_range, self.max_urange, pr.delta, pr.lskip,
+                            pr.clear_no_return)
+
+    def _register(self, scan, which):
+        """Integrates ``scan`` into the maps of particles ``which`` at their poses."""
+        self.dropped_points += self.grids.integrate(
+            which, self.poses[which], scan.free_points, scan.hit_points,
+            self.params.kernelSize, FULLNESS_THRESHOLD, outline=scan.outline)
+
+    # ------------------------------------------------------------ results
+    def weights(self):
+        """Normalised particle weights (gmapping's gain applied)."""
+        return normalize_log_weights(self.log_weights, 1.0 / (self.params.ogain * self.n))
+
+    def best_index(self):
+        """Index of the particle with the largest accumulated log-likelihood."""
+        return int(np.argmax(self.weight_sum))
+
+    def best_pose(self):
+        """Map-frame pose (x, y, theta) of the best particle at the last integrated scan."""
+        return self.poses[self.best_index()].copy()
+
+    def map_to_odom(self):
+        """The correction map -> odom (x, y, theta) from the best particle's pose."""
+        if self.update_odom is None:
+            return np.zeros(3)
+        return compose(self.best_pose(), inverse(self.update_odom))
+
+    def entropy(self):
+        """Entropy of the particle weights (slam_gmapping's ~entropy)."""
+        return weight_entropy(self.weights())
+
+    def occupancy(self, particle=None):
+        """hits / visits of a particle's grid (NaN where never visited) and its origin."""
+        hits, visits = self.grids.dense(self.best_index() if particle is None else particle)
+        with np.errstate(invalid='ignore', divide='ignore'):
+            occ = np.where(visits > 0, hits / np.maximum(visits, 1), np.nan)
+        return occ, self.grids.origin
+
+    def occupancy_grid(self, particle=None):
+        """The best particle's map (or ``particle``'s) as an :class:`OccupancyMap`."""
+        occ, origin = self.occupancy(particle)
+        data = np.full(occ.shape, -1, np.int8)
+        known = np.isfinite(occ)
+        data[known] = np.where(occ[known] > self.params.occ_thresh, 100, 0)
+        return OccupancyMap(data, self.params.delta, origin)

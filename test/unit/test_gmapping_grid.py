@@ -1,0 +1,210 @@
+"""gmapping library: beam classification, scan integration, copy-on-write tiles, field."""
+import math
+
+import numpy as np
+import pytest
+
+from progetto_esame.gmapping import LaserGeometry, TiledGrids, prepare_scan
+from progetto_esame.gmapping import grid as grid_module
+from progetto_esame.gmapping.processor import FULLNESS_THRESHOLD
+from progetto_esame.world import load_world, rasterize
+
+ANGLES = np.linspace(-3.14, 3.14, 360)
+LASER_X = 0.1
+GEOM = LaserGeometry.from_pose(ANGLES, LASER_X, 0.0, 0.0)
+DELTA = 0.05
+BOUNDS = (-1.0, -1.0, 15.0, 15.0)
+
+
+@pytest.fixture(scope='module')
+def world():
+    return load_world()
+
+
+def exact_scan(world, pose):
+    x, y, t = pose
+    return world.raycast(x + LASER_X * math.cos(t), y + LASER_X * math.sin(t), ANGLES + t,
+                         4.0, height=0.15, min_range=0.15)
+
+
+def prepared(ranges, **kw):
+    args = dict(range_min=0.15, range_max=4.0, max_range=8.0, max_urange=6.0, delta=DELTA)
+    args.update(kw)
+    return prepare_scan(ranges, GEOM, **args)
+
+
+def integrate(grids, poses, scans, which=None):
+    for i, (pose, s) in enumerate(zip(poses, scans)):
+        w = [i if which is None else which[i]]
+        grids.integrate(w, np.asarray(pose)[None], s.free_points, s.hit_points, 1,
+                        FULLNESS_THRESHOLD)
+
+
+def cell_of(grids, x, y):
+    ox, oy = grids.origin
+    return int(math.floor((y - oy) / DELTA)), int(math.floor((x - ox) / DELTA))
+
+
+def test_beam_classification():
+    r = np.full(360, 2.0)
+    r[0] = np.nan            # erroneous: ignored
+    r[1] = np.inf            # no return: free to range_max, no hit
+    r[2] = -np.inf           # too close (REP 117): ignored
+    r[3] = 0.05              # below range_min: ignored
+    r[4] = 4.5               # above range_max: ignored
+    s = prepared(r, max_urange=1.5)       # 2.0 m beams are beyond maxUrange: cropped
+    assert len(s.hit_points) == 0 and len(s.match_points) == 0
+    d = np.hypot(s.free_points[:, 0] - LASER_X, s.free_points[:, 1])
+    assert d.max() == pytest.approx(1.45)
+    s = prepared(r)
+    d = np.hypot(s.free_points[:, 0] - LASER_X, s.free_points[:, 1])
+    assert d.max() == pytest.approx(3.95)                    # the inf beam: to 4 m
+    assert len(s.hit_points) == 355 and len(s.match_points) == 355
+    assert s.n_valid == 355 and s.n_no_return == 1
+    assert np.allclose(np.hypot(s.hit_points[:, 0] - LASER_X, s.hit_points[:, 1]), 2.0)
+    # maxRange drops beams, lskip thins the matched ones
+    r2 = np.full(360, 3.0)
+    assert len(prepared(r2, max_range=2.5).hit_points) == 0
+    assert len(prepared(r2, lskip=2).match_points) == 120
+    # gmapping's behaviour on demand: inf beams clear nothing
+    only_inf = np.full(360, np.inf)
+    assert len(prepared(only_inf).free_points) > 0
+    assert len(prepared(only_inf, clear_no_return=False).free_points) == 0
+    with pytest.raises(ValueError):
+        prepared(np.ones(10))
+
+
+def test_free_samples_cover_every_beam_near_its_end():
+    """Thinned near the laser, but each beam's last samples are all there."""
+    r = np.full(360, 3.0)
+    s = prepared(r)
+    ang = np.arctan2(s.free_points[:, 1], s.free_points[:, 0] - LASER_X)
+    d = np.hypot(s.free_points[:, 0] - LASER_X, s.free_points[:, 1])
+    far = d > 2.85
+    beams = np.unique(np.round((ang[far] + 3.14) / (6.28 / 359)).astype(int))
+    assert len(beams) == 360
+    # near the laser a cell is sampled about once, not 360 times
+    assert (d < 0.3).sum() < 400                  # 6 samples x 360 beams unthinned
+
+
+def test_scan_into_empty_map_marks_free_and_occupied_cells(world):
+    pose = (5.5, 1.5, math.pi / 2)
+    ranges = exact_scan(world, pose)
+    g = TiledGrids(1, DELTA, *BOUNDS)
+    integrate(g, [pose], [prepared(ranges)])
+    hits, visits = g.dense(0)
+    truth = rasterize(world, DELTA, g.origin, g.shape, height=0.15)
+    near_truth = grid_module_dilate(truth)
+    occupied = hits > FULLNESS_THRESHOLD * visits
+    free = (visits > 0) & (hits == 0)
+    assert occupied.sum() > 100
+    assert np.all(near_truth[occupied]), 'an occupied cell is not next to a wall'
+    assert not np.any(truth[free] & ~grid_module_dilate(occupied)[free])
+    # along every beam that hit: free from the laser to a cell before the end, the end occupied
+    lx, ly = pose[0], pose[1] + LASER_X
+    for a, r in zip(ANGLES + pose[2], ranges):
+        if not np.isfinite(r):
+            continue
+        for frac in np.arange(0.0, r - 2 * DELTA, DELTA):
+            cy, cx = cell_of(g, lx + frac * math.cos(a), ly + frac * math.sin(a))
+            assert visits[cy, cx] > 0 and not occupied[cy, cx]
+        cy, cx = cell_of(g, lx + r * math.cos(a), ly + r * math.sin(a))
+        assert occupied[cy - 1:cy + 2, cx - 1:cx + 2].any()
+    # behind the start room's west wall (x = 2) nothing is known
+    cy, cx = cell_of(g, 1.5, 1.5)
+    assert visits[cy - 3:cy + 4, cx - 3:cx + 4].sum() == 0
+
+
+def grid_module_dilate(mask):
+    from progetto_esame.evaluation import dilate
+    return dilate(mask, 1)
+
+
+def test_no_return_beams_clear_free_space_to_the_laser_range(world):
+    """Facing the open middle of the world, beams see nothing within 4 m."""
+    pose = (6.0, 4.5, math.pi / 2)
+    ranges = exact_scan(world, pose)
+    ahead = np.abs(ANGLES) < 0.2
+    assert np.all(np.isinf(ranges[ahead]))
+    lx, ly = pose[0], pose[1] + LASER_X
+    for clear, expect_free in ((True, True), (False, False)):
+        g = TiledGrids(1, DELTA, *BOUNDS)
+        integrate(g, [pose], [prepared(ranges, clear_no_return=clear)])
+        hits, visits = g.dense(0)
+        cy, cx = cell_of(g, lx, ly + 3.9)
+        assert (visits[cy, cx] > 0) == expect_free
+        assert hits[cy, cx] == 0
+        cy, cx = cell_of(g, lx, ly + 4.2)
+        assert visits[cy, cx] == 0
+
+
+def test_copy_on_write_keeps_particles_apart(world):
+    pose = np.array([5.5, 1.5, math.pi / 2])
+    s = prepared(exact_scan(world, pose))
+    g = TiledGrids(3, DELTA, *BOUNDS)
+    integrate(g, [pose], [s])                      # particle 0 only
+    one_map = g.tiles_in_use()
+    g.copy_particles([0, 0, 0])                    # all three share particle 0's tiles
+    assert g.tiles_in_use() == one_map
+    before = [a.copy() for a in g.dense(0)]
+    moved = pose + [0.5, 0.3, 0.2]
+    s2 = prepared(exact_scan(world, moved))
+    integrate(g, [moved], [s2], which=[2])         # particle 2 writes: it copies what it touches
+    after0, after2 = g.dense(0), g.dense(2)
+    assert all(np.array_equal(b, a) for b, a in zip(before, after0))
+    assert all(np.array_equal(a, b) for a, b in zip(g.dense(0), g.dense(1)))
+    assert (after2[1] > before[1]).sum() > 500
+    assert one_map < g.tiles_in_use() < 2 * one_map + 20
+    g.copy_particles([2, 2, 2])                    # particle 0's own tiles are freed
+    assert all(np.array_equal(a, b) for a, b in zip(g.dense(0), after2))
+    assert g.tiles_in_use() <= 2 * one_map + 20
+    assert g.tiles_in_use() == len(np.unique(g.tables[g.tables > 0]))
+
+
+def test_field_matches_brute_force(world, monkeypatch):
+    """The incrementally refreshed field equals its definition computed from scratch."""
+    monkeypatch.setattr(grid_module, '_MEAN_EPS', 0.0)
+    rng = np.random.default_rng(5)
+    g = TiledGrids(2, DELTA, *BOUNDS)
+    base = np.array([5.0, 1.5, 1.0])
+    for i in range(6):
+        for p in range(2):
+            pose = base + rng.normal(0, [0.3, 0.3, 0.5])
+            r = exact_scan(world, pose) + rng.normal(0, 0.02, 360)
+            s = prepared(r)
+            g.integrate([p], pose[None], s.free_points, s.hit_points, 1, FULLNESS_THRESHOLD)
+    for p in range(2):
+        hits, visits = g.dense(p)
+        mean = g.dense_mean(p)
+        t = g.tables[p]
+        field = g.field[t].transpose(0, 2, 1, 3).reshape(hits.shape)
+        occ = (hits > 0) & (hits > FULLNESS_THRESHOLD * visits)
+        rows, cols = hits.shape
+        cy, cx = np.mgrid[0:rows, 0:cols]
+        centre = (cx + g.tx0 * 16 + 0.5) + 1j * (cy + g.ty0 * 16 + 0.5)
+        best = np.full(hits.shape, np.inf)
+        expect = np.full(hits.shape, grid_module.EMPTY, np.complex64)
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                o = np.roll(np.roll(occ, -dy, 0), -dx, 1)
+                m = np.roll(np.roll(mean, -dy, 0), -dx, 1)
+                d2 = np.abs(m - centre) ** 2
+                better = o & (d2 < best)
+                best = np.where(better, d2, best)
+                expect = np.where(better, m, expect)
+        has = expect != grid_module.EMPTY
+        assert has.sum() > 300
+        assert np.array_equal(has, field != grid_module.EMPTY)
+        assert np.allclose(field[has], expect[has], atol=1e-3)
+
+
+def test_map_grows_beyond_its_initial_area(world):
+    """Like gmapping's map, the grids grow when scans reach past xmin..xmax."""
+    g = TiledGrids(1, DELTA, 4.0, 0.0, 6.0, 2.0)          # a 2 x 2 m start area
+    pose = (5.5, 1.5, math.pi / 2)
+    integrate(g, [pose], [prepared(exact_scan(world, pose))])
+    ox, oy = g.origin
+    rows, cols = g.shape
+    assert ox <= 2.0 and ox + cols * DELTA >= 7.0       # the start room's walls are in
+    hits, _ = g.dense(0)
+    assert (hits > 0).sum() > 100

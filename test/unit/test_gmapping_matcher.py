@@ -1,0 +1,80 @@
+"""gmapping library: the scan matcher finds a known offset on a synthetic map."""
+import math
+
+import numpy as np
+import pytest
+
+from progetto_esame.gmapping import LaserGeometry, ScanMatcher, TiledGrids, prepare_scan
+from progetto_esame.gmapping.processor import FULLNESS_THRESHOLD
+from progetto_esame.world import load_world
+
+ANGLES = np.linspace(-3.14, 3.14, 360)
+GEOM = LaserGeometry.from_pose(ANGLES, 0.1, 0.0, 0.0)
+TRUE = np.array([4.6, 1.4, 1.2])           # in the start room, x 2-7, y 0-3
+
+
+@pytest.fixture(scope='module')
+def world():
+    return load_world()
+
+
+def scan(world, pose, noise=0.0, seed=0):
+    x, y, t = pose
+    r = world.raycast(x + 0.1 * math.cos(t), y + 0.1 * math.sin(t), ANGLES + t, 4.0,
+                      height=0.15, min_range=0.15)
+    if noise:
+        r = r + np.random.default_rng(seed).normal(0, noise, r.shape)
+    return prepare_scan(r, GEOM, 0.15, 4.0, 8.0, 6.0, 0.05)
+
+
+@pytest.fixture(scope='module')
+def mapped(world):
+    """Particle 0: map of exact scans from three poses; particle 1: the same map 0.2 m east."""
+    g = TiledGrids(2, 0.05, -1, -1, 15, 15)
+    shift = np.array([0.2, 0.0, 0.0])
+    for k, pose in enumerate([TRUE, TRUE + [0.3, 0.2, 0.5], TRUE + [-0.4, 0.3, -0.7]]):
+        s = scan(world, pose, noise=0.01, seed=k)
+        g.integrate([0], pose[None], s.free_points, s.hit_points, 1, FULLNESS_THRESHOLD)
+        g.integrate([1], (pose + shift)[None], s.free_points, s.hit_points, 1,
+                    FULLNESS_THRESHOLD)
+    return g, shift
+
+
+@pytest.mark.parametrize('dx, dy, dth_deg', [(0.1, 0.0, 5.0), (-0.1, 0.0, -5.0),
+                                             (0.0, 0.1, -5.0), (0.0, -0.1, 5.0),
+                                             (0.0707, 0.0707, 5.0), (-0.0707, 0.0707, -5.0)])
+def test_matcher_recovers_a_known_offset(world, mapped, dx, dy, dth_deg):
+    """From 10 cm and 5 deg off, the hill climbing ends within one cell and 1 deg."""
+    g, shift = mapped
+    m = ScanMatcher(g)              # gmapping's defaults: sigma 0.05, lstep/astep 0.05, 5 iterations
+    s = scan(world, TRUE, noise=0.01, seed=99)
+    off = np.array([dx, dy, math.radians(dth_deg)])
+    start = np.stack([TRUE + off, TRUE + shift + off])
+    best, score = m.optimize([0, 1], start, s.match_points)
+    for got, want in zip(best, (TRUE, TRUE + shift)):     # each particle against its own map
+        assert math.hypot(*(got[:2] - want[:2])) < 0.05
+        assert abs(math.degrees(got[2] - want[2])) < 1.0
+    assert np.all(score > 250)      # most of the 360 beams match
+
+
+def test_score_and_likelihood_peak_at_the_truth(world, mapped):
+    g, _ = mapped
+    m = ScanMatcher(g)
+    s = scan(world, TRUE, noise=0.01, seed=7)
+    poses = np.stack([TRUE, TRUE + [0.05, 0, 0], TRUE + [0, 0, 0.03], TRUE + [0.2, 0.1, 0.1]])
+    sc, ll = m.score_and_likelihood(np.zeros(4, int), poses, s.match_points)
+    assert np.argmax(sc) == 0 and np.argmax(ll) == 0
+    assert np.all(np.diff(sc[[0, 1, 3]]) < 0)
+    # a beam with no occupied cell near costs nullLikelihood / lsigma
+    far = np.array([[20.0, 20.0, 0.0]])
+    _, ll_far = m.score_and_likelihood([0], far, s.match_points)
+    assert ll_far[0] == pytest.approx(-0.5 / 0.075 * len(s.match_points), rel=1e-6)
+    assert m.score([0], far[None], s.match_points)[0, 0] == 0.0
+
+
+def test_matcher_without_beams_keeps_the_pose(mapped):
+    g, _ = mapped
+    m = ScanMatcher(g)
+    start = np.array([[1.0, 2.0, 0.5]])
+    best, score = m.optimize([0], start, np.zeros((0, 2)))
+    assert np.array_equal(best, start) and score[0] == 0

@@ -1,0 +1,185 @@
+"""gmapping library: the particle filter as a whole, on synthetic drives in the report's world."""
+import math
+
+import numpy as np
+import pytest
+
+from progetto_esame.evaluation import map_agreement, pose_error
+from progetto_esame.gmapping import (GMappingParams, GridSlamProcessor, LaserGeometry, compose,
+                                     wrap_angle)
+from progetto_esame.world import load_world
+
+ANGLES = np.linspace(-3.14, 3.14, 360)
+START = np.array([5.5, 1.5, math.pi / 2])
+
+
+def report_params(**kw):
+    p = dict(particles=20, srr=0.01, srt=0.02, str=0.01, stt=0.02, linearUpdate=0.5,
+             angularUpdate=0.436, minimumScore=100, maxUrange=6.0, maxRange=8.0,
+             xmin=-1.0, ymin=-1.0, xmax=15.0, ymax=15.0)
+    p.update(kw)
+    return GMappingParams(**p)
+
+
+def make_slam(seed=1, **kw):
+    slam = GridSlamProcessor(report_params(**kw), seed=seed)
+    slam.configure_laser(LaserGeometry.from_pose(ANGLES, 0.1, 0.0, 0.0), 0.15, 4.0)
+    return slam
+
+
+@pytest.fixture(scope='module')
+def world():
+    return load_world()
+
+
+def scan(world, pose, rng=None):
+    x, y, t = pose
+    r = world.raycast(x + 0.1 * math.cos(t), y + 0.1 * math.sin(t), ANGLES + t, 4.0,
+                      height=0.15, min_range=0.15)
+    if rng is not None:
+        hit = np.isfinite(r)
+        r[hit] += rng.normal(0, 0.01, hit.sum())
+    return r
+
+
+def drive(world, waypoints, scale=(0.0, 0.0), drift=0.0, dt=0.1, v=0.25, seed=0):
+    """Drives through ``waypoints`` (turning on the spot, then straight); yields
+    (t, true pose, odometry pose, scan). The odometry overestimates distances by
+    scale[0], turns by scale[1], and drifts ``drift`` rad per metre."""
+    rng = np.random.default_rng(seed)
+    truth = START.copy()
+    odom = START.copy()
+    t = 0.0
+    yield t, truth.copy(), odom.copy(), scan(world, truth, rng)
+    for gx, gy in waypoints:
+        while True:
+            dx, dy = gx - truth[0], gy - truth[1]
+            dist = math.hypot(dx, dy)
+            if dist < 0.05:
+                break
+            e = float(wrap_angle(math.atan2(dy, dx) - truth[2]))
+            om = float(np.clip(2.0 * e, -0.8, 0.8))
+            vv = min(v, dist / dt) if abs(e) < 0.2 else 0.0
+            truth = compose(truth, [vv * dt, 0.0, om * dt])
+            odom = compose(odom, [vv * dt * (1 + scale[0]), 0.0,
+                                  om * dt * (1 + scale[1]) + drift * vv * dt])
+            t += dt
+            yield t, truth.copy(), odom.copy(), scan(world, truth, rng)
+
+
+ROUTE = [(6.2, 3.4), (8.5, 4.2), (9.0, 5.2), (11.5, 5.4)]   # start room, north, into room 3
+
+
+def test_first_scan_starts_every_particle_at_the_odometry_pose(world):
+    slam = make_slam()
+    odom = np.array([5.5, 1.5, 1.0])
+    assert slam.process_scan(scan(world, odom), odom, 0.0)
+    assert np.allclose(slam.poses, odom)
+    assert np.allclose(slam.map_to_odom(), 0)
+    one = slam.grids.tiles_in_use()
+    assert one > 10
+    assert np.all(slam.grids.tables == slam.grids.tables[0])    # one map, shared
+    m = slam.occupancy_grid()
+    assert set(np.unique(m.data)) == {-1, 0, 100}
+    assert m.resolution == 0.05 and m.origin == (-1.0, -1.0)
+
+
+@pytest.mark.parametrize('move, due_after', [((0.1, 0, 0), 5), ((0, 0, 0.1), 5)])
+def test_scans_are_integrated_after_linear_or_angular_update(world, move, due_after):
+    slam = make_slam()
+    odom = START.copy()
+    r = scan(world, odom)
+    assert slam.process_scan(r, odom, 0.0)
+    results = []
+    for i in range(1, 7):
+        odom = compose(odom, move)
+        results.append(slam.process_scan(r, odom, 0.1 * i))
+    # 0.5 m / 0.436 rad: the 5th step of 0.1 (m or rad) reaches the threshold
+    assert results == [i + 1 == due_after for i in range(6)]
+    assert slam.count == 2
+
+
+def test_temporal_update(world):
+    slam = make_slam(temporalUpdate=2.0)
+    r = scan(world, START)
+    assert slam.process_scan(r, START, 10.0)
+    assert not slam.process_scan(r, START, 11.9)
+    assert slam.process_scan(r, START, 12.1)
+    slam = make_slam()                     # temporalUpdate -1: never
+    slam.process_scan(r, START, 10.0)
+    assert not slam.process_scan(r, START, 1000.0)
+
+
+def test_bad_input_is_refused(world):
+    slam = make_slam()
+    with pytest.raises(ValueError):
+        slam.process_scan(np.ones(100), START, 0.0)
+    with pytest.raises(ValueError):
+        slam.process_scan(scan(world, START), [np.nan, 0, 0], 0.0)
+    with pytest.raises(RuntimeError):
+        GridSlamProcessor(report_params()).process_scan(np.ones(360), START, 0.0)
+
+
+def test_minimum_score_keeps_the_odometry_pose(world):
+    """Below minimumScore the matched pose is thrown away (the odometry one is kept)."""
+    runs = {}
+    for ms in (100.0, 1e9):
+        slam = make_slam(minimumScore=ms, particles=5, srr=0, srt=0, str=0, stt=0)
+        for _, truth, odom, r in drive(world, [(5.5, 2.5)], scale=(0.1, 0.0), dt=0.2):
+            if slam.process_scan(r, odom, 0.0):
+                at_update = odom
+        runs[ms] = (slam.matched_last, slam.best_pose(), at_update)
+    matched, pose, odom = runs[1e9]
+    assert matched == 0
+    assert np.allclose(pose[:2], odom[:2], atol=1e-9)     # no noise, no matching: odometry
+    matched, pose, odom = runs[100.0]
+    assert matched == 5
+    assert not np.allclose(pose[:2], odom[:2], atol=0.02)
+
+
+def test_slam_beats_drifting_odometry_and_maps_the_world(world):
+    """Start room to room 3 with odometry 2 % long, turns 4 % wide, 0.03 rad/m drift."""
+    slam = make_slam(particles=15, seed=3)
+    for t, truth, odom, r in drive(world, ROUTE, scale=(0.02, 0.04), drift=0.03, dt=0.2):
+        if slam.process_scan(r, odom, t):
+            last_truth, last_odom = truth, odom
+    assert slam.count > 15
+    e_slam, th_slam = pose_error(slam.best_pose(), last_truth)
+    e_odom, _ = pose_error(last_odom, last_truth)
+    assert e_odom > 0.4
+    assert e_slam < 0.1 and math.degrees(th_slam) < 2.0
+    # map -> odom turns the current odometry pose into the SLAM pose
+    assert np.allclose(compose(slam.map_to_odom(), last_odom), slam.best_pose(), atol=1e-9)
+    m = slam.occupancy_grid()
+    agree = map_agreement(m.data, m.resolution, m.origin, world)
+    assert agree.precision >= 0.85 and agree.recall >= 0.85, str(agree)
+    assert agree.known > 20000
+
+
+def test_resampling_shares_maps_and_resets_weights(world):
+    slam = make_slam(particles=20, resampleThreshold=1.0, ogain=0.05, srr=0.05, srt=0.1,
+                     str=0.05, stt=0.1)
+    parents = []
+    for t, truth, odom, r in drive(world, ROUTE[:1], dt=0.2):
+        before = slam.resamples
+        if slam.process_scan(r, odom, t) and slam.resamples > before:
+            assert np.all(slam.log_weights == 0)
+            assert slam.entropy() == pytest.approx(math.log(slam.n))
+            # the copies of one parent integrated the scan once and share its tiles
+            maps = np.unique(slam.grids.tables.reshape(slam.n, -1), axis=0)
+            poses = np.unique(slam.poses, axis=0)
+            assert len(maps) == len(poses)
+            parents.append(len(poses))
+    assert len(parents) >= 2 and min(parents) < slam.n / 2
+
+
+def test_without_resampling_weights_follow_the_match_likelihood(world):
+    slam = make_slam(particles=20, resampleThreshold=0.0, srr=0.05, srt=0.1, str=0.05,
+                     stt=0.1)
+    for t, truth, odom, r in drive(world, ROUTE[:1], dt=0.2):
+        slam.process_scan(r, odom, t)
+    assert slam.resamples == 0
+    w = slam.weights()
+    assert w.sum() == pytest.approx(1.0)
+    assert slam.neff < slam.n and slam.entropy() < math.log(slam.n)
+    assert slam.best_index() == int(np.argmax(slam.weight_sum))
