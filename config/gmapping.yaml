@@ -1,0 +1,49 @@
+# slam_gmapping parameters: the report's values (section "Gmapping node"), the rest
+# slam_gmapping's defaults written out. Names and meanings are ROS's slam_gmapping's.
+# Units: metres, radians, seconds.
+
+# frames (docs/interfaces.md): the particles start at the first odometry pose, and
+# odom starts at the world's start pose, so map = world
+base_frame: base_link
+odom_frame: odom
+map_frame: map
+
+# the report's changes
+particles: 80                 # default 30
+srr: 0.01                     # 0.1: translation error from translation
+srt: 0.02                     # 0.2: translation error from rotation
+str: 0.01                     # 0.1: rotation error from translation
+stt: 0.02                     # 0.2: rotation error from rotation
+linearUpdate: 0.5             # 1.0: integrate a scan after this much travel (m)
+angularUpdate: 0.436          # 0.5: ... or this much rotation (rad)
+minimumScore: 100             # 0: below this match score the odometry pose is kept
+maxUrange: 6.0                # 80: beams used up to this range (the laser stops at 4 m)
+maxRange: 8.0
+map_update_interval: 1.0      # 5.0 (the report's "0.5 -> 1"): /map at most every s
+transform_publish_period: 0.1 # 0.05: map -> odom every s
+
+# slam_gmapping's defaults
+temporalUpdate: -1.0          # s; < 0: never integrate on time alone
+resampleThreshold: 0.5        # resample when Neff < 0.5 * particles
+sigma: 0.05                   # scan matcher end-point kernel
+kernelSize: 1
+lstep: 0.05
+astep: 0.05
+iterations: 5
+lsigma: 0.075
+ogain: 3.0
+lskip: 0
+occ_thresh: 0.25
+throttle_scans: 1
+
+# the map: 5 cm cells over the 14 x 14 m world with a metre around it
+# (slam_gmapping's default is +-100 m; the map grows past these if scans reach out)
+delta: 0.05
+xmin: -1.0
+ymin: -1.0
+xmax: 15.0
+ymax: 15.0
+
+# extension: beams with no return (inf) clear free space up to the laser's range
+# (ROS's node drops them; the original project's maps never cleared free space)
+clear_no_return: true
