@@ -42,6 +42,7 @@ class ScanMatcher:
         pc = ((pts[:, 0] + 1j * pts[:, 1]) / g.delta).astype(np.complex64)
         radius = float(np.abs(pc).max()) + self.search_radius / g.delta + 2.0
         win = g.window(p, g.to_cells(poses[:, 0], poses[:, 1]), radius)
+        win.lut256 = win.lut << 8
         return win, pc
 
     def _d2(self, win, k, poses, pc):
@@ -66,16 +67,16 @@ class ScanMatcher:
         fy = s * px
         fy += c * py
         fy += oy
-        lim = f32(win.W - 1)
-        ix = np.clip(np.floor(fx), 0, lim)
-        iy = np.clip(np.floor(fy), 0, lim)
+        # end points stay inside the window: optimize() keeps poses within search_radius
+        ix = np.floor(fx)
+        iy = np.floor(fy)
         inv = f32(1.0 / 16)
         tx = np.floor(ix * inv)
         ty = np.floor(iy * inv)
         wt = f32(win.wt)
         tkey = (kk.astype(f32) * wt + ty) * wt + tx                 # exact small integers
         inner = (iy - f32(16) * ty) * f32(16) + (ix - f32(16) * tx)
-        flat = win.lut[tkey.astype(np.int64)] << 8
+        flat = win.lut256[tkey.astype(np.int64)]
         flat += inner.astype(np.int64)
         f = g.field.reshape(-1)[flat]
         ex = fx + x0 - f.real
@@ -86,8 +87,8 @@ class ScanMatcher:
         if len(pc) == 0:
             return np.zeros(poses.shape[:-1])
         d2 = self._d2(win, k, poses, pc)
-        gain = np.float32(-self.grids.delta ** 2 / self.sigma)
-        return np.exp(d2 * gain).sum(axis=-1, dtype=np.float64)
+        d2 *= np.float32(-self.grids.delta ** 2 / self.sigma)
+        return np.exp(d2, out=d2).sum(axis=-1).astype(np.float64)
 
     def score(self, p, poses, pts):
         """gmapping's match score (n, m) of poses (n, m, 3) for particles p (n,)."""
@@ -123,6 +124,7 @@ class ScanMatcher:
         if len(pts) == 0 or n == 0:
             return cur, np.zeros(n)
         win, pc = self._window(p, cur, pts)
+        start = cur.copy()
         cur_score = self._score(win, np.arange(n), cur[:, None, :], pc)[:, 0]
         best = np.full(n, -np.inf)
         ld = np.full(n, self.lstep)
@@ -141,6 +143,11 @@ class ScanMatcher:
             best[a] = cur_score[a]
             step = np.stack([ld[a], ld[a], ad[a]], 1)              # (na, 3)
             cands = cur[a, None, :] + _MOVES[None, :, :] * step[:, None, :]
+            # the lookup window holds search_radius around the start: stay inside it
+            off = cands[..., :2] - start[a, None, :2]
+            far = np.hypot(off[..., 0], off[..., 1]) > self.search_radius
+            if far.any():
+                cands[..., :2] = np.where(far[..., None], cur[a, None, :2], cands[..., :2])
             sc = self._score(win, a, cands, pc)                    # (na, 6)
             j = np.argmax(sc, axis=1)
             top = sc[np.arange(len(a)), j]

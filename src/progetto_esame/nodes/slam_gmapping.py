@@ -41,6 +41,7 @@ started over.
 """
 import math
 import threading
+import traceback
 
 import numpy as np
 import rospy
@@ -234,11 +235,18 @@ class SlamGMapping:
             self.map_to_odom = np.zeros(3)
 
     def on_scan(self, msg):
+        try:
+            self._on_scan(msg)
+        except Exception:                  # one bad message must not stop the mapping
+            rospy.logerr_throttle(5.0, 'slam_gmapping: scan %d failed:\n%s', self.scans,
+                                  traceback.format_exc())
+
+    def _on_scan(self, msg):
         self.scans += 1
         if self.scans % self.throttle_scans:
             return
         stamp = msg.header.stamp
-        if self.last_stamp is not None and stamp < self.last_stamp - rospy.Duration(1.0):
+        if self.last_stamp is not None and stamp.to_sec() < self.last_stamp.to_sec() - 1.0:
             rospy.logwarn('slam_gmapping: time went back from %.2f to %.2f s: starting a new '
                           'map', self.last_stamp.to_sec(), stamp.to_sec())
             self.restart()

@@ -1,0 +1,263 @@
+#!/usr/bin/env python3
+"""rostest of slam_gmapping on the simulator with wheel-slip noise (slam.test).
+
+The test drives the robot itself, with wheel speed commands, from the start pose out
+of the start room, across the corridor and into room 3, then spins it once on the
+spot. It steers on the ground truth (a test harness may; no node does), along
+waypoints checked against the true world to stay clear of every wall, so the route
+is the same whatever the noise. The bridge's slip noise corrupts the encoders only,
+so the raw odometry drifts while the robot drives the same path. Asserted on what the nodes published: the SLAM pose
+(tf map -> base_link) stays closer to /my_robot/ground_truth than the raw odometry,
+/map agrees with the world's true occupancy (precision and recall >= 0.85 over the
+area seen, progetto_esame.evaluation), map -> odom comes at the configured period
+and future-dated, ~entropy is published, bad scans are refused without harm.
+"""
+import math
+import os
+import sys
+import unittest
+
+import numpy as np
+import rospy
+import rostest
+import tf2_ros
+from nav_msgs.msg import MapMetaData, OccupancyGrid, Odometry
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import Float64, UInt32
+from tf2_msgs.msg import TFMessage
+from std_msgs.msg import Float64 as WheelCommand
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from helpers import Recorder, wait_clock, wait_for, wait_sim  # noqa: E402
+
+from progetto_esame.evaluation import map_agreement, pose_error  # noqa: E402
+from progetto_esame.world import load_world  # noqa: E402
+
+START = (5.5, 1.5, math.pi / 2)
+WAYPOINTS = [(6.2, 3.5), (8.6, 4.6), (11.5, 5.5)]  # out of the start room, into room 3
+RHO, D = 0.033, 0.24                                # wheel radius, separation (m)
+ROBOT_RADIUS = 0.165
+V, W_MAX = 0.2, 0.6                                 # m/s, rad/s
+
+
+def yaw_of(q):
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def wrap(a):
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def clearance(world, a, b, height=0.15):
+    """Smallest distance (m) between the segment a-b and the solids' edges."""
+    segs = world.segments(height)
+    p = np.asarray(a) + np.linspace(0, 1, 100)[:, None] * (np.asarray(b) - np.asarray(a))
+    s0, s1 = segs[:, :2], segs[:, 2:]
+    e = s1 - s0
+    t = np.clip(((p[:, None, :] - s0) * e).sum(-1) / (e * e).sum(-1), 0, 1)
+    q = s0 + t[..., None] * e
+    return float(np.linalg.norm(p[:, None, :] - q, axis=-1).min())
+
+
+class TestSlamGMapping(unittest.TestCase):
+
+    @classmethod
+    def setUpClass(cls):
+        rospy.init_node('test_slam')
+        assert wait_clock(120.0), 'no /clock'
+        cls.world = load_world()
+        cls.tf = tf2_ros.Buffer(rospy.Duration(120.0))
+        cls.listener = tf2_ros.TransformListener(cls.tf)
+        cls.truth = Recorder('/my_robot/ground_truth', Odometry, queue_size=200)
+        cls.maps = Recorder('/map', OccupancyGrid, queue_size=5)
+        cls.meta = Recorder('/map_metadata', MapMetaData, queue_size=5)
+        cls.entropy = Recorder('/slam_gmapping/entropy', Float64)
+        cls.tf_msgs = Recorder('/tf', TFMessage, queue_size=1000, keep=False)
+        cls.map_odom = []                      # (receipt sim time, stamp) of map -> odom
+        rospy.Subscriber('/tf', TFMessage, cls._on_tf, queue_size=1000)
+        cls.left = rospy.Publisher('/my_robot/joint_left_controller/command', WheelCommand,
+                                   queue_size=1)
+        cls.right = rospy.Publisher('/my_robot/joint_right_controller/command', WheelCommand,
+                                    queue_size=1)
+        cls.bad_scans = rospy.Publisher('/my_robot/laser/scan', LaserScan, queue_size=5)
+        cls.samples = []                       # (stamp, slam pose, odom pose)
+        cls.drive_ok = cls._drive()
+
+    @classmethod
+    def _on_tf(cls, msg):
+        for t in msg.transforms:
+            if t.header.frame_id == 'map' and t.child_frame_id == 'odom':
+                cls.map_odom.append((rospy.get_time(), t.header.stamp.to_sec()))
+
+    # ------------------------------------------------------------ the drive
+    @classmethod
+    def _pose(cls, target, stamp=rospy.Time(0)):
+        t = cls.tf.lookup_transform(target, 'base_link', stamp, rospy.Duration(1.0))
+        tr = t.transform.translation
+        return t.header.stamp, np.array([tr.x, tr.y, yaw_of(t.transform.rotation)])
+
+    @classmethod
+    def _wheels(cls, v, w):
+        cls.left.publish(WheelCommand((v - w * D / 2) / RHO))
+        cls.right.publish(WheelCommand((v + w * D / 2) / RHO))
+
+    @classmethod
+    def _sample(cls):
+        """The SLAM pose (map -> base_link) and the odometry's, at the same stamp."""
+        try:
+            stamp, slam = cls._pose('map')
+            _, odom = cls._pose('odom', stamp)
+        except tf2_ros.TransformException as e:
+            rospy.logwarn('test_slam: no pose sample: %s', e)
+            return
+        cls.samples.append((stamp.to_sec(), slam, odom))
+
+    @classmethod
+    def _drive(cls):
+        if not wait_for(lambda: cls.left.get_num_connections() and cls.right.get_num_connections()
+                        and cls.truth.count > 0
+                        and cls.tf.can_transform('map', 'base_link', rospy.Time(0)), 120.0):
+            rospy.logerr('test_slam: no wheel subscribers or no tf map -> base_link')
+            return False
+        rate = rospy.Rate(20.0)                # sim time
+        goals = list(WAYPOINTS)
+        spun, last_sample, bad_sent = None, 0.0, False
+        t_end = rospy.get_time() + 200.0
+        while not rospy.is_shutdown() and rospy.get_time() < t_end:
+            p = cls.truth.last.pose.pose
+            x, y, th = p.position.x, p.position.y, yaw_of(p.orientation)
+            now = rospy.get_time()
+            if now - last_sample >= 0.5:
+                cls._sample()
+                last_sample = now
+            if goals:
+                gx, gy = goals[0]
+                dist = math.hypot(gx - x, gy - y)
+                if dist < 0.1:
+                    goals.pop(0)
+                    continue
+                e = wrap(math.atan2(gy - y, gx - x) - th)
+                w = max(-W_MAX, min(W_MAX, 2.0 * e))
+                v = min(V, 0.5 * dist) if abs(e) < 0.2 else 0.0
+                cls._wheels(v, w)
+                if len(goals) == 1 and not bad_sent:
+                    cls._send_bad_scans()
+                    bad_sent = True
+            else:                              # one full turn on the spot in room 3
+                if spun is None:
+                    spun, prev = 0.0, th
+                spun += abs(wrap(th - prev))
+                prev = th
+                if spun >= 2 * math.pi:
+                    break
+                cls._wheels(0.0, W_MAX)
+            rate.sleep()
+        cls._wheels(0.0, 0.0)
+        wait_sim(3.0)                          # let the last map update come out
+        cls._sample()
+        return not goals and spun is not None and spun >= 2 * math.pi
+
+    @classmethod
+    def _send_bad_scans(cls):
+        """A scan with the wrong beam count and one of NaNs: refused, nothing breaks."""
+        m = LaserScan()
+        m.header.frame_id = 'laser'
+        m.header.stamp = rospy.Time.now()
+        m.angle_min, m.angle_max = -1.0, 1.0
+        m.angle_increment = 2.0 / 99
+        m.range_min, m.range_max = 0.15, 4.0
+        m.ranges = [1.0] * 100
+        cls.bad_scans.publish(m)
+        m.angle_min, m.angle_max = -3.14, 3.14
+        m.angle_increment = 6.28 / 359
+        m.ranges = [float('nan')] * 360
+        cls.bad_scans.publish(m)
+
+    def _truth_at(self, stamps):
+        gt = [(m.header.stamp.to_sec(), m.pose.pose) for _, m in self.truth.snapshot()]
+        t = np.array([s for s, _ in gt])
+        poses = np.array([[p.position.x, p.position.y, yaw_of(p.orientation)] for _, p in gt])
+        from progetto_esame.evaluation import interpolate_poses
+        return interpolate_poses(stamps, t, poses)
+
+    # ------------------------------------------------------------ the checks
+    def test_0_route_is_clear_and_driven(self):
+        route = [START[:2]] + WAYPOINTS
+        for a, b in zip(route, route[1:]):
+            self.assertGreater(clearance(self.world, a, b), ROBOT_RADIUS + 0.3, (a, b))
+        self.assertTrue(self.drive_ok, 'the scripted drive did not finish')
+        self.assertGreater(len(self.samples), 60)
+        contacts = rospy.wait_for_message('/my_robot/collisions', UInt32, timeout=30.0)
+        self.assertEqual(contacts.data, 0)
+
+    def test_1_slam_pose_beats_raw_odometry(self):
+        st = np.array([s for s, _, _ in self.samples])
+        slam = np.array([p for _, p, _ in self.samples])
+        odom = np.array([p for _, _, p in self.samples])
+        truth = self._truth_at(st)
+        e_slam, h_slam = pose_error(slam, truth)
+        e_odom, h_odom = pose_error(odom, truth)
+        rospy.loginfo('test_slam: final position error SLAM %.3f m, odometry %.3f m; heading '
+                      '%.2f vs %.2f deg; RMS over %d samples %.3f vs %.3f m; max %.3f vs %.3f m',
+                      e_slam[-1], e_odom[-1], math.degrees(h_slam[-1]), math.degrees(h_odom[-1]),
+                      len(st), np.sqrt(np.mean(e_slam ** 2)), np.sqrt(np.mean(e_odom ** 2)),
+                      e_slam.max(), e_odom.max())
+        # the noise must make the odometry drift, or the comparison says nothing
+        self.assertGreater(e_odom[-1], 0.3)
+        # the corridor between the start room and room 3 has few walls in the laser's
+        # 4 m: there matches fall below minimumScore and the odometry leads; without
+        # slip noise that alone leaves ~0.1 m (bench/bench_slam.py)
+        self.assertLess(e_slam[-1], 0.2)
+        self.assertLess(e_slam[-1], 0.5 * e_odom[-1])
+        self.assertLess(np.sqrt(np.mean(e_slam ** 2)), 0.5 * np.sqrt(np.mean(e_odom ** 2)))
+        self.assertLess(math.degrees(h_slam[-1]), 3.0)
+
+    def test_2_map_agrees_with_the_world(self):
+        self.assertTrue(wait_for(lambda: self.maps.count > 0, 30.0))
+        m = self.maps.last
+        self.assertEqual(m.header.frame_id, 'map')
+        self.assertAlmostEqual(m.info.resolution, 0.05, places=6)
+        self.assertEqual((m.info.width, m.info.height), (320, 320))
+        self.assertAlmostEqual(m.info.origin.position.x, -1.0, places=6)
+        self.assertAlmostEqual(m.info.origin.position.y, -1.0, places=6)
+        data = np.array(m.data, np.int8).reshape(m.info.height, m.info.width)
+        self.assertEqual(set(np.unique(data)) - {-1, 0, 100}, set())
+        a = map_agreement(data, m.info.resolution,
+                          (m.info.origin.position.x, m.info.origin.position.y), self.world)
+        rospy.loginfo('test_slam: map vs the true world: %s', a)
+        self.assertGreater(a.known, 20000)         # start room, corridor and room 3
+        self.assertGreaterEqual(a.precision, 0.85)
+        self.assertGreaterEqual(a.recall, 0.85)
+        meta = self.meta.last
+        self.assertEqual((meta.width, meta.height, meta.resolution),
+                         (m.info.width, m.info.height, m.info.resolution))
+        # map_update_interval 1 s: the maps came at most once a second of scan time
+        stamps = np.array([msg.header.stamp.to_sec() for _, msg in self.maps.snapshot()])
+        if len(stamps) > 1:
+            self.assertGreaterEqual(np.diff(stamps).min(), 0.999)
+
+    def test_3_map_to_odom_period_and_future_dating(self):
+        recs = [(r, s) for r, s in self.map_odom if r > 5.0]
+        self.assertGreater(len(recs), 50)
+        r = np.array(recs)
+        period = np.median(np.diff(r[:, 1]))
+        ahead = np.median(r[:, 1] - r[:, 0])
+        rospy.loginfo('test_slam: map -> odom every %.3f s, stamped %.3f s ahead', period, ahead)
+        self.assertAlmostEqual(period, 0.1, delta=0.02)
+        self.assertGreater(ahead, 0.05)
+        self.assertLess(ahead, 0.15)
+
+    def test_4_entropy(self):
+        self.assertGreater(self.entropy.count, 10)
+        values = [m.data for _, m in self.entropy.snapshot()]
+        self.assertTrue(all(0.0 <= v <= math.log(80) + 1e-6 for v in values))
+
+    def test_5_bad_scans_did_no_harm(self):
+        """After the refused scans the node went on integrating (maps kept coming)."""
+        self.assertTrue(self.drive_ok)
+        stamps = [msg.header.stamp.to_sec() for _, msg in self.maps.snapshot()]
+        self.assertGreater(max(stamps), self.samples[-1][0] - 10.0)
+
+
+if __name__ == '__main__':
+    rostest.rosrun('progetto_esame', 'test_slam', TestSlamGMapping)
