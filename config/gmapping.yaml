@@ -44,6 +44,11 @@ ymin: -1.0
 xmax: 15.0
 ymax: 15.0
 
-# extension: beams with no return (inf) clear free space up to the laser's range
-# (ROS's node drops them; the original project's maps never cleared free space)
+# extensions (not slam_gmapping's):
+# beams with no return (inf) clear free space up to the laser's range (ROS's node
+# drops them; the original project's maps never cleared free space)
 clear_no_return: true
+# least-squares steps that settle each matched pose after gmapping's hill climbing
+# (its score is flat at the cm scale; with the 4 m laser the climb alone drifts
+# ~0.1 m over the start room -> room 3 drive, bench/bench_slam.py); 0: gmapping's
+icp_iterations: 3

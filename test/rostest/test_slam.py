@@ -22,15 +22,15 @@ import rospy
 import rostest
 import tf2_ros
 from nav_msgs.msg import MapMetaData, OccupancyGrid, Odometry
+from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64, UInt32
 from tf2_msgs.msg import TFMessage
-from std_msgs.msg import Float64 as WheelCommand
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_clock, wait_for, wait_sim  # noqa: E402
 
-from progetto_esame.evaluation import map_agreement, pose_error  # noqa: E402
+from progetto_esame.evaluation import interpolate_poses, map_agreement, pose_error  # noqa: E402
 from progetto_esame.world import load_world  # noqa: E402
 
 START = (5.5, 1.5, math.pi / 2)
@@ -72,12 +72,12 @@ class TestSlamGMapping(unittest.TestCase):
         cls.maps = Recorder('/map', OccupancyGrid, queue_size=5)
         cls.meta = Recorder('/map_metadata', MapMetaData, queue_size=5)
         cls.entropy = Recorder('/slam_gmapping/entropy', Float64)
-        cls.tf_msgs = Recorder('/tf', TFMessage, queue_size=1000, keep=False)
+        cls.log = Recorder('/rosout', Log, queue_size=1000)
         cls.map_odom = []                      # (receipt sim time, stamp) of map -> odom
         rospy.Subscriber('/tf', TFMessage, cls._on_tf, queue_size=1000)
-        cls.left = rospy.Publisher('/my_robot/joint_left_controller/command', WheelCommand,
+        cls.left = rospy.Publisher('/my_robot/joint_left_controller/command', Float64,
                                    queue_size=1)
-        cls.right = rospy.Publisher('/my_robot/joint_right_controller/command', WheelCommand,
+        cls.right = rospy.Publisher('/my_robot/joint_right_controller/command', Float64,
                                     queue_size=1)
         cls.bad_scans = rospy.Publisher('/my_robot/laser/scan', LaserScan, queue_size=5)
         cls.samples = []                       # (stamp, slam pose, odom pose)
@@ -98,8 +98,8 @@ class TestSlamGMapping(unittest.TestCase):
 
     @classmethod
     def _wheels(cls, v, w):
-        cls.left.publish(WheelCommand((v - w * D / 2) / RHO))
-        cls.right.publish(WheelCommand((v + w * D / 2) / RHO))
+        cls.left.publish(Float64((v - w * D / 2) / RHO))
+        cls.right.publish(Float64((v + w * D / 2) / RHO))
 
     @classmethod
     def _sample(cls):
@@ -167,7 +167,9 @@ class TestSlamGMapping(unittest.TestCase):
         m.angle_increment = 2.0 / 99
         m.range_min, m.range_max = 0.15, 4.0
         m.ranges = [1.0] * 100
-        cls.bad_scans.publish(m)
+        for _ in range(3):                     # the node keeps one scan in its queue
+            cls.bad_scans.publish(m)
+            rospy.sleep(0.1)
         m.angle_min, m.angle_max = -3.14, 3.14
         m.angle_increment = 6.28 / 359
         m.ranges = [float('nan')] * 360
@@ -177,7 +179,6 @@ class TestSlamGMapping(unittest.TestCase):
         gt = [(m.header.stamp.to_sec(), m.pose.pose) for _, m in self.truth.snapshot()]
         t = np.array([s for s, _ in gt])
         poses = np.array([[p.position.x, p.position.y, yaw_of(p.orientation)] for _, p in gt])
-        from progetto_esame.evaluation import interpolate_poses
         return interpolate_poses(stamps, t, poses)
 
     # ------------------------------------------------------------ the checks
@@ -253,7 +254,11 @@ class TestSlamGMapping(unittest.TestCase):
         self.assertTrue(all(0.0 <= v <= math.log(80) + 1e-6 for v in values))
 
     def test_5_bad_scans_did_no_harm(self):
-        """After the refused scans the node went on integrating (maps kept coming)."""
+        """The wrong-sized scan was refused with a warning; the node went on mapping."""
+        refused = [m.msg for _, m in self.log.snapshot()
+                   if m.name == '/slam_gmapping' and m.level == Log.WARN
+                   and 'scan refused: 100 beams' in m.msg]
+        self.assertTrue(refused)
         self.assertTrue(self.drive_ok)
         stamps = [msg.header.stamp.to_sec() for _, msg in self.maps.snapshot()]
         self.assertGreater(max(stamps), self.samples[-1][0] - 10.0)

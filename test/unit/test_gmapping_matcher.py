@@ -78,3 +78,29 @@ def test_matcher_without_beams_keeps_the_pose(mapped):
     start = np.array([[1.0, 2.0, 0.5]])
     best, score = m.optimize([0], start, np.zeros((0, 2)))
     assert np.array_equal(best, start) and score[0] == 0
+
+
+def test_least_squares_steps_make_the_match_more_precise(world):
+    """Along a drive, each scan matched from its true pose against the map of the
+    earlier scans (at their true poses): the refined pose stays nearer the truth than
+    gmapping's climb alone, which stops anywhere on a plateau about a cell wide."""
+    from progetto_esame.gmapping import synthetic
+    route = [(6.2, 3.4), (8.5, 4.2), (9.0, 5.2), (11.5, 5.4)]
+    g = TiledGrids(1, 0.05, -1, -1, 15, 15)
+    errors = {0: [], 3: []}
+    last = None
+    for _, truth, _, r in synthetic.drive(world, route, start=(5.5, 1.5, math.pi / 2), seed=1):
+        if last is not None and math.hypot(*(truth[:2] - last[:2])) < 0.5 \
+                and abs(truth[2] - last[2]) < 0.436:
+            continue
+        s = prepare_scan(r, GEOM, 0.15, 4.0, 8.0, 6.0, 0.05)
+        if last is not None:
+            for it in errors:
+                pose, _ = ScanMatcher(g, icp_iterations=it).optimize([0], truth[None],
+                                                                      s.match_points)
+                errors[it].append(math.hypot(*(pose[0, :2] - truth[:2])))
+        g.integrate([0], truth[None], s.free_points, s.hit_points, 1, FULLNESS_THRESHOLD)
+        last = truth
+    plain, refined = np.mean(errors[0]), np.mean(errors[3])
+    assert len(errors[3]) > 12
+    assert refined < 0.012 and refined < 0.7 * plain, (plain, refined)

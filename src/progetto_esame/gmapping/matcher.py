@@ -11,7 +11,10 @@ The pose is optimised by gmapping's greedy hill climbing: from the odometry gues
 try the six moves +-lstep in x and y (map frame) and +-astep in theta, take the
 best if it beats the current score; when none does, halve the steps; stop after
 ``iterations`` halvings with no further gain. Every particle climbs in lockstep
-(vectorised over particles, moves and beams); finished particles drop out.
+(vectorised over particles, moves and beams); finished particles drop out. Then,
+unlike gmapping, ``icp_iterations`` least-squares steps settle the pose where the
+matched end points fit their mean hit points best (see ScanMatcher._refine; 0 gives
+gmapping's climb alone).
 """
 import numpy as np
 
@@ -27,7 +30,7 @@ class ScanMatcher:
     """Scores, likelihoods and hill-climbing optimisation against the particles' grids."""
 
     def __init__(self, grids, sigma=0.05, lsigma=0.075, lstep=0.05, astep=0.05,
-                 iterations=5, max_loops=200, search_radius=1.0):
+                 iterations=5, max_loops=200, search_radius=1.0, icp_iterations=3):
         self.grids = grids
         self.sigma = float(sigma)
         self.lsigma = float(lsigma)
@@ -36,6 +39,7 @@ class ScanMatcher:
         self.iterations = int(iterations)
         self.max_loops = int(max_loops)
         self.search_radius = float(search_radius)   # m the climb may wander (lookup window)
+        self.icp_iterations = int(icp_iterations)  # least-squares steps after the climb
 
     def _window(self, p, poses, pts):
         g = self.grids
@@ -45,10 +49,10 @@ class ScanMatcher:
         win.lut256 = win.lut << 8
         return win, pc
 
-    def _d2(self, win, k, poses, pc):
-        """Squared distances (n, m, B) in cells^2 from end points to their cells' field.
-
-        ``k`` (n,) window rows, ``poses`` (n, m, 3) map-frame poses, ``pc`` (B,) points."""
+    def _residuals(self, win, k, poses, pc):
+        """End point minus its cell's field point, (ex, ey) each (n, m, B), in cells,
+        and the end points relative to the pose (rx, ry), for poses (n, m, 3) of
+        window rows ``k`` (n,) and base-frame points ``pc`` (B,) (complex, cells)."""
         g = self.grids
         f32 = np.float32
         kk = k[:, None, None]
@@ -81,7 +85,15 @@ class ScanMatcher:
         f = g.field.reshape(-1)[flat]
         ex = fx + x0 - f.real
         ey = fy + y0 - f.imag
-        return ex * ex + ey * ey
+        return ex, ey, fx - ox, fy - oy
+
+    def _d2(self, win, k, poses, pc):
+        """Squared distances (n, m, B) in cells^2 from end points to their cells' field."""
+        ex, ey, _, _ = self._residuals(win, k, poses, pc)
+        ex *= ex
+        ey *= ey
+        ex += ey
+        return ex
 
     def _score(self, win, k, poses, pc):
         if len(pc) == 0:
@@ -156,5 +168,51 @@ class ScanMatcher:
             cur_score[a[up]] = top[up]
             keep = (cur_score[a] > best[a]) | (refine[a] < self.iterations)
             active = a[keep]
+        if self.icp_iterations > 0:
+            self._refine(win, cur, start, pc)
+            cur_score = self._score(win, np.arange(n), cur[:, None, :], pc)[:, 0]
         cur[:, 2] = (cur[:, 2] + np.pi) % (2 * np.pi) - np.pi
         return cur, cur_score
+
+    def _refine(self, win, cur, start, pc):
+        """Gauss-Newton steps of point-to-mean-point least squares, in place on ``cur``.
+
+        Over the beams whose end point has an occupied cell within the kernel (its
+        cell's field, at most 1.5 cells away), the pose moves to minimise the sum of
+        squared distances end point - mean hit point. gmapping's score is flat at the
+        centimetre scale (exp(-d^2 / 0.05) changes by 1 % over 2 cm) and counts end
+        points near occupied cells, so its climb stops anywhere on a plateau about a
+        cell wide, drawn towards poses that bring newly seen walls onto the mapped
+        part; over the report's world with the 4 m laser that drifts ~0.1 m in 8 m.
+        These steps (gmapping's code has an unused icpOptimize in the same spirit)
+        settle the pose where the found end points fit best."""
+        n = len(cur)
+        k = np.arange(n)
+        lim = 1.0                                                   # cells, rad/10 per step
+        for _ in range(self.icp_iterations):
+            ex, ey, rx, ry = (a[:, 0, :].astype(np.float64)
+                              for a in self._residuals(win, k, cur[:, None, :], pc))
+            w = (ex * ex + ey * ey < 2.25).astype(np.float64)
+            sw = w.sum(1)
+            h = np.zeros((n, 3, 3))
+            h[:, 0, 0] = h[:, 1, 1] = sw
+            h[:, 0, 2] = h[:, 2, 0] = -(w * ry).sum(1)
+            h[:, 1, 2] = h[:, 2, 1] = (w * rx).sum(1)
+            h[:, 2, 2] = (w * (rx * rx + ry * ry)).sum(1)
+            gvec = np.stack([(w * ex).sum(1), (w * ey).sum(1),
+                             (w * (rx * ey - ry * ex)).sum(1)], 1)
+            ok = sw >= 20
+            if not ok.any():
+                return
+            h[~ok] = np.eye(3)
+            gvec[~ok] = 0.0
+            step = -np.linalg.solve(h + 1e-6 * np.eye(3), gvec[..., None])[..., 0]
+            step[:, :2] = np.clip(step[:, :2], -lim, lim)
+            step[:, 2] = np.clip(step[:, 2], -0.1 * lim, 0.1 * lim)
+            cur[:, 0] += step[:, 0] * self.grids.delta
+            cur[:, 1] += step[:, 1] * self.grids.delta
+            cur[:, 2] += step[:, 2]
+            off = cur[:, :2] - start[:, :2]                         # stay in the window
+            far = np.hypot(off[:, 0], off[:, 1]) > self.search_radius
+            cur[far, :2] = start[far, :2] + off[far] / np.hypot(off[far, 0], off[far, 1])[:, None] \
+                * self.search_radius

@@ -49,9 +49,13 @@ class GMappingParams:
     ymax: float = 100.0
     delta: float = 0.05             # cell size (m)
     occ_thresh: float = 0.25        # published occupied when hits / visits > occ_thresh
-    # extension (not in slam_gmapping): beams with no return (+inf) clear free space up
-    # to min(range_max, maxUrange); slam_gmapping drops them
+    # extensions (not in slam_gmapping):
+    # beams with no return (+inf) clear free space up to min(range_max, maxUrange);
+    # slam_gmapping drops them
     clear_no_return: bool = True
+    # least-squares steps refining each matched pose after the climb (matcher.py);
+    # 0: gmapping's climb alone
+    icp_iterations: int = 3
 
     def validate(self) -> 'GMappingParams':
         """Checks every value and returns self; raises ParamError naming the bad one."""
@@ -76,7 +80,8 @@ class GMappingParams:
         for name in ('maxRange', 'maxUrange'):
             if getattr(self, name) is not None:
                 finite(name, 0.0, strict=True)
-        for name, lo in (('particles', 1), ('kernelSize', 0), ('iterations', 0), ('lskip', 0)):
+        for name, lo in (('particles', 1), ('kernelSize', 0), ('iterations', 0), ('lskip', 0),
+                         ('icp_iterations', 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < lo:
                 raise ParamError('%s must be an integer >= %d, got %r' % (name, lo, v))

@@ -8,7 +8,8 @@ laser scan (:meth:`GridSlamProcessor.process_scan`), as gmapping does:
    linearUpdate (m) or angularUpdate (rad), or temporalUpdate (s) passed, stop here;
 2. move every particle with the motion model (motion_model.py);
 3. improved proposal: scan-match each particle's pose against its own map
-   (matcher.py); a match scoring below minimumScore keeps the odometry pose;
+   (matcher.py: gmapping's hill climbing, then a few least-squares steps); a match
+   scoring below minimumScore keeps the odometry pose;
 4. weight: add the match log-likelihood to each particle's log weight;
 5. normalise with gmapping's gain 1 / (ogain N) and resample (low variance) when
    Neff < resampleThreshold N;
@@ -68,7 +69,7 @@ class GridSlamProcessor:
         pr = self.params
         self.grids = TiledGrids(self.n, pr.delta, pr.xmin, pr.ymin, pr.xmax, pr.ymax)
         self.matcher = ScanMatcher(self.grids, pr.sigma, pr.lsigma, pr.lstep, pr.astep,
-                                   pr.iterations)
+                                   pr.iterations, icp_iterations=pr.icp_iterations)
         self.poses = np.zeros((self.n, 3))
         self.log_weights = np.zeros(self.n)
         self.weight_sum = np.zeros(self.n)

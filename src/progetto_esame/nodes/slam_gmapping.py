@@ -37,7 +37,9 @@ started over.
     ``~tf_delay`` (s, default transform_publish_period); accepted and unused:
     ``~llsamplerange ~llsamplestep ~lasamplerange ~lasamplestep`` (gmapping's
     likelihood sampling, off in its code too). Extensions: ``~clear_no_return`` true,
-    ``~tf_timeout`` 0.2 (s to wait for a transform), ``~seed`` (random seed, -1: random).
+    ``~icp_iterations`` 3 (least-squares steps after each match; 0: gmapping's climb
+    alone), ``~tf_timeout`` 0.2 (s to wait for a transform), ``~seed`` (random seed,
+    -1: random).
 """
 import math
 import threading
@@ -53,7 +55,7 @@ from std_msgs.msg import Float64
 
 from progetto_esame.gmapping import GMappingParams, GridSlamProcessor, LaserGeometry, ParamError
 
-_INTS = ('particles', 'kernelSize', 'iterations', 'lskip')
+_INTS = ('particles', 'kernelSize', 'iterations', 'lskip', 'icp_iterations')
 _UNUSED = ('llsamplerange', 'llsamplestep', 'lasamplerange', 'lasamplestep')
 
 
