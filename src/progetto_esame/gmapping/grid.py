@@ -355,7 +355,9 @@ class TiledGrids:
         v1 += v0
         # cells that held hits may stop being occupied as their visits grow
         h0 = self.hits[ids]
-        nz = np.flatnonzero(h0)
+        with_hits = np.flatnonzero(h0.reshape(len(ids), -1).max(axis=1))   # tiles
+        nz = np.flatnonzero(h0[with_hits])
+        nz = (with_hits[nz >> (2 * TILE_BITS)] << (2 * TILE_BITS)) + (nz & (TILE_CELLS - 1))
         hh = h0.reshape(-1)[nz].astype(np.float32)
         tog = nz[(hh > fullness * v0.reshape(-1)[nz]) & (hh <= fullness * v1.reshape(-1)[nz])]
         ti, rem = np.divmod(tog, TILE_CELLS)
@@ -427,7 +429,7 @@ class TiledGrids:
         best = np.full(len(ring1), np.inf, np.float32)
         out = np.full(len(ring1), EMPTY, np.complex64)
         for o in offsets(kr):
-            m = near[ring1 + o]
+            m = np.take(near, ring1 + o)
             e = m - centre
             d2 = e.real * e.real + e.imag * e.imag
             better = d2 < best

@@ -64,25 +64,25 @@ class ScanMatcher:
         oy = (centre.imag - win.y0[k][:, None]).astype(f32)[..., None]
         c = np.cos(poses[..., 2]).astype(f32)[..., None]
         s = np.sin(poses[..., 2]).astype(f32)[..., None]
-        px, py = pc.real, pc.imag
+        px, py = np.ascontiguousarray(pc.real), np.ascontiguousarray(pc.imag)
         fx = c * px
         fx -= s * py
         fx += ox                                                    # (n, m, B)
         fy = s * px
         fy += c * py
         fy += oy
-        # end points stay inside the window: optimize() keeps poses within search_radius
-        ix = np.floor(fx)
-        iy = np.floor(fy)
-        inv = f32(1.0 / 16)
-        tx = np.floor(ix * inv)
-        ty = np.floor(iy * inv)
-        wt = f32(win.wt)
-        tkey = (kk.astype(f32) * wt + ty) * wt + tx                 # exact small integers
-        inner = (iy - f32(16) * ty) * f32(16) + (ix - f32(16) * tx)
-        flat = win.lut256[tkey.astype(np.int64)]
-        flat += inner.astype(np.int64)
-        f = g.field.reshape(-1)[flat]
+        # end points stay inside the window (optimize() keeps poses within search_radius),
+        # so coordinates are >= 0 and truncation is floor
+        ix = fx.astype(np.int32)
+        iy = fy.astype(np.int32)
+        tkey = (iy >> 4) + (k.astype(np.int32) * win.wt)[:, None, None]
+        tkey *= win.wt
+        tkey += ix >> 4
+        inner = (iy & 15) << 4
+        inner |= ix & 15
+        flat = np.take(win.lut256, tkey)
+        flat += inner
+        f = np.take(g.field.reshape(-1), flat)
         ex = fx + x0 - f.real
         ey = fy + y0 - f.imag
         return ex, ey, fx - ox, fy - oy
