@@ -38,6 +38,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, '..', 'src'))
 from progetto_esame.evaluation import map_agreement, pose_error  # noqa: E402
 from progetto_esame.gmapping import GMappingParams, GridSlamProcessor, LaserGeometry  # noqa: E402
+from progetto_esame.gmapping.synthetic import RouteFollower  # noqa: E402
 from progetto_esame.world import load_world  # noqa: E402
 
 ROUTE = [(6.2, 3.5), (8.6, 4.6), (11.5, 5.5)]      # as test/rostest/test_slam.py
@@ -46,10 +47,6 @@ RUNS = {'clean': dict(wheel_slip_stddev=0.0, wheel_slip_bias_stddev=0.0, laser_n
         'noisy': dict(wheel_slip_stddev=0.02, wheel_slip_bias_stddev=0.005,
                       laser_noise_stddev=0.01)}
 CONFIG = os.path.join(HERE, '..', 'config', 'gmapping.yaml')
-
-
-def wrap(a):
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def record(noise, seed=9, max_sim_time=200.0):
@@ -62,8 +59,8 @@ def record(noise, seed=9, max_sim_time=200.0):
     x0, y0, th0 = world.start
     odo = DiffDriveOdometry(RHO, D, x0, y0, th0)
     stamps, scans, odoms, truths = [], [], [], []
-    goals = list(ROUTE)
-    spun, prev, t_ctrl, t_scan = None, None, 0.0, 0.0
+    route = RouteFollower(ROUTE, v=V, w_max=W_MAX, spin=2 * math.pi)
+    t_ctrl, t_scan = 0.0, 0.0
     try:
         while sim.time < max_sim_time:
             sim.step()
@@ -78,24 +75,10 @@ def record(noise, seed=9, max_sim_time=200.0):
             if sim.time + 1e-9 < t_ctrl:
                 continue
             t_ctrl += 0.05                                   # 20 Hz, as the rostest
-            x, y, th = sim.true_pose()[0]
-            if goals:
-                gx, gy = goals[0]
-                dist = math.hypot(gx - x, gy - y)
-                if dist < 0.1:
-                    goals.pop(0)
-                    continue
-                e = wrap(math.atan2(gy - y, gx - x) - th)
-                w = max(-W_MAX, min(W_MAX, 2.0 * e))
-                v = min(V, 0.5 * dist) if abs(e) < 0.2 else 0.0
-            else:
-                if spun is None:
-                    spun, prev = 0.0, th
-                spun += abs(wrap(th - prev))
-                prev = th
-                if spun >= 2 * math.pi:
-                    break
-                v, w = 0.0, W_MAX
+            cmd = route.command(*sim.true_pose()[0])
+            if cmd is None:
+                break
+            v, w = cmd
             sim.apply_wheel_speeds((v - w * D / 2) / RHO, (v + w * D / 2) / RHO)
         contacts = sim.contact_count
     finally:
@@ -212,13 +195,13 @@ def main():
     print()
     print('load average during the run: %.1f %.1f %.1f (2 cores; CPU times are inflated '
           'when the machine is busy)' % os.getloadavg())
-    head = ('run', 'N', 'scans', 'ms mean', 'median', 'p90', 'max', 'match', 'integr',
+    head = ('run', 'N', 'scans', 'resampl', 'ms mean', 'median', 'p90', 'max', 'match', 'integr',
             'peak MB', 'tiles MB', 'prec', 'recall', 'err m', 'rms m', 'head deg',
             'odom err', 'odom rms')
     print(' '.join('%8s' % h for h in head))
     for r in rows:
         print(' '.join('%8s' % v for v in (
-            r['run'], r['particles'], r['integrated'], '%.1f' % r['ms_mean'],
+            r['run'], r['particles'], r['integrated'], r['resamples'], '%.1f' % r['ms_mean'],
             '%.1f' % r['ms_median'], '%.1f' % r['ms_p90'], '%.1f' % r['ms_max'],
             '%.1f' % r['ms_match'], '%.1f' % r['ms_integrate'], '%.0f' % r['peak_rss_mb'],
             '%.0f' % r['tiles_mb'], '%.3f' % r['precision'], '%.3f' % r['recall'],

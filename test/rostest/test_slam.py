@@ -31,6 +31,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_clock, wait_for, wait_sim  # noqa: E402
 
 from progetto_esame.evaluation import interpolate_poses, map_agreement, pose_error  # noqa: E402
+from progetto_esame.gmapping.synthetic import RouteFollower  # noqa: E402
 from progetto_esame.world import load_world  # noqa: E402
 
 START = (5.5, 1.5, math.pi / 2)
@@ -42,10 +43,6 @@ V, W_MAX = 0.2, 0.6                                 # m/s, rad/s
 
 def yaw_of(q):
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def wrap(a):
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def clearance(world, a, b, height=0.15):
@@ -120,42 +117,27 @@ class TestSlamGMapping(unittest.TestCase):
             rospy.logerr('test_slam: no wheel subscribers or no tf map -> base_link')
             return False
         rate = rospy.Rate(20.0)                # sim time
-        goals = list(WAYPOINTS)
-        spun, last_sample, bad_sent = None, 0.0, False
+        route = RouteFollower(WAYPOINTS, v=V, w_max=W_MAX, spin=2 * math.pi)
+        last_sample, bad_sent = 0.0, False
         t_end = rospy.get_time() + 200.0
         while not rospy.is_shutdown() and rospy.get_time() < t_end:
             p = cls.truth.last.pose.pose
-            x, y, th = p.position.x, p.position.y, yaw_of(p.orientation)
             now = rospy.get_time()
             if now - last_sample >= 0.5:
                 cls._sample()
                 last_sample = now
-            if goals:
-                gx, gy = goals[0]
-                dist = math.hypot(gx - x, gy - y)
-                if dist < 0.1:
-                    goals.pop(0)
-                    continue
-                e = wrap(math.atan2(gy - y, gx - x) - th)
-                w = max(-W_MAX, min(W_MAX, 2.0 * e))
-                v = min(V, 0.5 * dist) if abs(e) < 0.2 else 0.0
-                cls._wheels(v, w)
-                if len(goals) == 1 and not bad_sent:
-                    cls._send_bad_scans()
-                    bad_sent = True
-            else:                              # one full turn on the spot in room 3
-                if spun is None:
-                    spun, prev = 0.0, th
-                spun += abs(wrap(th - prev))
-                prev = th
-                if spun >= 2 * math.pi:
-                    break
-                cls._wheels(0.0, W_MAX)
+            cmd = route.command(p.position.x, p.position.y, yaw_of(p.orientation))
+            if cmd is None:
+                break
+            cls._wheels(*cmd)
+            if len(route.goals) == 1 and not bad_sent:
+                cls._send_bad_scans()
+                bad_sent = True
             rate.sleep()
         cls._wheels(0.0, 0.0)
         wait_sim(3.0)                          # let the last map update come out
         cls._sample()
-        return not goals and spun is not None and spun >= 2 * math.pi
+        return route.done
 
     @classmethod
     def _send_bad_scans(cls):

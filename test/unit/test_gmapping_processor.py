@@ -156,3 +156,20 @@ def test_without_resampling_weights_follow_the_match_likelihood(world):
     assert w.sum() == pytest.approx(1.0)
     assert slam.neff < slam.n and slam.entropy() < math.log(slam.n)
     assert slam.best_index() == int(np.argmax(slam.weight_sum))
+
+
+def test_route_follower_passes_the_waypoints_then_spins():
+    route = synthetic.RouteFollower([(1.0, 0.0), (1.0, 1.0)], v=0.5, w_max=1.0, spin=math.pi)
+    pose = np.zeros(3)
+    reached, dt = [], 0.05
+    for _ in range(2000):
+        cmd = route.command(*pose)
+        if cmd is None:
+            break
+        if len(route.goals) < 2 and not reached:
+            reached.append(pose.copy())
+        pose = compose(pose, [cmd[0] * dt, 0.0, cmd[1] * dt])
+    assert route.done and route.turned >= math.pi
+    assert math.hypot(reached[0][0] - 1.0, reached[0][1]) < 0.1
+    assert math.hypot(pose[0] - 1.0, pose[1] - 1.0) < 0.1
+    assert route.command(*pose) is None

@@ -11,12 +11,54 @@ import numpy as np
 
 from .geometry import compose, wrap_angle
 
-__all__ = ['LASER_ANGLES', 'LASER_X', 'laser_scan', 'drive']
+__all__ = ['LASER_ANGLES', 'LASER_X', 'RouteFollower', 'laser_scan', 'drive']
 
 LASER_ANGLES = np.linspace(-3.14, 3.14, 360)
 LASER_X = 0.1                  # m ahead of base_link
 LASER_HEIGHT = 0.15            # m: the plane the laser sees
 RANGE_MIN, RANGE_MAX = 0.15, 4.0
+
+
+class RouteFollower:
+    """Steers a unicycle through waypoints, then turns ``spin`` rad on the spot.
+
+    Turns towards the next waypoint (omega = k_w * heading error, at most w_max),
+    drives at v (slowing to slow_down * distance near it) once the heading error is
+    below heading_tol, passes to the next within ``tolerance`` m. The scripted drives
+    of the SLAM tests and benchmark use it."""
+
+    def __init__(self, waypoints, v=0.2, w_max=0.6, k_w=2.0, tolerance=0.1, spin=0.0,
+                 slow_down=0.5, heading_tol=0.2):
+        self.goals = [tuple(map(float, g)) for g in waypoints]
+        self.v, self.w_max, self.k_w = float(v), float(w_max), float(k_w)
+        self.tolerance, self.slow_down = float(tolerance), float(slow_down)
+        self.heading_tol = float(heading_tol)
+        self.spin = float(spin)
+        self.turned = 0.0
+        self._prev = None
+
+    @property
+    def done(self):
+        return not self.goals and self.turned >= self.spin
+
+    def command(self, x, y, theta):
+        """(v m/s, omega rad/s) for the pose (x, y, theta), or None when the route is done."""
+        while self.goals:
+            gx, gy = self.goals[0]
+            dist = math.hypot(gx - x, gy - y)
+            if dist < self.tolerance:
+                self.goals.pop(0)
+                continue
+            e = float(wrap_angle(math.atan2(gy - y, gx - x) - theta))
+            w = max(-self.w_max, min(self.w_max, self.k_w * e))
+            v = min(self.v, self.slow_down * dist) if abs(e) < self.heading_tol else 0.0
+            return v, w
+        if self._prev is not None:
+            self.turned += abs(float(wrap_angle(theta - self._prev)))
+        self._prev = theta
+        if self.turned >= self.spin:
+            return None
+        return 0.0, self.w_max
 
 
 def laser_scan(world, pose, noise=0.0, rng=None, angles=LASER_ANGLES):
@@ -45,17 +87,14 @@ def drive(world, waypoints, start=None, scale=(0.0, 0.0), drift=0.0, dt=0.1, v=0
     odom = truth.copy()
     t = 0.0
     yield t, truth.copy(), odom.copy(), laser_scan(world, truth, noise, rng)
-    for gx, gy in waypoints:
-        while True:
-            dx, dy = gx - truth[0], gy - truth[1]
-            dist = math.hypot(dx, dy)
-            if dist < 0.05:
-                break
-            e = float(wrap_angle(math.atan2(dy, dx) - truth[2]))
-            om = float(np.clip(2.0 * e, -w_max, w_max))
-            vv = min(v, dist / dt) if abs(e) < 0.2 else 0.0
-            truth = compose(truth, [vv * dt, 0.0, om * dt])
-            odom = compose(odom, [vv * dt * (1 + scale[0]), 0.0,
-                                  om * dt * (1 + scale[1]) + drift * vv * dt])
-            t += dt
-            yield t, truth.copy(), odom.copy(), laser_scan(world, truth, noise, rng)
+    route = RouteFollower(waypoints, v=v, w_max=w_max, tolerance=0.05, slow_down=1.0 / dt)
+    while True:
+        cmd = route.command(*truth)
+        if cmd is None:
+            return
+        vv, om = cmd
+        truth = compose(truth, [vv * dt, 0.0, om * dt])
+        odom = compose(odom, [vv * dt * (1 + scale[0]), 0.0,
+                              om * dt * (1 + scale[1]) + drift * vv * dt])
+        t += dt
+        yield t, truth.copy(), odom.copy(), laser_scan(world, truth, noise, rng)
