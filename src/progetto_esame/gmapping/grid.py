@@ -388,16 +388,56 @@ class TiledGrids:
             # the field copies mean points: refresh around hit cells that became
             # occupied or whose mean moved by more than _MEAN_EPS cells
             was = (h_old > 0) & (h_old > fullness * (v - cnt))
-            moved = np.abs(m_new - m_old) > _MEAN_EPS
-            sel = ~was | moved
-            chg_k = np.concatenate([chg_k, uk[sel]])
-            chg_y = np.concatenate([chg_y, uy[sel]])
-            chg_x = np.concatenate([chg_x, ux[sel]])
+            now = h_new > fullness * v
+            new = ~was & now
+            moved = was & (np.abs(m_new - m_old) > _MEAN_EPS)
+            self.offer_to_field(win, uk[new], uy[new], ux[new], kernel)
+            redo = self.offer_to_field(win, uk[moved], uy[moved], ux[moved], kernel,
+                                       m_old[moved])
+            self.refresh_field(win, *redo, kernel, fullness, around=False)
         self.refresh_field(win, chg_k, chg_y, chg_x, kernel, fullness)
         return dropped
 
-    def refresh_field(self, win, k, ly, lx, kernel, fullness):
-        """Recomputes the field of every cell within ``kernel`` of window cells (k, ly, lx).
+    def offer_to_field(self, win, k, ly, lx, kernel, old_mean=None):
+        """Updates the field around window cells (k, ly, lx) whose mean hit point is
+        new (they just became occupied) or moved from ``old_mean``.
+
+        Each cell within ``kernel`` takes the new mean when it is closer to its centre
+        than its current field point: exact for a cell that just became occupied, as
+        the field is the nearest occupied mean over the neighbourhood. A cell whose
+        field was the moved mean itself and now is farther away may have another
+        nearest one: those are returned (k, y, x) for refresh_field(around=False)."""
+        empty = np.zeros(0, np.int64)
+        if len(k) == 0:
+            return empty, empty, empty
+        kr = int(kernel)
+        offs = [(dy, dx) for dy in range(-kr, kr + 1) for dx in range(-kr, kr + 1)]
+        keys = np.concatenate([win.tile_key(k, ly + dy, lx + dx) for dy, dx in offs])
+        self._own_window(win, keys)
+        field = self.field.reshape(-1)
+        m = np.take(self.mean.reshape(-1), win.flat(k, ly, lx))
+        x0 = (win.x0[k] + lx + 0.5).astype(np.float32)
+        y0 = (win.y0[k] + ly + 0.5).astype(np.float32)
+        redo = []
+        for dy, dx in offs:                  # one offset at a time: no two writes collide
+            fn = win.flat(k, ly + dy, lx + dx)
+            cur = np.take(field, fn)
+            cx, cy = x0 + np.float32(dx), y0 + np.float32(dy)
+            new_d = (m.real - cx) ** 2 + (m.imag - cy) ** 2
+            old_d = (cur.real - cx) ** 2 + (cur.imag - cy) ** 2
+            better = new_d < old_d
+            field[fn[better]] = m[better]
+            if old_mean is not None:
+                lost = ~better & (cur == old_mean)
+                if lost.any():
+                    redo.append((k[lost], ly[lost] + dy, lx[lost] + dx))
+        if not redo:
+            return empty, empty, empty
+        return tuple(np.concatenate(a) for a in zip(*redo))
+
+    def refresh_field(self, win, k, ly, lx, kernel, fullness, around=True):
+        """Recomputes the field of every cell within ``kernel`` of window cells (k, ly, lx)
+        (``around=False``: of those cells only).
 
         The window must keep 2 kernel + 1 cells between these cells and its border."""
         if len(k) == 0:
@@ -410,8 +450,12 @@ class TiledGrids:
             o = np.arange(-r, r + 1)
             return (o[:, None] * W + o[None, :]).reshape(-1)
         base = (k * W + ly) * W + lx
-        ring1 = self._unique((base[:, None] + offsets(kr)).reshape(-1), size)
-        ring2 = self._unique((base[:, None] + offsets(2 * kr)).reshape(-1), size)
+        if around:
+            ring1 = self._unique((base[:, None] + offsets(kr)).reshape(-1), size)
+            ring2 = self._unique((base[:, None] + offsets(2 * kr)).reshape(-1), size)
+        else:
+            ring1 = self._unique(base, size)
+            ring2 = self._unique((ring1[:, None] + offsets(kr)).reshape(-1), size)
         # mean hit point of every occupied cell the refreshed cells look at, EMPTY elsewhere
         k2, rem = np.divmod(ring2, W * W)
         y2, x2 = np.divmod(rem, W)
