@@ -170,7 +170,8 @@ def main():
     if args.replay:
         print(json.dumps(replay(args.replay, args.particles[0])))
         return 0
-    folder = args.cache or tempfile.mkdtemp(prefix='bench_slam_')
+    tmp = None if args.cache else tempfile.TemporaryDirectory(prefix='bench_slam_')
+    folder = args.cache or tmp.name
     os.makedirs(folder, exist_ok=True)
     rows = []
     for name in args.runs:
@@ -210,8 +211,8 @@ def main():
     print('ms: CPU time per integrated scan (360 beams); match / integr: its scan matching '
           'and map update parts; peak MB: peak RSS above the replay\'s baseline; err: SLAM '
           'position error at the end and RMS over the integrated scans; odom: raw odometry.')
-    if not args.cache:
-        print('recordings in %s (pass --cache DIR to keep and reuse them)' % folder)
+    if tmp is not None:
+        tmp.cleanup()
     return 0
 
 
