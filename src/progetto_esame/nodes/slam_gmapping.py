@@ -48,6 +48,7 @@ import traceback
 import numpy as np
 import rospy
 import tf2_ros
+from rospy.numpy_msg import numpy_msg
 from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import MapMetaData, OccupancyGrid
 from sensor_msgs.msg import LaserScan
@@ -122,12 +123,15 @@ class SlamGMapping:
         self.tf_buffer = tf2_ros.Buffer(rospy.Duration(30.0))
         self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         self.tf_broadcaster = tf2_ros.TransformBroadcaster()
-        self.pub_map = rospy.Publisher('map', OccupancyGrid, queue_size=1, latch=True)
+        # numpy_msg: the int8 cells are serialised straight from the array (a 4000 x 4000
+        # map at slam_gmapping's default +-100 m would take seconds as a list)
+        self.pub_map = rospy.Publisher('map', numpy_msg(OccupancyGrid), queue_size=1, latch=True)
         self.pub_meta = rospy.Publisher('map_metadata', MapMetaData, queue_size=1, latch=True)
         self.pub_entropy = rospy.Publisher('~entropy', Float64, queue_size=10)
 
         self._lock = threading.Lock()
         self.map_to_odom = np.zeros(3)
+        self._last_tf_stamp = None
         self.laser = None                # (frame, n, angle_min, angle_max) of the first scan
         self.scans = 0
         self.last_stamp = None
@@ -155,6 +159,10 @@ class SlamGMapping:
             t.header.stamp = rospy.Time.now() + rospy.Duration(self.tf_delay)
         except rospy.ROSInterruptException:
             return
+        with self._lock:                 # tf2 warns about a repeated stamp: skip it
+            if self._last_tf_stamp is not None and t.header.stamp <= self._last_tf_stamp:
+                return
+            self._last_tf_stamp = t.header.stamp
         t.header.frame_id = self.map_frame
         t.child_frame_id = self.odom_frame
         t.transform.translation.x = float(x)
@@ -235,6 +243,7 @@ class SlamGMapping:
         self.last_map_stamp = None
         with self._lock:
             self.map_to_odom = np.zeros(3)
+            self._last_tf_stamp = None
 
     def on_scan(self, msg):
         try:
@@ -296,11 +305,11 @@ class SlamGMapping:
         info.height, info.width = m.data.shape
         info.origin.position.x, info.origin.position.y = m.origin
         info.origin.orientation.w = 1.0
-        grid = OccupancyGrid()
+        grid = numpy_msg(OccupancyGrid)()
         grid.header.stamp = stamp
         grid.header.frame_id = self.map_frame
         grid.info = info
-        grid.data = m.data.reshape(-1).tolist()
+        grid.data = np.ascontiguousarray(m.data.reshape(-1))
         self.pub_map.publish(grid)
         self.pub_meta.publish(info)
 
