@@ -41,7 +41,7 @@ from progetto_esame.gmapping import GMappingParams, GridSlamProcessor, LaserGeom
 from progetto_esame.gmapping.synthetic import RouteFollower  # noqa: E402
 from progetto_esame.world import load_world  # noqa: E402
 
-ROUTE = [(6.2, 3.5), (8.6, 4.6), (11.5, 5.5)]      # as test/rostest/test_slam.py
+ROUTE = [(6.2, 3.5), (8.6, 4.6), (10.9, 5.3)]      # as test/rostest/test_slam.py
 RHO, D, V, W_MAX = 0.033, 0.24, 0.2, 0.6
 RUNS = {'clean': dict(wheel_slip_stddev=0.0, wheel_slip_bias_stddev=0.0, laser_noise_stddev=0.0),
         'noisy': dict(wheel_slip_stddev=0.02, wheel_slip_bias_stddev=0.01,

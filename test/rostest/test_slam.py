@@ -35,7 +35,7 @@ from progetto_esame.gmapping.synthetic import RouteFollower  # noqa: E402
 from progetto_esame.world import load_world  # noqa: E402
 
 START = (5.5, 1.5, math.pi / 2)
-WAYPOINTS = [(6.2, 3.5), (8.6, 4.6), (11.5, 5.5)]  # out of the start room, into room 3
+WAYPOINTS = [(6.2, 3.5), (8.6, 4.6), (10.9, 5.3)]  # out of the start room, into room 3
 RHO, D = 0.033, 0.24                                # wheel radius, separation (m)
 ROBOT_RADIUS = 0.165
 V, W_MAX = 0.2, 0.6                                 # m/s, rad/s
