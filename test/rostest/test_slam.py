@@ -189,7 +189,7 @@ class TestSlamGMapping(unittest.TestCase):
         self.assertGreater(e_odom[-1], 0.3)
         # the corridor between the start room and room 3 has few walls in the laser's
         # 4 m: there matches fall below minimumScore and the odometry leads; without
-        # slip noise that alone leaves ~0.1 m (bench/bench_slam.py)
+        # slip noise that alone leaves 0.04-0.07 m (bench/bench_slam.py)
         self.assertLess(e_slam[-1], 0.2)
         self.assertLess(e_slam[-1], 0.5 * e_odom[-1])
         self.assertLess(np.sqrt(np.mean(e_slam ** 2)), 0.5 * np.sqrt(np.mean(e_odom ** 2)))
