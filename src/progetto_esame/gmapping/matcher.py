@@ -1,0 +1,218 @@
+"""gmapping's scan matcher, for all particles at once.
+
+Score of a pose: every end point e of the scan (base frame, placed with the pose)
+looks up the field of its cell, the mean hit point m of the closest occupied cell
+within ``kernelSize`` cells (see grid.py), and adds exp(-|e - m|^2 / sigma) (metres);
+end points with no occupied cell near add nothing. The log-likelihood used for
+the particle weights adds -|e - m|^2 / lsigma per end point, or
+nullLikelihood / lsigma (nullLikelihood = -0.5) for one with nothing near.
+
+The pose is optimised by gmapping's greedy hill climbing: from the odometry guess,
+try the six moves +-lstep in x and y (map frame) and +-astep in theta, take the
+best if it beats the current score; when none does, halve the steps; stop after
+``iterations`` halvings with no further gain. Every particle climbs in lockstep
+(vectorised over particles, moves and beams); finished particles drop out. Then,
+unlike gmapping, ``icp_iterations`` least-squares steps settle the pose where the
+matched end points fit their mean hit points best (see ScanMatcher._refine; 0 gives
+gmapping's climb alone).
+"""
+import numpy as np
+
+__all__ = ['ScanMatcher', 'NULL_LIKELIHOOD']
+
+NULL_LIKELIHOOD = -0.5
+_FOUND = 1.0e6        # squared distances (cells^2) beyond this: no occupied cell near
+_MOVES = np.array([[1, 0, 0], [-1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, 1], [0, 0, -1]],
+                  dtype=float)
+
+
+class ScanMatcher:
+    """Scores, likelihoods and hill-climbing optimisation against the particles' grids."""
+
+    def __init__(self, grids, sigma=0.05, lsigma=0.075, lstep=0.05, astep=0.05,
+                 iterations=5, max_loops=200, search_radius=1.0, icp_iterations=3):
+        self.grids = grids
+        self.sigma = float(sigma)
+        self.lsigma = float(lsigma)
+        self.lstep = float(lstep)
+        self.astep = float(astep)
+        self.iterations = int(iterations)
+        self.max_loops = int(max_loops)
+        self.search_radius = float(search_radius)   # m the climb may wander (lookup window)
+        self.icp_iterations = int(icp_iterations)  # least-squares steps after the climb
+
+    def _window(self, p, poses, pts):
+        g = self.grids
+        pc = ((pts[:, 0] + 1j * pts[:, 1]) / g.delta).astype(np.complex64)
+        radius = float(np.abs(pc).max()) + self.search_radius / g.delta + 2.0
+        win = g.window(p, g.to_cells(poses[:, 0], poses[:, 1]), radius)
+        win.lut256 = win.lut << 8
+        return win, pc
+
+    def _residuals(self, win, k, poses, pc):
+        """End point minus its cell's field point, (ex, ey) each (n, m, B), in cells,
+        and the end points relative to the pose (rx, ry), for poses (n, m, 3) of
+        window rows ``k`` (n,) and base-frame points ``pc`` (B,) (complex, cells)."""
+        g = self.grids
+        f32 = np.float32
+        kk = k[:, None, None]
+        x0 = win.x0.astype(f32)[kk]
+        y0 = win.y0.astype(f32)[kk]
+        centre = g.to_cells(poses[..., 0], poses[..., 1])
+        # pose in window cells (float32: exact enough and several times faster)
+        ox = (centre.real - win.x0[k][:, None]).astype(f32)[..., None]
+        oy = (centre.imag - win.y0[k][:, None]).astype(f32)[..., None]
+        c = np.cos(poses[..., 2]).astype(f32)[..., None]
+        s = np.sin(poses[..., 2]).astype(f32)[..., None]
+        px, py = np.ascontiguousarray(pc.real), np.ascontiguousarray(pc.imag)
+        fx = c * px
+        fx -= s * py
+        fx += ox                                                    # (n, m, B)
+        fy = s * px
+        fy += c * py
+        fy += oy
+        # end points stay inside the window (optimize() keeps poses within search_radius),
+        # so coordinates are >= 0 and truncation is floor
+        ix = fx.astype(np.int32)
+        iy = fy.astype(np.int32)
+        tkey = (iy >> 4) + (k.astype(np.int32) * win.wt)[:, None, None]
+        tkey *= win.wt
+        tkey += ix >> 4
+        inner = (iy & 15) << 4
+        inner |= ix & 15
+        flat = np.take(win.lut256, tkey)
+        flat += inner
+        f = np.take(g.field.reshape(-1), flat)
+        ex = fx + x0 - f.real
+        ey = fy + y0 - f.imag
+        return ex, ey, fx - ox, fy - oy
+
+    def _d2(self, win, k, poses, pc):
+        """Squared distances (n, m, B) in cells^2 from end points to their cells' field."""
+        ex, ey, _, _ = self._residuals(win, k, poses, pc)
+        ex *= ex
+        ey *= ey
+        ex += ey
+        return ex
+
+    def _score(self, win, k, poses, pc):
+        if len(pc) == 0:
+            return np.zeros(poses.shape[:-1])
+        d2 = self._d2(win, k, poses, pc)
+        d2 *= np.float32(-self.grids.delta ** 2 / self.sigma)
+        return np.exp(d2, out=d2).sum(axis=-1).astype(np.float64)
+
+    def score(self, p, poses, pts):
+        """gmapping's match score (n, m) of poses (n, m, 3) for particles p (n,)."""
+        p = np.asarray(p, np.int64)
+        poses = np.asarray(poses, dtype=float)
+        pts = np.asarray(pts, dtype=float).reshape(-1, 2)
+        if len(pts) == 0:
+            return np.zeros(poses.shape[:-1])
+        win, pc = self._window(p, poses[:, 0, :], pts)
+        return self._score(win, np.arange(len(p)), poses, pc)
+
+    def score_and_likelihood(self, p, poses, pts):
+        """Score and log-likelihood (each (n,)) of one pose (n, 3) per particle."""
+        p = np.asarray(p, np.int64)
+        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        pts = np.asarray(pts, dtype=float).reshape(-1, 2)
+        if len(pts) == 0:
+            z = np.zeros(len(p))
+            return z, z.copy()
+        win, pc = self._window(p, poses, pts)
+        d2 = self._d2(win, np.arange(len(p)), poses[:, None, :], pc)[:, 0, :]
+        m2 = d2 * np.float32(self.grids.delta ** 2)                  # metres^2
+        s = np.exp(m2 * np.float32(-1.0 / self.sigma)).sum(axis=-1, dtype=np.float64)
+        ll = np.where(d2 < _FOUND, -m2.astype(np.float64), NULL_LIKELIHOOD) / self.lsigma
+        return s, ll.sum(axis=-1)
+
+    def optimize(self, p, poses, pts):
+        """Hill-climbs every particle's pose; returns (poses (n, 3), scores (n,))."""
+        p = np.asarray(p, np.int64)
+        cur = np.array(poses, dtype=float).reshape(-1, 3)
+        pts = np.asarray(pts, dtype=float).reshape(-1, 2)
+        n = len(p)
+        if len(pts) == 0 or n == 0:
+            return cur, np.zeros(n)
+        win, pc = self._window(p, cur, pts)
+        start = cur.copy()
+        cur_score = self._score(win, np.arange(n), cur[:, None, :], pc)[:, 0]
+        best = np.full(n, -np.inf)
+        ld = np.full(n, self.lstep)
+        ad = np.full(n, self.astep)
+        refine = np.zeros(n, np.int64)
+        active = np.arange(n)
+        loops = 0
+        while active.size and loops < self.max_loops:
+            loops += 1
+            a = active
+            stuck = best[a] >= cur_score[a]
+            refine[a] += stuck
+            half = np.where(stuck, 0.5, 1.0)
+            ld[a] *= half
+            ad[a] *= half
+            best[a] = cur_score[a]
+            step = np.stack([ld[a], ld[a], ad[a]], 1)              # (na, 3)
+            cands = cur[a, None, :] + _MOVES[None, :, :] * step[:, None, :]
+            # the lookup window holds search_radius around the start: stay inside it
+            off = cands[..., :2] - start[a, None, :2]
+            far = np.hypot(off[..., 0], off[..., 1]) > self.search_radius
+            if far.any():
+                cands[..., :2] = np.where(far[..., None], cur[a, None, :2], cands[..., :2])
+            sc = self._score(win, a, cands, pc)                    # (na, 6)
+            j = np.argmax(sc, axis=1)
+            top = sc[np.arange(len(a)), j]
+            up = top > cur_score[a]
+            cur[a[up]] = cands[np.flatnonzero(up), j[up]]
+            cur_score[a[up]] = top[up]
+            keep = (cur_score[a] > best[a]) | (refine[a] < self.iterations)
+            active = a[keep]
+        if self.icp_iterations > 0:
+            self._refine(win, cur, start, pc)
+            cur_score = self._score(win, np.arange(n), cur[:, None, :], pc)[:, 0]
+        cur[:, 2] = (cur[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        return cur, cur_score
+
+    def _refine(self, win, cur, start, pc):
+        """Gauss-Newton steps of point-to-mean-point least squares, in place on ``cur``.
+
+        Over the beams whose end point has an occupied cell within the kernel (its
+        cell's field, at most 1.5 cells away), the pose moves to minimise the sum of
+        squared distances end point - mean hit point. gmapping's score is flat at the
+        centimetre scale (exp(-d^2 / 0.05) changes by 1 % over 2 cm) and counts end
+        points near occupied cells, so its climb stops anywhere on a plateau about a
+        cell wide, drawn towards poses that bring newly seen walls onto the mapped
+        part; over the report's world with the 4 m laser that drifts ~0.1 m in 8 m.
+        These steps (gmapping's code has an unused icpOptimize in the same spirit)
+        settle the pose where the found end points fit best."""
+        n = len(cur)
+        k = np.arange(n)
+        lim = 1.0                                                   # cells, rad/10 per step
+        for _ in range(self.icp_iterations):
+            ex, ey, rx, ry = (a[:, 0, :].astype(np.float64)
+                              for a in self._residuals(win, k, cur[:, None, :], pc))
+            w = (ex * ex + ey * ey < 2.25).astype(np.float64)
+            sw = w.sum(1)
+            h = np.zeros((n, 3, 3))
+            h[:, 0, 0] = h[:, 1, 1] = sw
+            h[:, 0, 2] = h[:, 2, 0] = -(w * ry).sum(1)
+            h[:, 1, 2] = h[:, 2, 1] = (w * rx).sum(1)
+            h[:, 2, 2] = (w * (rx * rx + ry * ry)).sum(1)
+            gvec = np.stack([(w * ex).sum(1), (w * ey).sum(1),
+                             (w * (rx * ey - ry * ex)).sum(1)], 1)
+            ok = sw >= 20
+            if not ok.any():
+                return
+            h[~ok] = np.eye(3)
+            gvec[~ok] = 0.0
+            step = -np.linalg.solve(h + 1e-6 * np.eye(3), gvec[..., None])[..., 0]
+            step[:, :2] = np.clip(step[:, :2], -lim, lim)
+            step[:, 2] = np.clip(step[:, 2], -0.1 * lim, 0.1 * lim)
+            cur[:, 0] += step[:, 0] * self.grids.delta
+            cur[:, 1] += step[:, 1] * self.grids.delta
+            cur[:, 2] += step[:, 2]
+            off = cur[:, :2] - start[:, :2]                         # stay in the window
+            far = np.hypot(off[:, 0], off[:, 1]) > self.search_radius
+            cur[far, :2] = start[far, :2] + off[far] / np.hypot(off[far, 0], off[far, 1])[:, None] \
+                * self.search_radius
