@@ -1,9 +1,10 @@
 # sim_bridge parameters; defaults are the report's Gazebo set-up.
 dt: 0.001                 # physics step (s): Gazebo's 1 ms
-solver_iterations: 50     # pybullet's default
+solver_iterations: 50     # pybullet's default; 20 or 30 cost 30 % less but double the odometry error (figure-eight 1.7 -> 4.0 -> 5.8 mm)
 real_time_factor: 1.0     # 1 = locked to real time, 0 = as fast as the machine allows
-clock_rate: 200.0         # /clock (Hz of sim time); every message carries its exact stamp anyway
+clock_rate: 100.0         # /clock (Hz of sim time); every message carries its exact stamp anyway
 joint_states_rate: 1000.0 # wheel encoders: the odometry integrates at the report's 1000 Hz
+joint_states_display_rate: 20.0  # the same for robot_state_publisher (it only draws the wheels)
 laser_rate: 40.0
 camera_rate: 30.0
 ground_truth_rate: 100.0
@@ -11,6 +12,8 @@ camera_width: 1280
 camera_height: 720
 camera_hfov: 1.39         # rad
 renderer: auto            # egl (Mesa llvmpipe, ~50 ms a frame) when it loads, else tiny (~250 ms)
+camera_process: true      # render in a child process, in parallel with the physics
+camera_latency: 0.1       # s of sim time: a frame is published at most this long after it was taken
 laser_noise_stddev: 0.01  # m, Gaussian, as the original model's laser
 wheel_max_torque: 0.5     # N m per wheel motor
 max_wheel_speed: 30.0     # rad/s: commands beyond this are refused as absurd

@@ -35,7 +35,7 @@
   </node>
 
   <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher">
-    <remap from="joint_states" to="my_robot/joint_states"/>
+    <remap from="joint_states" to="my_robot/joint_states_display"/>
     <param name="publish_frequency" value="20.0"/>
   </node>
 </launch>

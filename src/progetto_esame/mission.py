@@ -165,9 +165,9 @@ class Mission:
                 self.queue = []
                 self._go_home(t, 'wanted marker %r found' % text)
         elif (not wanted and self.p.next_room_on_marker and self.phase == 'explore'
-              and self.area is not None and self.area.kind == 'room'):
+              and self.area is not None and self.area.kind in ('room', 'user')):
             self._end_visit(t, 'found %s (not the wanted one)' % text)
-            self.events.append('%s: marker %r listed, on to the next room' % (self.area.name, text))
+            self.events.append('%s: marker %r listed, on to the next area' % (self.area.name, text))
             self._next_area(t)
 
     def request_area(self, t: float, x, y) -> Tuple[bool, str]:
@@ -244,6 +244,9 @@ class Mission:
         """One planning step at sim time ``t`` (s) from robot ``pose`` (x, y, yaw)."""
         if self.t_start is None:
             self.t_start = t
+            # home is where the robot starts (the world's start pose unless it was
+            # placed elsewhere): the report's robot "returns to its starting position"
+            self.home = Area('start', float(pose[0]), float(pose[1]), None, 'start')
             self.events.append('mission: rooms %s, wanted marker %r' % (
                 [a.name for a in self.queue], self.p.wanted_marker))
             if self.phase == 'idle':
@@ -379,6 +382,9 @@ class GotoMission:
         """Drives to the destination; stays still once there."""
         if self.t_start is None:
             self.t_start = t
+            # home is where the robot starts (the world's start pose unless it was
+            # placed elsewhere): the report's robot "returns to its starting position"
+            self.home = Area('start', float(pose[0]), float(pose[1]), None, 'start')
         if self._pending is not None:
             self._dest, self._pending = self._pending, None
             self.nav.set_goal(self._dest, t)

@@ -15,6 +15,7 @@ import tempfile
 from dataclasses import dataclass
 from typing import Optional, Tuple
 
+import cv2
 import numpy as np
 
 from .world import Box, World
@@ -46,7 +47,7 @@ class SimConfig:
     camera_hfov: float = 1.39
     camera_near: float = 0.02
     camera_far: float = 30.0
-    renderer: str = 'auto'             # 'egl', 'tiny' or 'auto' (EGL when it loads)
+    renderer: str = 'auto'             # 'egl', 'tiny', 'auto' (EGL when it loads) or 'none'
     # wheels: velocity motors with a torque limit (N m); friction coefficients
     wheel_max_torque: float = 0.5
     wheel_friction: float = 1.0
@@ -106,13 +107,15 @@ class Simulation:
     """A pybullet world with the robot in it, stepped at a fixed ``dt``.
 
     One instance owns one pybullet physics client, so several can live in one
-    process (tests)."""
+    process (tests). ``robot=False`` builds the static world alone (for rendering
+    it in another process: :class:`~progetto_esame.camera_worker.CameraWorker`)."""
 
     LEFT, RIGHT = 0, 1
 
     def __init__(self, world: World, urdf_path: Optional[str] = None,
                  config: Optional[SimConfig] = None, gui: bool = False,
-                 start_pose: Optional[Tuple[float, float, float]] = None):
+                 start_pose: Optional[Tuple[float, float, float]] = None,
+                 robot: bool = True):
         import pybullet as p
         self.p = p
         self.world = world
@@ -128,6 +131,10 @@ class Simulation:
             self._tmpdir = tempfile.TemporaryDirectory(prefix='progetto_esame_sim_')
             self.body_names = {}
             self._build_world()
+            if not robot:                # the static world alone, for a CameraWorker
+                if self.renderer_name == 'egl':
+                    self.render([0, 0, 1], [1, 0, 0], [0, 0, 1])   # prints its GL banner
+                return
             self._load_robot(urdf_path or default_urdf_path(), start_pose or world.start)
             if self.renderer_name == 'egl':
                 self.camera_image()      # the first EGL frame prints its GL banner
@@ -151,8 +158,11 @@ class Simulation:
     def _setup_renderer(self, gui):
         p = self.p
         want = self.cfg.renderer
-        if want not in ('auto', 'egl', 'tiny'):
-            raise ValueError("renderer must be 'auto', 'egl' or 'tiny', got %r" % want)
+        if want not in ('auto', 'egl', 'tiny', 'none'):
+            raise ValueError("renderer must be 'auto', 'egl', 'tiny' or 'none', got %r" % want)
+        if want == 'none' and not gui:
+            self._render_flag = None     # physics only (a CameraWorker renders elsewhere)
+            return 'none'
         self._render_flag = p.ER_TINY_RENDERER
         if gui:
             self._render_flag = p.ER_BULLET_HARDWARE_OPENGL
@@ -213,7 +223,6 @@ class Simulation:
     def _add_marker(self, m):
         """A QR code as a textured quad (a mesh with uvs, so the image is not tiled)."""
         p, cid = self.p, self.cid
-        import cv2
         safe = ''.join(c if c.isalnum() else '_' for c in m.id)
         png = os.path.join(self._tmpdir.name, 'qr_%s.png' % safe)
         cv2.imwrite(png, qr_texture(m.id))
@@ -388,13 +397,19 @@ class Simulation:
         fx = (w / 2.0) / math.tan(self.cfg.camera_hfov / 2.0)
         return fx, fx, w / 2.0, h / 2.0
 
-    def camera_image(self) -> np.ndarray:
-        """An RGB frame (H x W x 3 uint8) from the camera link, looking along its x axis."""
-        p, cfg = self.p, self.cfg
+    def camera_view(self):
+        """The camera link's eye position, forward (its x axis) and up (z) vectors."""
         pos, rot = self.link_pose('camera')
-        fwd, up = rot[:, 0], rot[:, 2]
-        view = p.computeViewMatrix(pos.tolist(), (pos + fwd).tolist(), up.tolist(),
-                                   physicsClientId=self.cid)
+        return pos, rot[:, 0], rot[:, 2]
+
+    def render(self, eye, forward, up) -> np.ndarray:
+        """An RGB frame (H x W x 3 uint8) of the camera model from ``eye`` along ``forward``."""
+        p, cfg = self.p, self.cfg
+        if self._render_flag is None:
+            raise RuntimeError("this Simulation was made with renderer 'none'")
+        eye = np.asarray(eye, dtype=float)
+        view = p.computeViewMatrix(eye.tolist(), (eye + np.asarray(forward)).tolist(),
+                                   list(map(float, up)), physicsClientId=self.cid)
         aspect = cfg.camera_width / float(cfg.camera_height)
         vfov = 2.0 * math.atan(math.tan(cfg.camera_hfov / 2.0) / aspect)
         proj = p.computeProjectionMatrixFOV(math.degrees(vfov), aspect, cfg.camera_near,
@@ -404,7 +419,11 @@ class Simulation:
                                renderer=self._render_flag,
                                flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self.cid)
         rgba = np.asarray(img[2], dtype=np.uint8).reshape(cfg.camera_height, cfg.camera_width, 4)
-        return np.ascontiguousarray(rgba[:, :, :3])
+        return cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB)   # 10x faster than numpy's strided copy
+
+    def camera_image(self) -> np.ndarray:
+        """An RGB frame (H x W x 3 uint8) from the camera link, looking along its x axis."""
+        return self.render(*self.camera_view())
 
     def close(self):
         """Disconnects pybullet and removes the marker textures."""

@@ -161,6 +161,13 @@ def test_another_marker_ends_the_room_and_the_mission_goes_on(stubbed):
     assert [k['id'] for k in r['markers']] == ['id3'] and r['outcome'] == 'not_found'
 
 
+def test_home_is_where_the_robot_started(stubbed):
+    m = stubbed(rooms=('room2',))
+    run_until(m, lambda: m.phase == 'explore', pose=(7.0, 9.8, 1.57))
+    m.on_marker(5.0, 'id2', (7.0, 12.0, 0.0))
+    assert m.phase == 'return' and m.nav.goals[-1] == (7.0, 9.8)
+
+
 def test_another_marker_can_be_ignored_until_the_room_is_done(stubbed):
     m = stubbed()
     m.p.next_room_on_marker = False

@@ -356,7 +356,8 @@ class PlannerNode:
             if self._written is None:                   # the mission has not started yet
                 continue
             try:
-                now = (rospy.get_param('/x_f', None), rospy.get_param('/y_f', None))
+                # cached: the master pushes changes, so polling costs it nothing
+                now = (rospy.get_param_cached('/x_f', None), rospy.get_param_cached('/y_f', None))
             except Exception:                           # noqa: BLE001 (master gone)
                 continue
             if now == self._written:

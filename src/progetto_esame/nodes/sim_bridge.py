@@ -8,11 +8,15 @@ sleeps (never rospy.Rate: that would wait on the /clock this node publishes).
 :ROS Publishers:
     ``/clock`` (rosgraph_msgs/Clock), at ``~clock_rate`` in sim time
     ``my_robot/joint_states`` (sensor_msgs/JointState): wheel encoder angles (rad,
-    slip noise included) and speeds (rad/s), at ``~joint_states_rate``
+    slip noise included) and speeds (rad/s), at ``~joint_states_rate``; the same at
+    ``~joint_states_display_rate`` on ``my_robot/joint_states_display`` (for
+    robot_state_publisher, which only draws the wheels)
     ``my_robot/laser/scan`` (sensor_msgs/LaserScan), frame ``laser``; no return is inf
     ``my_robot/camera1/image_raw`` (sensor_msgs/Image, rgb8) and
     ``my_robot/camera1/camera_info``, frame ``camera_optical``; rendered only while
-    somebody subscribes
+    somebody subscribes, in a child process (``~camera_process``) beside the physics,
+    and published at most ``~camera_latency`` s of sim time after the instant it
+    shows (its stamp)
     ``my_robot/ground_truth`` (nav_msgs/Odometry): the true base_link pose in frame
     ``world`` (evaluation only; twist in the child frame)
     ``my_robot/collisions`` (std_msgs/UInt32, latched): contacts of the robot with a
@@ -25,8 +29,10 @@ sleeps (never rospy.Rate: that would wait on the /clock this node publishes).
     ``~x0 ~y0 ~yaw0`` (start pose, default the world's), ``~gui``,
     ``~real_time_factor`` (1 = locked to real time, 0 = as fast as possible),
     ``~dt``, ``~solver_iterations``, rates ``~clock_rate ~joint_states_rate
-    ~laser_rate ~camera_rate ~ground_truth_rate`` (Hz, sim time), camera
-    ``~camera_width ~camera_height ~camera_hfov ~renderer``, laser
+    ~joint_states_display_rate ~laser_rate ~camera_rate ~ground_truth_rate`` (Hz,
+    sim time; ground truth is computed only while subscribed), camera
+    ``~camera_width ~camera_height ~camera_hfov ~renderer ~camera_process
+    ~camera_latency``, laser
     ``~laser_noise_stddev``, wheels ``~wheel_max_torque ~max_wheel_speed``, slip
     noise ``~wheel_slip_stddev ~wheel_slip_bias_stddev ~seed``; lockstep
     ``~sync_topics`` (list of stamped topics, e.g. the odometry, the bridge may not
@@ -47,6 +53,7 @@ from sensor_msgs.msg import CameraInfo, Image, JointState, LaserScan
 from std_msgs.msg import Float64, UInt32
 import tf2_ros
 
+from progetto_esame.camera_worker import CameraWorker
 from progetto_esame.simulation import SimConfig, Simulation, default_urdf_path
 from progetto_esame.world import WorldFileError, load_world, default_world_path
 
@@ -126,12 +133,23 @@ class SimBridge:
         self.gui = bool(gp('~gui', False))
         self.sim = Simulation(self.world, gp('~urdf', default_urdf_path()), cfg,
                               gui=self.gui, start_pose=start)
+        # the camera renders in a child process, in parallel with the physics; a frame
+        # is published when ready, at most ~camera_latency (sim s) after it was taken
+        self.camera_worker = None
+        self._cam_stamp = None
+        self._cam_t = 0.0
+        self.camera_latency = float(gp('~camera_latency', 0.1))
+        if bool(gp('~camera_process', True)) and not self.gui:
+            try:
+                self.camera_worker = CameraWorker(self.world, cfg)
+            except (RuntimeError, OSError) as e:
+                rospy.logwarn('sim_bridge: no camera process (%s): rendering in this one', e)
         self.sim.p.setPhysicsEngineParameter(
             numSolverIterations=int(gp('~solver_iterations', 50)), physicsClientId=self.sim.cid)
         self.dt_ns = int(round(cfg.dt * 1e9))
         self.timers = {k: _Every(float(gp('~%s_rate' % k, d))) for k, d in (
-            ('clock', 200.0), ('joint_states', 1000.0), ('laser', 40.0),
-            ('camera', 30.0), ('ground_truth', 100.0))}
+            ('clock', 100.0), ('joint_states', 1000.0), ('joint_states_display', 20.0),
+            ('laser', 40.0), ('camera', 30.0), ('ground_truth', 100.0))}
         rospy.loginfo('sim_bridge: world %s (%s), start (%.2f, %.2f, %.2f), renderer %s, '
                       'rates %s, real_time_factor %s', self.world.name, world_path,
                       start[0], start[1], start[2], self.sim.renderer_name,
@@ -140,6 +158,9 @@ class SimBridge:
 
         self.pub_clock = _sync_publisher('/clock', Clock)
         self.pub_js = _sync_publisher('my_robot/joint_states', JointState)
+        self.pub_js_display = _sync_publisher('my_robot/joint_states_display', JointState)
+        self._js = JointState()
+        self._js.name = ['joint_left_wheel', 'joint_right_wheel']
         self.pub_scan = _sync_publisher('my_robot/laser/scan', LaserScan)
         self.pub_img = _sync_publisher('my_robot/camera1/image_raw', Image)
         self.pub_info = _sync_publisher('my_robot/camera1/camera_info', CameraInfo)
@@ -218,12 +239,19 @@ class SimBridge:
 
     def publish_joint_states(self, stamp):
         pos, vel = self.sim.wheel_states()
-        m = JointState()
+        m = self._js
         m.header.stamp = stamp
-        m.name = ['joint_left_wheel', 'joint_right_wheel']
         m.position = [float(pos[0]), float(pos[1])]
         m.velocity = [float(vel[0]), float(vel[1])]
         self.pub_js.publish(m)
+
+    def publish_joint_states_display(self, stamp):
+        """The same readings at a display rate, for robot_state_publisher: it only
+        needs them to draw the wheels, and 1000 Hz would cost it and the bridge
+        ~50 ms of CPU per simulated second."""
+        if self.pub_js_display.get_num_connections():
+            self._js.header.stamp = stamp
+            self.pub_js_display.publish(self._js)
 
     def publish_scan(self, stamp):
         m = self._scan_template
@@ -232,9 +260,31 @@ class SimBridge:
         self.pub_scan.publish(m)
 
     def publish_camera(self, stamp):
+        """Camera tick: a frame of the current pose, rendered here or by the worker."""
+        if self._cam_stamp is not None:          # the previous frame is still out
+            self._collect_frame()
         if self.pub_img.get_num_connections() == 0 and not self.gui:
             return  # rendering costs ~50 ms a frame: only for somebody who listens
-        img = self.sim.camera_image()
+        if self.camera_worker is None:
+            self._publish_image(self.sim.camera_image(), stamp)
+            return
+        self.camera_worker.request(*self.sim.camera_view())
+        self._cam_stamp, self._cam_t = stamp, self.sim.time
+
+    def _collect_frame(self):
+        """Publishes the worker's frame, stamped when it was taken (waits if needed)."""
+        try:
+            img = self.camera_worker.result()
+        except RuntimeError as e:
+            rospy.logerr('sim_bridge: %s; rendering the camera in this process from now on', e)
+            self.camera_worker.close()
+            self.camera_worker = None
+            img = None
+        if img is not None:
+            self._publish_image(img, self._cam_stamp)
+        self._cam_stamp = None
+
+    def _publish_image(self, img, stamp):
         m = Image()
         m.header.stamp = stamp
         m.header.frame_id = 'camera_optical'
@@ -247,6 +297,8 @@ class SimBridge:
         self.pub_info.publish(self._info)
 
     def publish_ground_truth(self, stamp):
+        if not self.pub_gt.get_num_connections():
+            return
         (x, y, yaw), (vx, vy, wz) = self.sim.true_pose()
         m = Odometry()
         m.header.stamp = stamp
@@ -277,11 +329,15 @@ class SimBridge:
                 stamp = self._stamp()
                 self.pub_clock.publish(Clock(clock=stamp))
             for name, publish in (('joint_states', self.publish_joint_states),
+                                  ('joint_states_display', self.publish_joint_states_display),
                                   ('ground_truth', self.publish_ground_truth),
                                   ('laser', self.publish_scan),
                                   ('camera', self.publish_camera)):
                 if timers[name].due(t):
                     publish(stamp or self._stamp())
+            if self._cam_stamp is not None and (
+                    t - self._cam_t >= self.camera_latency - 1e-9 or self.camera_worker.ready()):
+                self._collect_frame()
             if sim.contact_count != self._reported_contacts:
                 self._reported_contacts = sim.contact_count
                 self.pub_contacts.publish(UInt32(sim.contact_count))
@@ -322,6 +378,8 @@ class SimBridge:
             time.sleep(0.0002)
 
     def close(self):
+        if self.camera_worker is not None:
+            self.camera_worker.close()
         self.sim.close()
 
 
