@@ -13,7 +13,6 @@ usage (from a sourced workspace, ~3.5 min):
 simulator as fast as possible, to see what the nodes' latency costs.
 """
 import argparse
-import math
 import os
 import subprocess
 import sys

@@ -48,7 +48,6 @@ class _OpenCVSecondStage:
         self.first = QRDetector(stages=['binary'])
 
     def detect(self, rgb):
-        cv2 = self.cv2
         grey = grey_image(rgb)
         found = [s.data for s in self.first.detect_grey(grey)]
         if found:

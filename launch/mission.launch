@@ -22,6 +22,7 @@
   <arg name="wheel_slip_stddev" default="0.0"/>
   <arg name="wheel_slip_bias_stddev" default="0.0"/>
   <arg name="seed" default="0"/>
+  <arg name="planner_required" default="true" doc="end the launch when the planner exits (rostests set false)"/>
   <arg name="record" default="false" doc="record a rosbag for tools/plot_run.py"/>
   <arg name="bag" default="mission.bag" doc="a relative path is in ROS_HOME (~/.ros)"/>
 
@@ -59,7 +60,7 @@
     <arg name="wanted_marker" value="$(arg wanted_marker)"/>
     <arg name="map_folder" value="$(arg map_folder)"/>
     <arg name="seed" value="$(arg seed)"/>
-    <arg name="required" value="true"/>
+    <arg name="required" value="$(arg planner_required)"/>
   </include>
 
   <group if="$(arg rviz)">

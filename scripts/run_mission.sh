@@ -1,13 +1,28 @@
 #!/usr/bin/env bash
-# The main job. For now: the simulator headless with a short scripted drive that
-# prints where the robot went (the full mission replaces it when it lands).
+# The main job: the whole mission headless, to the end, then its summary.
+#   run_mission.sh [roslaunch args, e.g. wanted_marker:=id2 rviz:=true]
+# Uses its own ROS master (port $ROS_PORT, default 11411) so it never disturbs another.
 set -uo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
-export ROS_MASTER_URI="http://localhost:${ROS_PORT:-11411}"
-roscore -p "${ROS_PORT:-11411}" > /dev/null 2>&1 &
+port="${ROS_PORT:-11411}"
+export ROS_MASTER_URI="http://localhost:${port}"
+log="$ROS_HOME/mission_launch.log"
+mkdir -p "$ROS_HOME"
+roscore -p "$port" > /dev/null 2>&1 &
 core=$!
-trap 'kill $launch $core 2>/dev/null; wait 2>/dev/null' EXIT
-sleep 3
-roslaunch progetto_esame sim.launch profile:=fast real_time_factor:=1 "$@" > "$ROS_HOME/run_sim.log" 2>&1 &
+launch=""
+cleanup() {
+  [ -n "$launch" ] && kill -INT "$launch" 2>/dev/null && wait "$launch" 2>/dev/null
+  kill -INT "$core" 2>/dev/null; wait "$core" 2>/dev/null
+}
+trap cleanup EXIT
+for _ in $(seq 50); do rosparam list > /dev/null 2>&1 && break; sleep 0.2; done
+echo "mission: roslaunch progetto_esame mission.launch $* (log: $log)"
+roslaunch progetto_esame mission.launch "$@" > "$log" 2>&1 &
 launch=$!
-/usr/bin/python3 "$root/tools/scripted_drive.py"
+/usr/bin/python3 "$root/tools/mission_summary.py"
+rc=$?
+wait "$launch" 2>/dev/null
+launch=""
+[ $rc -ne 0 ] && { echo "mission: the planner did not finish; the end of its log:"; grep -E "planner|ERROR|FATAL" "$log" | tail -20; }
+exit $rc

@@ -73,7 +73,7 @@ from progetto_esame.mission import GotoMission, Mission, MissionParams
 from progetto_esame.msg import odom_msg, planner_msg
 from progetto_esame.potential_field import FieldParams, NavParams, Scan
 from progetto_esame.robot_model import load_robot_model
-from progetto_esame.world import WorldFileError, default_world_path, load_world
+from progetto_esame.nodes.common import world_from_param
 
 
 def _read_params(cls, obj=None, skip=()):
@@ -131,12 +131,7 @@ class PlannerNode:
 
     def __init__(self):
         gp = rospy.get_param
-        world_path = gp('~world', default_world_path())
-        try:
-            self.world = load_world(world_path)
-        except WorldFileError as e:
-            rospy.logfatal('planner: %s', e)
-            raise SystemExit(1)
+        self.world, world_path = world_from_param('planner')
         try:
             model = load_robot_model(gp('~urdf', None))
             self.laser_xy = model.mount('laser')[:2]

@@ -55,7 +55,7 @@ import tf2_ros
 
 from progetto_esame.camera_worker import CameraWorker
 from progetto_esame.simulation import SimConfig, Simulation, default_urdf_path
-from progetto_esame.world import WorldFileError, load_world, default_world_path
+from progetto_esame.nodes.common import world_from_param
 
 
 class _Every:
@@ -108,12 +108,7 @@ class SimBridge:
 
     def __init__(self):
         gp = rospy.get_param
-        world_path = gp('~world', default_world_path())
-        try:
-            self.world = load_world(world_path)
-        except WorldFileError as e:
-            rospy.logfatal('sim_bridge: %s', e)
-            raise SystemExit(1)
+        self.world, world_path = world_from_param('sim_bridge')
         x0, y0, yaw0 = self.world.start
         start = (float(gp('~x0', x0)), float(gp('~y0', y0)), float(gp('~yaw0', yaw0)))
         if not self.world.inside(start[0], start[1]):
