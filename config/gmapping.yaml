@@ -52,3 +52,5 @@ clear_no_return: true
 # (its score is flat at the cm scale; with the 4 m laser the climb alone drifts
 # ~0.1 m over the start room -> room 3 drive, bench/bench_slam.py); 0: gmapping's
 icp_iterations: 3
+odom_prior_xy: 0.01            # m: std of the odometry's predicted pose in those steps (0: none)
+odom_prior_theta: 0.01         # rad

@@ -11,3 +11,5 @@ home_attempts: 3           # drives home (each with its escapes) before giving u
 # the report: a marker that is not the wanted one is listed and the robot proceeds
 # to the next room (false: every room is explored to its end)
 next_room_on_marker: true
+use_doors: true            # leave and enter rooms through the world file's rooms[].doors
+via_tolerance: 0.4         # m: a door counts as passed this close

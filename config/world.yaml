@@ -7,7 +7,10 @@
 #   walls:     segment [x1, y1, x2, y2] (the wall's centre line), optional thickness, height
 #   obstacles: box: centre [x, y], size [sx, sy, sz], optional yaw, z (height of its base)
 #              cylinder: centre [x, y], radius, height, optional z
-#   rooms:     name, reference [x, y] (where exploration starts), bounds [xmin, ymin, xmax, ymax]
+#   rooms:     name, reference [x, y] (where exploration starts), bounds [xmin, ymin, xmax, ymax],
+#              optional doors [[x, y], ...]: the middle of each opening; the planner drives
+#              through one to leave or enter the room (a straight pull through a wall
+#              is the potential field's worst local minimum)
 #   markers:   id (the QR text), position [x, y], height (of the centre), size (side of the
 #              QR symbol), facing (yaw of the direction the printed side looks at)
 name: building
@@ -46,10 +49,10 @@ obstacles:
   - {name: standing_person, type: box, centre: [7.0, 9.0], size: [0.5, 0.35, 1.8]}
 
 rooms:
-  - {name: start_room, reference: [5.5, 1.5],  bounds: [2.0, 0.0, 7.0, 3.0]}
-  - {name: room1,      reference: [3.0, 8.0],  bounds: [0.0, 5.0, 4.0, 11.0]}
-  - {name: room2,      reference: [7.0, 11.0], bounds: [4.0, 11.0, 10.0, 14.0]}
-  - {name: room3,      reference: [11.0, 6.0], bounds: [10.0, 3.0, 14.0, 11.0]}
+  - {name: start_room, reference: [5.5, 1.5],  bounds: [2.0, 0.0, 7.0, 3.0],   doors: [[6.0, 3.0]]}
+  - {name: room1,      reference: [3.0, 8.0],  bounds: [0.0, 5.0, 4.0, 11.0],  doors: [[4.0, 8.0]]}
+  - {name: room2,      reference: [7.0, 11.0], bounds: [4.0, 11.0, 10.0, 14.0], doors: [[7.0, 11.0]]}
+  - {name: room3,      reference: [11.0, 6.0], bounds: [10.0, 3.0, 14.0, 11.0], doors: [[10.0, 5.5]]}
 
 # id3 is at y = 3.7 as in the original code (the report says 4, which would hang it
 # half over room 3's doorway). Each one faces into its room.

@@ -11,6 +11,7 @@ with a small latency, as real ones have.
 import argparse
 import os
 import pickle
+import signal
 import socket
 import subprocess
 import sys
@@ -133,6 +134,9 @@ def main(argv=None):
     ap.add_argument('fd', type=int)
     ap.add_argument('shm')
     a = ap.parse_args(argv)
+    # a Ctrl-C reaches the whole process group: the parent (the bridge) decides when
+    # the renderer ends, by closing the pipe or sending None
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _serve(Connection(a.fd), a.shm)
 
 

@@ -4,8 +4,10 @@ The robot visits the rooms in order (default room 3, room 2, room 1, as in the
 report's run): it drives to each room's reference point with the potential field
 (escaping local minima) and runs the exploration routine there. Every marker seen is
 recorded with where the robot was; the wanted one ends the exploration at once,
-another one found while exploring a room ends that room (the report: "otherwise adds
-the marker to the list and proceeds to the next room"). When it is found, or every room is explored, the robot drives back to its start and
+another one found in a room (exploring it, or inside it on the way to its reference
+point) ends that room (the report: "otherwise adds the marker to the list and proceeds
+to the next room"). Rooms are left and entered through their doors when the world
+file gives them (:func:`route_through_doors`). When it is found, or every room is explored, the robot drives back to its start and
 the mission is finished (the node then saves the map).
 
 A user may send the robot to another area at any time (:meth:`Mission.request_area`,
@@ -25,7 +27,8 @@ import numpy as np
 from .exploration import Explorer, ExploreParams
 from .potential_field import Command, Navigator, NavParams, Scan
 
-__all__ = ['Area', 'MissionParams', 'Mission', 'GotoMission', 'validate_goal', 'distance_to_solids']
+__all__ = ['Area', 'MissionParams', 'Mission', 'GotoMission', 'validate_goal', 'distance_to_solids',
+           'route_through_doors']
 
 
 @dataclass
@@ -48,6 +51,12 @@ class MissionParams:
     # the report: a marker that is not the wanted one is added to the list and the
     # robot proceeds to the next room (False: explore the room to its end anyway)
     next_room_on_marker: bool = True
+    # leave a room and enter the next one through their doors (the world file's
+    # rooms[].doors): pulled straight at a goal behind a wall the field holds the
+    # robot in a corner; measured on the kinematic robot, room 3 -> room 2 takes
+    # 120 s through the door and 730 s (4 escapes) straight
+    use_doors: bool = True
+    via_tolerance: float = 0.4        # m: a door counts as passed this close
 
 
 def distance_to_solids(world, x: float, y: float) -> float:
@@ -92,6 +101,31 @@ def validate_goal(world, x, y, clearance: float = 0.25) -> Tuple[bool, str]:
     return True, ''
 
 
+def route_through_doors(world, start: Sequence[float], goal: Sequence[float],
+                        tolerance: float = 0.4) -> List[Tuple[float, float]]:
+    """The doors to drive through from ``start`` to ``goal`` (x, y): out of the room
+    the robot is in, into the goal's room, each the one on the shortest way; none in
+    the same room or where the rooms have no doors. Doors closer than ``tolerance``
+    (m) to the start or the goal are left out."""
+    sx, sy, gx, gy = float(start[0]), float(start[1]), float(goal[0]), float(goal[1])
+    here, there = world.room_at(sx, sy), world.room_at(gx, gy)
+    vias: List[Tuple[float, float]] = []
+    pos = (sx, sy)
+
+    def best(doors, frm):
+        return min(doors, key=lambda d: math.hypot(d[0] - frm[0], d[1] - frm[1])
+                   + math.hypot(gx - d[0], gy - d[1]))
+    if here is not None and here is not there and here.doors:
+        pos = best(here.doors, pos)
+        vias.append(tuple(pos))
+    if there is not None and there is not here and there.doors:
+        d = tuple(best(there.doors, pos))
+        if d not in vias:
+            vias.append(d)
+    return [v for v in vias if math.hypot(v[0] - sx, v[1] - sy) > tolerance
+            and math.hypot(v[0] - gx, v[1] - gy) > tolerance]
+
+
 class Mission:
     """Rooms in order, markers, the user's areas, home. Feed it with :meth:`step`.
 
@@ -127,6 +161,9 @@ class Mission:
         self._home_tries = 0
         self._user_areas = 0
         self._visit = None
+        self._pose = None                # the last pose given to step
+        self._vias: List[Tuple[float, float]] = []   # doors still to go through
+        self._final: Optional[Tuple[float, float]] = None
 
     # ------------------------------------------------------------ queries
     @property
@@ -164,11 +201,21 @@ class Mission:
                 self._end_visit(t, 'found %s' % text)
                 self.queue = []
                 self._go_home(t, 'wanted marker %r found' % text)
-        elif (not wanted and self.p.next_room_on_marker and self.phase == 'explore'
-              and self.area is not None and self.area.kind in ('room', 'user')):
+        elif (not wanted and self.p.next_room_on_marker and self.area is not None
+              and self.area.kind in ('room', 'user')
+              and (self.phase == 'explore'
+                   or (self.phase == 'goto' and self._in_area(pose)))):
+            # found in the room (exploring it, or already inside it on the way to its
+            # reference point): the room's marker is listed, the room is done
             self._end_visit(t, 'found %s (not the wanted one)' % text)
             self.events.append('%s: marker %r listed, on to the next area' % (self.area.name, text))
             self._next_area(t)
+
+    def _in_area(self, pose) -> bool:
+        """True when ``pose`` lies inside the bounds of the area being driven to."""
+        b = self.area.bounds if self.area is not None else None
+        return (b is not None and pose is not None
+                and b[0] <= pose[0] <= b[2] and b[1] <= pose[1] <= b[3])
 
     def request_area(self, t: float, x, y) -> Tuple[bool, str]:
         """A user's new destination: explored next, then the mission goes on."""
@@ -186,7 +233,7 @@ class Mission:
             a = self.area
             a.x, a.y, a.bounds = x, y, bounds
             self._visit['x'], self._visit['y'] = x, y
-            self.nav.set_goal((x, y), t)
+            self._drive_to(t, x, y)
             self.events.append('%s moved to (%.2f, %.2f)' % (a.name, x, y))
             return True, ''
         self._user_areas += 1
@@ -209,9 +256,9 @@ class Mission:
         self.area = None
         self.explorer = None
         self._home_tries += 1
-        self.nav.set_goal((self.home.x, self.home.y), t)
         self.events.append('%s: going back to the start (%.2f, %.2f)' % (
             why, self.home.x, self.home.y))
+        self._drive_to(t, self.home.x, self.home.y)
 
     def _next_area(self, t: float) -> None:
         self.explorer = None
@@ -223,8 +270,46 @@ class Mission:
         self._visit = {'name': self.area.name, 'x': self.area.x, 'y': self.area.y,
                        't_start': float(t), 'result': ''}
         self.visited.append(self._visit)
-        self.nav.set_goal((self.area.x, self.area.y), t)
         self.events.append('going to %s (%.2f, %.2f)' % (self.area.name, self.area.x, self.area.y))
+        self._drive_to(t, self.area.x, self.area.y)
+
+    def _drive_to(self, t: float, x: float, y: float) -> None:
+        """Sets the navigator's goal to (x, y), through the doors on the way."""
+        self._final = (float(x), float(y))
+        self._vias = []
+        if self.p.use_doors and self._pose is not None:
+            self._vias = route_through_doors(self.world, self._pose, self._final,
+                                             self.p.via_tolerance)
+        if self._vias:
+            self.events.append('through the door%s at %s' % (
+                's' if len(self._vias) > 1 else '',
+                ', '.join('(%.2f, %.2f)' % v for v in self._vias)))
+        self.nav.set_goal(self._vias[0] if self._vias else self._final, t)
+
+    def _pass_doors(self, t: float, pose, force: bool = False) -> bool:
+        """Moves on from a door the robot is at (or, ``force``, the navigator is done
+        with); True when the goal changed."""
+        if not self._vias:
+            return False
+        v = self._vias[0]
+        if not force and math.hypot(v[0] - pose[0], v[1] - pose[1]) > self.p.via_tolerance:
+            return False
+        if self.nav.status == 'failed':
+            self.events.append('door (%.2f, %.2f) not reached: going on' % v)
+        self._vias.pop(0)
+        self.nav.set_goal(self._vias[0] if self._vias else self._final, t)
+        return True
+
+    def _nav_step(self, t: float, pose, scan) -> Command:
+        """The navigator's step towards the current door or destination."""
+        self._pass_doors(t, pose)
+        cmd = self.nav.step(t, pose, scan)
+        self._drain_nav()
+        if self._vias and self.nav.status in ('reached', 'failed'):
+            self._pass_doors(t, pose, force=True)
+            cmd = self.nav.step(t, pose, scan)
+            self._drain_nav()
+        return cmd
 
     def _end_visit(self, t: float, result: str) -> None:
         if self._visit is not None and not self._visit['result']:
@@ -242,6 +327,7 @@ class Mission:
 
     def step(self, t: float, pose: Sequence[float], scan: Scan) -> Command:
         """One planning step at sim time ``t`` (s) from robot ``pose`` (x, y, yaw)."""
+        self._pose = (float(pose[0]), float(pose[1]))
         if self.t_start is None:
             self.t_start = t
             # home is where the robot starts (the world's start pose unless it was
@@ -254,8 +340,7 @@ class Mission:
         if self.phase == 'finished':
             return Command(stay_still=True)
         if self.phase == 'goto':
-            cmd = self.nav.step(t, pose, scan)
-            self._drain_nav()
+            cmd = self._nav_step(t, pose, scan)
             if self.nav.status == 'reached':
                 self._explore(t, 'reached')
                 return Command(stay_still=True)
@@ -284,8 +369,7 @@ class Mission:
                 return Command(stay_still=True)
             return cmd
         if self.phase == 'return':
-            cmd = self.nav.step(t, pose, scan)
-            self._drain_nav()
+            cmd = self._nav_step(t, pose, scan)
             if self.nav.status == 'reached':
                 self.home_reached = True
                 return self._finish(t, 'back at the start (%.2f, %.2f)' % (pose[0], pose[1]))
@@ -380,6 +464,7 @@ class GotoMission:
 
     def step(self, t: float, pose: Sequence[float], scan: Scan) -> Command:
         """Drives to the destination; stays still once there."""
+        self._pose = (float(pose[0]), float(pose[1]))
         if self.t_start is None:
             self.t_start = t
             # home is where the robot starts (the world's start pose unless it was

@@ -72,10 +72,12 @@ class Cylinder:
 
 @dataclass
 class Room:
-    """A room to explore: its name, reference point and axis-aligned bounds."""
+    """A room to explore: its name, reference point and axis-aligned bounds, and the
+    doorways (points in the opening) a robot goes through to leave or enter it."""
     name: str
     reference: Tuple[float, float]
     bounds: Tuple[float, float, float, float]  # xmin, ymin, xmax, ymax
+    doors: Tuple[Tuple[float, float], ...] = ()
 
     def contains(self, x: float, y: float) -> bool:
         """True when (x, y) lies inside the room's bounds."""
@@ -272,9 +274,15 @@ def parse_world(data, path='<string>') -> World:
             raise WorldFileError(path, '%s needs name, reference and bounds' % what)
         ref = _vec(path, what + '.reference', r['reference'], 2)
         rb = _vec(path, what + '.bounds', r['bounds'], 4)
-        world.rooms.append(Room(str(r['name']), tuple(ref), tuple(rb)))
-        if not world.inside(*ref):
-            raise WorldFileError(path, '%s reference %s is outside the world bounds' % (what, ref))
+        doors = r.get('doors') or []
+        if not isinstance(doors, list):
+            raise WorldFileError(path, '%s.doors must be a list of [x, y], got %r' % (what, doors))
+        doors = [tuple(_vec(path, '%s.doors[%d]' % (what, j), d, 2)) for j, d in enumerate(doors)]
+        world.rooms.append(Room(str(r['name']), tuple(ref), tuple(rb), tuple(doors)))
+        for pt, name in [(ref, 'reference')] + [(d, 'door') for d in doors]:
+            if not world.inside(*pt):
+                raise WorldFileError(path, '%s %s %s is outside the world bounds'
+                                     % (what, name, list(pt)))
 
     for i, m in enumerate(data.get('markers') or []):
         what = 'markers[%d]' % i

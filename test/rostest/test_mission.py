@@ -100,6 +100,9 @@ class MissionTest(unittest.TestCase):
             gx, gy, gt = rospy.get_param('~goal_change')
             self.assertAlmostEqual(users[0]['x'], gx, places=3)
             self.assertAlmostEqual(users[0]['y'], gy, places=3)
+            i = r['rooms_visited'].index(users[0])
+            if i > 0:                                # the area it interrupted says so
+                self.assertEqual(r['rooms_visited'][i - 1]['result'], 'interrupted by the user')
             after = [v['name'] for v in r['rooms_visited']]
             self.assertGreater(len(after) - after.index(users[0]['name']), 1,
                                'the mission did not carry on after the user area')

@@ -208,6 +208,8 @@ class TestSlamGMapping(unittest.TestCase):
         a = map_agreement(data, m.info.resolution,
                           (m.info.origin.position.x, m.info.origin.position.y), self.world)
         rospy.loginfo('test_slam: map vs the true world: %s', a)
+        # kept for a look at what disagrees (ROS_HOME is .ws/ros_home under make)
+        np.save(os.path.join(os.environ.get('ROS_HOME', '/tmp'), 'test_slam_map.npy'), data)
         self.assertGreater(a.known, 20000)         # start room, corridor and room 3
         self.assertGreaterEqual(a.precision, 0.85)
         self.assertGreaterEqual(a.recall, 0.85)

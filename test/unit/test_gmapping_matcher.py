@@ -104,3 +104,45 @@ def test_least_squares_steps_make_the_match_more_precise(world):
     plain, refined = np.mean(errors[0]), np.mean(errors[3])
     assert len(errors[3]) > 12
     assert refined < 0.012 and refined < 0.7 * plain, (plain, refined)
+
+
+def _corridor():
+    """Two parallel walls 2 m apart, far longer than the 4 m laser: along x the scan
+    says nothing."""
+    from progetto_esame.world import parse_world
+    return parse_world({'bounds': [-12, -2, 12, 4], 'start': {'x': 0, 'y': 1},
+                        'walls': [{'segment': [-11, 0, 11, 0]}, {'segment': [-11, 2, 11, 2]}]})
+
+
+def test_odometry_prior_pulls_along_a_corridor_not_across_it():
+    """Along the corridor only the cells' texture of hits holds the match; the odometry
+    prior (12 cm down the corridor) draws it the more the tighter it is, while across
+    the corridor the walls keep it."""
+    w = _corridor()
+    truth = np.array([0.0, 1.0, 0.0])
+    g = TiledGrids(1, 0.05, -12, -2, 12, 4)
+    for k, dx in enumerate([0.0, 0.3, 0.6]):
+        p = truth + [dx, 0.0, 0.0]
+        s0 = scan(w, p, noise=0.01, seed=1 + k)
+        g.integrate([0], p[None], s0.free_points, s0.hit_points, 1, FULLNESS_THRESHOLD)
+    prior = truth + [0.12, 0.0, 0.0]
+    pts = scan(w, truth, 0.01, 9).match_points
+    xs = []
+    for std in (0.0, 0.01, 0.005):
+        m = ScanMatcher(g, prior_xy=std, prior_theta=0.01)
+        got, _ = m.optimize([0], (prior + [0.0, 0.04, 0.01])[None], pts, prior=prior[None])
+        xs.append(got[0, 0])
+        assert abs(got[0, 1] - truth[1]) < 0.025
+        assert abs(got[0, 2]) < math.radians(1.0)
+    assert xs[0] < xs[1] - 0.01 < xs[2] - 0.02
+    assert xs[2] < prior[0]
+
+
+def test_odometry_prior_is_outweighed_where_the_scan_is_clear(world, mapped):
+    g, _ = mapped
+    m = ScanMatcher(g, prior_xy=0.01, prior_theta=0.01)
+    s = scan(world, TRUE, noise=0.01, seed=98)
+    prior = TRUE + [0.08, -0.06, math.radians(3.0)]  # a wrong odometry guess
+    got, _ = m.optimize([0], prior[None], s.match_points, prior=prior[None])
+    assert math.hypot(*(got[0, :2] - TRUE[:2])) < 0.05
+    assert abs(math.degrees(got[0, 2] - TRUE[2])) < 1.0

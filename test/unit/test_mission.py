@@ -11,7 +11,8 @@ from planner_sim import KinematicRobot, visible_markers  # noqa: E402
 
 from progetto_esame import mission as mission_mod  # noqa: E402
 from progetto_esame.exploration import ExploreParams  # noqa: E402
-from progetto_esame.mission import Mission, MissionParams, distance_to_solids, validate_goal  # noqa: E402
+from progetto_esame.mission import (Mission, MissionParams, distance_to_solids,  # noqa: E402
+                                    route_through_doors, validate_goal)
 from progetto_esame.potential_field import Command  # noqa: E402
 from progetto_esame.world import load_world, parse_world  # noqa: E402
 
@@ -90,8 +91,9 @@ def stubbed(monkeypatch):
     StubExplorer.made = []
     monkeypatch.setattr(mission_mod, 'Explorer', StubExplorer)
 
-    def make(rooms=('room3', 'room2', 'room1'), wanted='id1', nav=None):
-        m = Mission(WORLD, MissionParams(rooms=list(rooms), wanted_marker=wanted))
+    def make(rooms=('room3', 'room2', 'room1'), wanted='id1', nav=None, use_doors=False):
+        m = Mission(WORLD, MissionParams(rooms=list(rooms), wanted_marker=wanted,
+                                         use_doors=use_doors))
         m.nav = nav or StubNav()
         return m
     return make
@@ -159,6 +161,17 @@ def test_another_marker_ends_the_room_and_the_mission_goes_on(stubbed):
     assert [v['name'] for v in r['rooms_visited']] == ['room3', 'room2', 'room1']
     assert r['rooms_visited'][0]['result'] == 'found id3 (not the wanted one)'
     assert [k['id'] for k in r['markers']] == ['id3'] and r['outcome'] == 'not_found'
+
+
+def test_another_marker_seen_inside_the_room_on_the_way_ends_it(stubbed):
+    m = stubbed()
+    m.step(0.0, (5.5, 1.5, 0.0), None)
+    assert m.phase == 'goto' and m.area.name == 'room3'
+    m.on_marker(1.0, 'id2', (8.0, 8.0, 0.0))              # from the corridor: room 3 goes on
+    assert m.phase == 'goto' and m.area.name == 'room3'
+    m.on_marker(2.0, 'id3', (10.5, 5.5, 0.0))             # inside room 3, not there yet
+    assert m.phase == 'goto' and m.area.name == 'room2'
+    assert m.result()['rooms_visited'][0]['result'] == 'found id3 (not the wanted one)'
 
 
 def test_home_is_where_the_robot_started(stubbed):
@@ -260,6 +273,44 @@ def test_home_unreachable_gives_up_after_the_attempts(stubbed):
     assert not r['home_reached'] and r['outcome'] == 'not_found'
 
 
+# ------------------------------------------------------------------ doors
+def test_route_leaves_and_enters_rooms_through_their_doors():
+    # room 3 -> room 2: out through room 3's door; room 2's door is its reference point
+    assert route_through_doors(WORLD, (11.7, 5.9), (7.0, 11.0)) == [(10.0, 5.5)]
+    # room 1 -> the start: out of room 1, into the start room
+    assert route_through_doors(WORLD, (3.0, 8.0), (5.5, 1.5)) == [(4.0, 8.0), (6.0, 3.0)]
+    # corridor -> room 3: in through its door
+    assert route_through_doors(WORLD, (8.5, 8.0), (12.0, 8.0)) == [(10.0, 5.5)]
+    # same room, corridor to corridor, a robot already in the doorway: no door
+    assert route_through_doors(WORLD, (11.0, 6.0), (13.0, 9.0)) == []
+    assert route_through_doors(WORLD, (8.5, 8.0), (6.0, 6.0)) == []
+    assert route_through_doors(WORLD, (10.2, 5.6), (7.0, 11.0)) == []
+
+
+def test_a_world_without_doors_routes_straight():
+    assert route_through_doors(small_world(), (1.5, 2.0), (5.0, 2.0)) == []
+
+
+def test_mission_drives_through_the_doors_first(stubbed):
+    m = stubbed(rooms=['room2'], use_doors=True)
+    pose = (11.7, 5.9, 2.0)                              # inside room 3
+    m.step(0.0, pose, None)
+    assert m.nav.goals == [(10.0, 5.5)] and m.destination == (7.0, 11.0)
+    assert any('through the door' in e for e in m.events)
+    # near the door (within via_tolerance) the goal moves on to room 2
+    m.step(0.1, (10.2, 5.6, 2.0), None)
+    assert m.nav.goals[-1] == (7.0, 11.0)
+    run_until(m, lambda: m.phase == 'explore', pose=(7.0, 11.0, 1.5), t0=0.2)
+    assert StubExplorer.made == ['room2']
+
+
+def test_a_door_the_navigator_gives_up_is_skipped(stubbed):
+    m = stubbed(rooms=['room2'], nav=StubNav(fail=[(10.0, 5.5)]), use_doors=True)
+    run_until(m, lambda: m.phase == 'explore', pose=(11.7, 5.9, 2.0))
+    assert m.nav.goals[:2] == [(10.0, 5.5), (7.0, 11.0)]
+    assert any('not reached: going on' in e for e in m.events)
+
+
 def test_interrupted_outcome_is_reported(stubbed):
     m = stubbed()
     m.step(0.0, (5.5, 1.5, 0.0), None)
@@ -294,4 +345,19 @@ def test_mission_runs_on_the_kinematic_robot():
     assert r['outcome'] == 'found'
     assert r['markers'][0]['id'] == 'id1' and r['markers'][0]['area'] == 'east'
     assert math.hypot(robot.pose[0] - 1.5, robot.pose[1] - 2.0) < 0.6
+    assert robot.contacts == 0
+
+
+def test_mission_from_room_3_to_room_2_through_the_door_on_the_kinematic_robot():
+    """Pulled straight from inside room 3 at room 2 the field holds the robot in room
+    3's north-west corner (four escapes, 730 s); through the door it takes ~120 s."""
+    m = Mission(WORLD, MissionParams(rooms=['room2'], wanted_marker='id2'),
+                rng=np.random.default_rng(0))
+    robot = KinematicRobot(WORLD, (11.7, 5.9, 2.0))
+    while robot.t < 400 and m.phase != 'explore':
+        robot.apply(m.step(robot.t, tuple(robot.pose), robot.scan()))
+    assert m.phase == 'explore' and m.area.name == 'room2', m.events
+    assert robot.t < 200.0
+    assert not any('local minimum' in e for e in m.events), m.events
+    assert any('through the door at (10.00, 5.50)' in e for e in m.events)
     assert robot.contacts == 0

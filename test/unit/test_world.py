@@ -100,11 +100,22 @@ def test_raycast_exact_distances(world):
     (dict(minimal(), start={'x': 'a', 'y': 0}), 'start.x'),
     (dict(minimal(), start={'x': 9, 'y': 0}), 'outside'),
     (dict(minimal(), bounds=[0, 0, float('nan'), 1]), 'finite'),
+    (dict(minimal(), rooms=[{'name': 'r', 'reference': [1, 1], 'bounds': [0, 0, 2, 2],
+                             'doors': [[1, 'x']]}]), 'rooms[0].doors[0][1]'),
+    (dict(minimal(), rooms=[{'name': 'r', 'reference': [1, 1], 'bounds': [0, 0, 2, 2],
+                             'doors': [[99, 1]]}]), 'door [99.0, 1.0] is outside'),
 ])
 def test_malformed_world_names_the_problem(data, problem):
     with pytest.raises(WorldFileError) as e:
         parse_world(data, 'bad.yaml')
     assert 'bad.yaml' in str(e.value) and problem in str(e.value)
+
+
+def test_rooms_have_their_doors(world):
+    assert world.room('room3').doors == ((10.0, 5.5),)
+    assert all(r.doors for r in world.rooms)
+    assert parse_world(dict(minimal(), rooms=[{'name': 'r', 'reference': [1, 1],
+                                               'bounds': [0, 0, 2, 2]}])).rooms[0].doors == ()
 
 
 def test_missing_and_invalid_files(tmp_path):

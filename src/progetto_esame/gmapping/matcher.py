@@ -30,7 +30,8 @@ class ScanMatcher:
     """Scores, likelihoods and hill-climbing optimisation against the particles' grids."""
 
     def __init__(self, grids, sigma=0.05, lsigma=0.075, lstep=0.05, astep=0.05,
-                 iterations=5, max_loops=200, search_radius=1.0, icp_iterations=3):
+                 iterations=5, max_loops=200, search_radius=1.0, icp_iterations=3,
+                 prior_xy=0.0, prior_theta=0.0):
         self.grids = grids
         self.sigma = float(sigma)
         self.lsigma = float(lsigma)
@@ -40,6 +41,8 @@ class ScanMatcher:
         self.max_loops = int(max_loops)
         self.search_radius = float(search_radius)   # m the climb may wander (lookup window)
         self.icp_iterations = int(icp_iterations)  # least-squares steps after the climb
+        self.prior_xy = float(prior_xy)            # m: std of the odometry prior in them
+        self.prior_theta = float(prior_theta)      # rad
 
     def _window(self, p, poses, pts):
         g = self.grids
@@ -127,8 +130,11 @@ class ScanMatcher:
         ll = np.where(d2 < _FOUND, -m2.astype(np.float64), NULL_LIKELIHOOD) / self.lsigma
         return s, ll.sum(axis=-1)
 
-    def optimize(self, p, poses, pts):
-        """Hill-climbs every particle's pose; returns (poses (n, 3), scores (n,))."""
+    def optimize(self, p, poses, pts, prior=None):
+        """Hill-climbs every particle's pose; returns (poses (n, 3), scores (n,)).
+
+        ``prior`` (n, 3): the poses the odometry predicts, weighed in the
+        least-squares steps with ``prior_xy`` / ``prior_theta``."""
         p = np.asarray(p, np.int64)
         cur = np.array(poses, dtype=float).reshape(-1, 3)
         pts = np.asarray(pts, dtype=float).reshape(-1, 2)
@@ -169,12 +175,12 @@ class ScanMatcher:
             keep = (cur_score[a] > best[a]) | (refine[a] < self.iterations)
             active = a[keep]
         if self.icp_iterations > 0:
-            self._refine(win, cur, start, pc)
+            self._refine(win, cur, start, pc, prior)
             cur_score = self._score(win, np.arange(n), cur[:, None, :], pc)[:, 0]
         cur[:, 2] = (cur[:, 2] + np.pi) % (2 * np.pi) - np.pi
         return cur, cur_score
 
-    def _refine(self, win, cur, start, pc):
+    def _refine(self, win, cur, start, pc, prior=None):
         """Gauss-Newton steps of point-to-mean-point least squares, in place on ``cur``.
 
         Over the beams whose end point has an occupied cell within the kernel (its
@@ -185,7 +191,9 @@ class ScanMatcher:
         cell wide, drawn towards poses that bring newly seen walls onto the mapped
         part; over the report's world with the 4 m laser that drifts ~0.1 m in 8 m.
         These steps (gmapping's code has an unused icpOptimize in the same spirit)
-        settle the pose where the found end points fit best."""
+        settle the pose where the found end points fit best. With ``prior`` the
+        odometry's predicted pose adds (pose - prior)^2 / s^2 to the sum (end point
+        residuals count in cells, as if their std were one cell)."""
         n = len(cur)
         k = np.arange(n)
         lim = 1.0                                                   # cells, rad/10 per step
@@ -204,6 +212,17 @@ class ScanMatcher:
             ok = sw >= 20
             if not ok.any():
                 return
+            if prior is not None and self.prior_xy > 0.0 and self.prior_theta > 0.0:
+                ixy = (self.grids.delta / self.prior_xy) ** 2      # 1 / (std in cells)^2
+                ith = 1.0 / self.prior_theta ** 2
+                d = cur - prior
+                d[:, 2] = (d[:, 2] + np.pi) % (2 * np.pi) - np.pi
+                h[:, 0, 0] += ixy
+                h[:, 1, 1] += ixy
+                h[:, 2, 2] += ith
+                gvec[:, 0] += ixy * d[:, 0] / self.grids.delta
+                gvec[:, 1] += ixy * d[:, 1] / self.grids.delta
+                gvec[:, 2] += ith * d[:, 2]
             h[~ok] = np.eye(3)
             gvec[~ok] = 0.0
             step = -np.linalg.solve(h + 1e-6 * np.eye(3), gvec[..., None])[..., 0]

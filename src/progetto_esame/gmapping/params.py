@@ -56,6 +56,13 @@ class GMappingParams:
     # least-squares steps refining each matched pose after the climb (matcher.py);
     # 0: gmapping's climb alone
     icp_iterations: int = 3
+    # the odometry's word in those steps: the pose the odometry predicts is a Gaussian
+    # prior with these standard deviations (m, rad), the motion term of Grisetti et
+    # al.'s improved proposal; it holds the pose where the scan says nothing (along
+    # a corridor, on a cell-wide plateau of the score) and is outweighed where it
+    # does. 0: no prior
+    odom_prior_xy: float = 0.01
+    odom_prior_theta: float = 0.01
 
     def validate(self) -> 'GMappingParams':
         """Checks every value and returns self; raises ParamError naming the bad one."""
@@ -75,6 +82,8 @@ class GMappingParams:
         for name in ('xmin', 'ymin', 'xmax', 'ymax'):
             finite(name)
         finite('occ_thresh', 0.0)
+        finite('odom_prior_xy', 0.0)
+        finite('odom_prior_theta', 0.0)
         if not 0.0 < self.occ_thresh < 1.0:
             raise ParamError('occ_thresh must be in (0, 1), got %r' % self.occ_thresh)
         for name in ('maxRange', 'maxUrange'):

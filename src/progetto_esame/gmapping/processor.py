@@ -69,7 +69,8 @@ class GridSlamProcessor:
         pr = self.params
         self.grids = TiledGrids(self.n, pr.delta, pr.xmin, pr.ymin, pr.xmax, pr.ymax)
         self.matcher = ScanMatcher(self.grids, pr.sigma, pr.lsigma, pr.lstep, pr.astep,
-                                   pr.iterations, icp_iterations=pr.icp_iterations)
+                                   pr.iterations, icp_iterations=pr.icp_iterations,
+                                   prior_xy=pr.odom_prior_xy, prior_theta=pr.odom_prior_theta)
         self.poses = np.zeros((self.n, 3))
         self.log_weights = np.zeros(self.n)
         self.weight_sum = np.zeros(self.n)
@@ -137,11 +138,12 @@ class GridSlamProcessor:
             return False
         t0 = time.process_time()
         scan = self._prepare(ranges)
+        predicted = compose(self.poses, relative(self.update_odom, odom))
         self.poses = self.motion.sample(self.poses, self.update_odom, odom, self.rng)
         p = np.arange(self.n)
         pts = scan.match_points
         t1 = time.process_time()
-        matched, scores = self.matcher.optimize(p, self.poses, pts)
+        matched, scores = self.matcher.optimize(p, self.poses, pts, prior=predicted)
         t2 = time.process_time()
         take = scores > pr.minimumScore
         self.poses[take] = matched[take]
