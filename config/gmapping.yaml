@@ -51,6 +51,12 @@ clear_no_return: true
 # least-squares steps that settle each matched pose after gmapping's hill climbing
 # (its score is flat at the cm scale; with the 4 m laser the climb alone drifts
 # ~0.1 m over the start room -> room 3 drive, bench/bench_slam.py); 0: gmapping's
+# climb alone. The residuals count in full along the surface normal (from the scan's
+# neighbouring end points) and at 0.3 along the surface (gmapping/matcher.py): the
+# bench drives end 0.026 m (clean) and 0.048 m (slip) off instead of 0.055 and 0.071.
 icp_iterations: 3
-odom_prior_xy: 0.01            # m: std of the odometry's predicted pose in those steps (0: none)
-odom_prior_theta: 0.01         # rad
+# an odometry prior in those steps (the motion term of the improved proposal): holds
+# the pose along a corridor the walls leave free (unit-tested); on the bench drives it
+# bought nothing measurable (and 0.01 m / 0.01 rad made the slip run worse), so it is off
+odom_prior_xy: 0.0            # m: std of the odometry's predicted pose (0: none)
+odom_prior_theta: 0.0         # rad

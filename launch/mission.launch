@@ -72,6 +72,7 @@
           /my_robot/ground_truth /my_robot/odom /my_robot/cmd_planner /my_robot/collisions
           /my_robot/joint_left_controller/command /my_robot/joint_right_controller/command
           /control/tracking_error /control/cmd_vel /control/desired_pose
-          /opencv/qr_data /map /tf /tf_static /planner/result /planner/status"/>
+          /opencv/qr_data /map /tf /tf_static /planner/result /planner/status
+          /my_robot/laser/scan"/>
   </group>
 </launch>

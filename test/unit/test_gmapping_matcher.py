@@ -115,9 +115,10 @@ def _corridor():
 
 
 def test_odometry_prior_pulls_along_a_corridor_not_across_it():
-    """Along the corridor only the cells' texture of hits holds the match; the odometry
-    prior (12 cm down the corridor) draws it the more the tighter it is, while across
-    the corridor the walls keep it."""
+    """Along the corridor the walls say nothing (point-to-line residuals alone,
+    ``tangential`` 0; the default 0.3 keeps some of the cells' texture): with the
+    odometry prior the match stays where the odometry puts it (12 cm down the
+    corridor), without it where the climb stopped; across, the walls keep it."""
     w = _corridor()
     truth = np.array([0.0, 1.0, 0.0])
     g = TiledGrids(1, 0.05, -12, -2, 12, 4)
@@ -129,13 +130,13 @@ def test_odometry_prior_pulls_along_a_corridor_not_across_it():
     pts = scan(w, truth, 0.01, 9).match_points
     xs = []
     for std in (0.0, 0.01, 0.005):
-        m = ScanMatcher(g, prior_xy=std, prior_theta=0.01)
+        m = ScanMatcher(g, prior_xy=std, prior_theta=0.01, tangential=0.0)
         got, _ = m.optimize([0], (prior + [0.0, 0.04, 0.01])[None], pts, prior=prior[None])
         xs.append(got[0, 0])
         assert abs(got[0, 1] - truth[1]) < 0.025
         assert abs(got[0, 2]) < math.radians(1.0)
-    assert xs[0] < xs[1] - 0.01 < xs[2] - 0.02
-    assert xs[2] < prior[0]
+    assert abs(xs[1] - prior[0]) < 0.03 and abs(xs[2] - prior[0]) < 0.02
+    assert xs[0] < prior[0] - 0.05
 
 
 def test_odometry_prior_is_outweighed_where_the_scan_is_clear(world, mapped):

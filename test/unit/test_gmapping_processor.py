@@ -130,7 +130,7 @@ def test_slam_beats_drifting_odometry_and_maps_the_world(world):
 
 
 def test_resampling_shares_maps_and_resets_weights(world):
-    slam = make_slam(particles=20, resampleThreshold=1.0, ogain=0.05, srr=0.05, srt=0.1,
+    slam = make_slam(particles=20, resampleThreshold=1.0, ogain=0.01, srr=0.05, srt=0.1,
                      str=0.05, stt=0.1)
     parents = []
     for t, truth, odom, r in drive(world, ROUTE[:1], dt=0.2):

@@ -31,7 +31,7 @@ class ScanMatcher:
 
     def __init__(self, grids, sigma=0.05, lsigma=0.075, lstep=0.05, astep=0.05,
                  iterations=5, max_loops=200, search_radius=1.0, icp_iterations=3,
-                 prior_xy=0.0, prior_theta=0.0):
+                 prior_xy=0.0, prior_theta=0.0, damping=0.0, tangential=0.3):
         self.grids = grids
         self.sigma = float(sigma)
         self.lsigma = float(lsigma)
@@ -43,6 +43,8 @@ class ScanMatcher:
         self.icp_iterations = int(icp_iterations)  # least-squares steps after the climb
         self.prior_xy = float(prior_xy)            # m: std of the odometry prior in them
         self.prior_theta = float(prior_theta)      # rad
+        self.damping = float(damping)              # of the point-to-point stiffness, in them
+        self.tangential = float(tangential)        # weight of the along-surface residual
 
     def _window(self, p, poses, pts):
         g = self.grids
@@ -181,34 +183,55 @@ class ScanMatcher:
         return cur, cur_score
 
     def _refine(self, win, cur, start, pc, prior=None):
-        """Gauss-Newton steps of point-to-mean-point least squares, in place on ``cur``.
+        """Gauss-Newton steps of least squares on the end points, in place on ``cur``.
 
         Over the beams whose end point has an occupied cell within the kernel (its
-        cell's field, at most 1.5 cells away), the pose moves to minimise the sum of
-        squared distances end point - mean hit point. gmapping's score is flat at the
-        centimetre scale (exp(-d^2 / 0.05) changes by 1 % over 2 cm) and counts end
-        points near occupied cells, so its climb stops anywhere on a plateau about a
-        cell wide, drawn towards poses that bring newly seen walls onto the mapped
-        part; over the report's world with the 4 m laser that drifts ~0.1 m in 8 m.
-        These steps (gmapping's code has an unused icpOptimize in the same spirit)
-        settle the pose where the found end points fit best. With ``prior`` the
-        odometry's predicted pose adds (pose - prior)^2 / s^2 to the sum (end point
-        residuals count in cells, as if their std were one cell)."""
+        cell's field, at most 1.5 cells away), the pose moves to minimise the squared
+        distances between each end point and its cell's mean hit point: in full along
+        the local surface normal, weighted by ``tangential`` (0.3) along the surface.
+        gmapping's score is flat at the centimetre scale (exp(-d^2 / 0.05) changes by
+        1 % over 2 cm), so its climb stops anywhere on a plateau about a cell wide;
+        these steps (gmapping's code has an unused icpOptimize in the same spirit)
+        settle the pose where the found end points fit best. The normals come from
+        each end point's neighbours in the scan. Along a wall the mean hit points are
+        a cell-spaced texture rather than a constraint: counted in full (point to
+        point) they snap the pose to it, a random walk of a few cm per match that
+        added up to 0.05-0.1 m over a mission; not at all (point to line) the pose
+        wanders where the walls leave a direction free, and the slip bench's map got
+        worse (precision 0.84 against 0.91). 0.3 measured best on both bench drives
+        (clean 0.026 m, slip 0.048 m final error; point to point 0.055 and 0.071).
+        With ``prior`` the odometry's predicted pose adds (pose - prior)^2 / s^2 to
+        the sum (residuals count in cells, as if their std were one cell).
+        """
         n = len(cur)
         k = np.arange(n)
+        nb, ok_n = _scan_normals(pc)
         lim = 1.0                                                   # cells, rad/10 per step
         for _ in range(self.icp_iterations):
             ex, ey, rx, ry = (a[:, 0, :].astype(np.float64)
                               for a in self._residuals(win, k, cur[:, None, :], pc))
             w = (ex * ex + ey * ey < 2.25).astype(np.float64)
-            sw = w.sum(1)
+            c, s_ = np.cos(cur[:, 2])[:, None], np.sin(cur[:, 2])[:, None]
+            nx = c * nb.real[None, :] - s_ * nb.imag[None, :]       # normals in the map frame
+            ny = s_ * nb.real[None, :] + c * nb.imag[None, :]
             h = np.zeros((n, 3, 3))
-            h[:, 0, 0] = h[:, 1, 1] = sw
-            h[:, 0, 2] = h[:, 2, 0] = -(w * ry).sum(1)
-            h[:, 1, 2] = h[:, 2, 1] = (w * rx).sum(1)
-            h[:, 2, 2] = (w * (rx * rx + ry * ry)).sum(1)
-            gvec = np.stack([(w * ex).sum(1), (w * ey).sum(1),
-                             (w * (rx * ey - ry * ex)).sum(1)], 1)
+            gvec = np.zeros((n, 3))
+            # along the normal in full, along the surface with weight ``tangential``
+            # (1 for end points without a normal: point-to-point)
+            wt = w * np.where(ok_n, self.tangential, 1.0)[None, :]
+            for ux, uy, ww in ((nx, ny, w), (-ny, nx, wt)):
+                r = ux * ex + uy * ey                               # (n, B) cells
+                jac = np.stack([ux, uy, uy * rx - ux * ry], -1)     # (n, B, 3)
+                h += np.einsum('nb,nbi,nbj->nij', ww, jac, jac)
+                gvec += np.einsum('nb,nb,nbi->ni', ww, r, jac)
+            sw = w.sum(1)
+            # Levenberg-Marquardt damping, a fraction of the point-to-point stiffness:
+            # where the walls leave a direction free (along a corridor) the pose stays
+            # where the climb left it instead of wandering on a vanishing gradient
+            lam = self.damping * sw
+            h[:, 0, 0] += lam
+            h[:, 1, 1] += lam
+            h[:, 2, 2] += self.damping * (w * (rx * rx + ry * ry)).sum(1)
             ok = sw >= 20
             if not ok.any():
                 return
@@ -235,3 +258,21 @@ class ScanMatcher:
             far = np.hypot(off[:, 0], off[:, 1]) > self.search_radius
             cur[far, :2] = start[far, :2] + off[far] / np.hypot(off[far, 0], off[far, 1])[:, None] \
                 * self.search_radius
+
+
+def _scan_normals(pc, max_gap=3.0):
+    """Unit normals (complex, base frame) of the scan's end points ``pc`` (complex, in
+    cells, in beam order) from their two neighbours, and which are valid: both
+    neighbours within ``max_gap`` cells (not across a corner's gap or a depth jump)."""
+    pc = np.asarray(pc, np.complex128)
+    nrm = np.zeros(len(pc), np.complex128)
+    ok = np.zeros(len(pc), bool)
+    if len(pc) < 3:
+        return nrm, ok
+    prev, nxt = np.roll(pc, 1), np.roll(pc, -1)
+    d = nxt - prev
+    length = np.abs(d)
+    ok = (np.abs(pc - prev) < max_gap) & (np.abs(nxt - pc) < max_gap) & (length > 1e-6)
+    ok[0] = ok[-1] = False
+    nrm[ok] = 1j * d[ok] / length[ok]                        # d turned by +90 deg
+    return nrm, ok

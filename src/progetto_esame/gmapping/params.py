@@ -60,9 +60,9 @@ class GMappingParams:
     # prior with these standard deviations (m, rad), the motion term of Grisetti et
     # al.'s improved proposal; it holds the pose where the scan says nothing (along
     # a corridor, on a cell-wide plateau of the score) and is outweighed where it
-    # does. 0: no prior
-    odom_prior_xy: float = 0.01
-    odom_prior_theta: float = 0.01
+    # does. 0: no prior (the default: on the bench drives it bought nothing)
+    odom_prior_xy: float = 0.0
+    odom_prior_theta: float = 0.0
 
     def validate(self) -> 'GMappingParams':
         """Checks every value and returns self; raises ParamError naming the bad one."""
