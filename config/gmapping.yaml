@@ -54,9 +54,11 @@ clear_no_return: true
 # climb alone. The residuals count in full along the surface normal (from the scan's
 # neighbouring end points) and at 0.3 along the surface (gmapping/matcher.py): the
 # bench drives end 0.026 m (clean) and 0.048 m (slip) off instead of 0.055 and 0.071.
-icp_iterations: 3
-# an odometry prior in those steps (the motion term of the improved proposal): holds
-# the pose along a corridor the walls leave free (unit-tested); on the bench drives it
-# bought nothing measurable (and 0.01 m / 0.01 rad made the slip run worse), so it is off
-odom_prior_xy: 0.0            # m: std of the odometry's predicted pose (0: none)
-odom_prior_theta: 0.0         # rad
+# 10 steps (3 left the pose 6-7 cm off over a room's exploration: precision 0.84-0.88
+# on a recorded 6-minute run, 1.00 with 10 and the odometry prior below)
+# an odometry prior in those steps (the motion term of the improved proposal): the
+# pose the odometry predicts holds the position where the walls leave it free
+# (along a corridor); no heading part, which fights the walls when the encoders drift
+icp_iterations: 10
+odom_prior_xy: 0.02           # m: std of the odometry's predicted position (0: none)
+odom_prior_theta: 0.0         # rad (0: none)

@@ -34,7 +34,8 @@ def test_params_defaults_are_slam_gmappings():
     assert (p.xmin, p.ymin, p.xmax, p.ymax, p.delta) == (-100, -100, 100, 100, 0.05)
     assert (p.resampleThreshold, p.occ_thresh) == (0.5, 0.25)
     assert p.maxRange is None and p.maxUrange is None
-    assert p.clear_no_return and p.icp_iterations == 3     # the two extensions
+    assert p.clear_no_return and p.icp_iterations == 10    # the extensions
+    assert p.odom_prior_xy == 0.02 and p.odom_prior_theta == 0.0
     assert p.validate() is p
 
 

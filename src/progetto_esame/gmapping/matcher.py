@@ -235,9 +235,10 @@ class ScanMatcher:
             ok = sw >= 20
             if not ok.any():
                 return
-            if prior is not None and self.prior_xy > 0.0 and self.prior_theta > 0.0:
-                ixy = (self.grids.delta / self.prior_xy) ** 2      # 1 / (std in cells)^2
-                ith = 1.0 / self.prior_theta ** 2
+            if prior is not None and (self.prior_xy > 0.0 or self.prior_theta > 0.0):
+                # 1 / std^2 (std in cells, rad); a std of 0 leaves that part out
+                ixy = (self.grids.delta / self.prior_xy) ** 2 if self.prior_xy > 0.0 else 0.0
+                ith = 1.0 / self.prior_theta ** 2 if self.prior_theta > 0.0 else 0.0
                 d = cur - prior
                 d[:, 2] = (d[:, 2] + np.pi) % (2 * np.pi) - np.pi
                 h[:, 0, 0] += ixy

@@ -55,13 +55,15 @@ class GMappingParams:
     clear_no_return: bool = True
     # least-squares steps refining each matched pose after the climb (matcher.py);
     # 0: gmapping's climb alone
-    icp_iterations: int = 3
+    icp_iterations: int = 10
     # the odometry's word in those steps: the pose the odometry predicts is a Gaussian
     # prior with these standard deviations (m, rad), the motion term of Grisetti et
     # al.'s improved proposal; it holds the pose where the scan says nothing (along
     # a corridor, on a cell-wide plateau of the score) and is outweighed where it
-    # does. 0: no prior (the default: on the bench drives it bought nothing)
-    odom_prior_xy: float = 0.0
+    # does. 0: that part left out. The position part only: over a 6-minute room
+    # exploration it took the map's precision from 0.88 to 1.00 (pose error 6 -> 3
+    # cm); a heading part fights the walls when the encoders drift (slip rostest)
+    odom_prior_xy: float = 0.02
     odom_prior_theta: float = 0.0
 
     def validate(self) -> 'GMappingParams':
