@@ -75,9 +75,12 @@ def write_bag(path, world):
             st = t0 + rospy.Duration(t + DT)
             bag.write('/tf', TFMessage([transform('odom', 'base_link', st, *op)]), st)
             bag.write('/scan', scan_msg(st, ranges), st)
-            if i % 100 == 50:  # now and then a stray scan of another laser: refused
-                half = st + rospy.Duration(DT / 2)
-                bag.write('/scan', scan_msg(half, np.ones(100), 100, -1.0, 1.0), half)
+            if i % 25 == 10:   # now and then a stray scan of another laser: refused
+                # (the node keeps only the newest scan while it integrates one, and the
+                # bag plays at 4x: a lone stray scan is often dropped unseen)
+                for k in (1, 2, 3):
+                    half = st + rospy.Duration(DT * k / 4)
+                    bag.write('/scan', scan_msg(half, np.ones(100), 100, -1.0, 1.0), half)
             truth.append(tp)
             odom.append(op)
             stamps.append(st.to_sec())
