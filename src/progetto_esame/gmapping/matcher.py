@@ -31,7 +31,7 @@ class ScanMatcher:
 
     def __init__(self, grids, sigma=0.05, lsigma=0.075, lstep=0.05, astep=0.05,
                  iterations=5, max_loops=200, search_radius=1.0, icp_iterations=3,
-                 prior_xy=0.0, prior_theta=0.0, damping=0.0, tangential=0.3):
+                 prior_xy=0.0, prior_theta=0.0, tangential=0.3):
         self.grids = grids
         self.sigma = float(sigma)
         self.lsigma = float(lsigma)
@@ -43,7 +43,6 @@ class ScanMatcher:
         self.icp_iterations = int(icp_iterations)  # least-squares steps after the climb
         self.prior_xy = float(prior_xy)            # m: std of the odometry prior in them
         self.prior_theta = float(prior_theta)      # rad
-        self.damping = float(damping)              # of the point-to-point stiffness, in them
         self.tangential = float(tangential)        # weight of the along-surface residual
 
     def _window(self, p, poses, pts):
@@ -225,13 +224,6 @@ class ScanMatcher:
                 h += np.einsum('nb,nbi,nbj->nij', ww, jac, jac)
                 gvec += np.einsum('nb,nb,nbi->ni', ww, r, jac)
             sw = w.sum(1)
-            # Levenberg-Marquardt damping, a fraction of the point-to-point stiffness:
-            # where the walls leave a direction free (along a corridor) the pose stays
-            # where the climb left it instead of wandering on a vanishing gradient
-            lam = self.damping * sw
-            h[:, 0, 0] += lam
-            h[:, 1, 1] += lam
-            h[:, 2, 2] += self.damping * (w * (rx * rx + ry * ry)).sum(1)
             ok = sw >= 20
             if not ok.any():
                 return
