@@ -10,6 +10,8 @@ mode="${1:-all}"; shift || true
 results="$root/.ws/test_results"
 mkdir -p "$results"
 passed=0; failed=0
+recap=$(mktemp)   # one block per failure, printed again just above the last line
+trap 'rm -f "$recap"' EXIT
 
 run_unit() {
   local xml="$results/pytest.xml" out
@@ -21,6 +23,9 @@ run_unit() {
   e=$(grep -oE '[0-9]+ errors?' "$out" | tail -1 | grep -oE '[0-9]+'); e=${e:-0}
   if ! grep -qE '[0-9]+ (passed|failed)' "$out"; then f=$((f + 1)); fi   # pytest itself broke
   passed=$((passed + p)); failed=$((failed + f + e))
+  if [ $((f + e)) -gt 0 ]; then
+    { echo "unit tests:"; grep -E '^(FAILED|ERROR) ' "$out" | cut -c1-300; } >> "$recap"
+  fi
   rm -f "$out"
 }
 
@@ -61,9 +66,33 @@ PY
   if [ "$f" -gt 0 ]; then
     echo "--- rostest $name FAILED ($ok passed, $f failed, $(( $(date +%s) - start )) s); its log:"
     grep -v -E '^(GL_|Version =|Vendor =|Renderer =|b3Warning|ven =)' "$dir/rostest.log" | tail -80
+    { echo "rostest $name ($ok passed, $f failed):"; failure_messages "$dir"; } >> "$recap"
   else
     echo "--- rostest $name: $ok passed in $(( $(date +%s) - start )) s"
   fi
+}
+
+# the first lines of each <failure>/<error> message in a rostest's result files
+failure_messages() {
+  /usr/bin/python3 - "$1" <<'PY'
+import glob, os, sys, xml.etree.ElementTree as ET
+found = False
+for path in sorted(glob.glob(os.path.join(sys.argv[1], '**', '*.xml'), recursive=True)):
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError:
+        print('  %s: unreadable result file' % os.path.basename(path))
+        found = True
+        continue
+    for case in root.iter('testcase'):
+        for bad in list(case.findall('failure')) + list(case.findall('error')):
+            text = (bad.get('message') or bad.text or '').strip().splitlines()
+            text = [line for line in text if line.strip()][-3:]
+            print('  %s: %s' % (case.get('name'), ' | '.join(text)[:400]))
+            found = True
+if not found:
+    print('  no failure message in the result files (the node died or timed out?)')
+PY
 }
 
 run_rostests() {
@@ -81,5 +110,9 @@ case "$mode" in
   all) run_unit; run_rostests ;;
   *) echo "usage: run_tests.sh all|unit|rostest [NAME]"; exit 2 ;;
 esac
+if [ -s "$recap" ]; then
+  echo "=== failures"
+  cat "$recap"
+fi
 echo "${passed} passed, ${failed} failed"
 [ "$failed" -eq 0 ] && [ "$passed" -gt 0 ]
