@@ -8,7 +8,8 @@ corrupts the encoders only, so the path is the same in both runs), the odometry
 integrated from the encoders at 1 kHz (progetto_esame.odometry), the laser at 40 Hz:
 
 * ``clean``: no wheel slip, no laser noise;
-* ``noisy``: the rostest's noise, wheel slip 0.02 white + 0.01 bias (seed 9: 2.5 deg/m of heading drift) and
+* ``noisy``: the slam rostest's noise, wheel slip 0.02 white + 0.005 bias (seed 15: ~1 deg/m of
+  heading drift, raw odometry ~0.55 m off at the end) and
   laser noise 0.01 m.
 
 Then replays each run into GridSlamProcessor with config/gmapping.yaml's values for
@@ -44,12 +45,12 @@ from progetto_esame.world import load_world  # noqa: E402
 ROUTE = [(6.2, 3.5), (8.6, 4.6), (10.9, 5.3)]      # as test/rostest/test_slam.py
 RHO, D, V, W_MAX = 0.033, 0.24, 0.2, 0.6
 RUNS = {'clean': dict(wheel_slip_stddev=0.0, wheel_slip_bias_stddev=0.0, laser_noise_stddev=0.0),
-        'noisy': dict(wheel_slip_stddev=0.02, wheel_slip_bias_stddev=0.01,
+        'noisy': dict(wheel_slip_stddev=0.02, wheel_slip_bias_stddev=0.005,
                       laser_noise_stddev=0.01)}
 CONFIG = os.path.join(HERE, '..', 'config', 'gmapping.yaml')
 
 
-def record(noise, seed=9, max_sim_time=200.0):
+def record(noise, seed=15, max_sim_time=200.0):
     """Drives the route in the simulator; returns stamps, scans, odometry and true poses."""
     from progetto_esame.odometry import DiffDriveOdometry
     from progetto_esame.simulation import SimConfig, Simulation

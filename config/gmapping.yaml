@@ -58,7 +58,11 @@ clear_no_return: true
 # on a recorded 6-minute run, 1.00 with 10 and the odometry prior below)
 # an odometry prior in those steps (the motion term of the improved proposal): the
 # pose the odometry predicts holds the position where the walls leave it free
-# (along a corridor); no heading part, which fights the walls when the encoders drift
+# (along a corridor); no heading part, which fights the walls when the encoders drift.
+# 0.005 m is the report's motion model for one 0.5 m update (srr 0.01 m/m); a whole
+# recorded mission replayed with 8 seeds drew maps of precision 0.91 on average
+# (worst 0.84), with 0.02 m 0.82 (worst 0.66): a loose prior lets the matcher's
+# cell-scale wander add up over a mission without loop closure
 icp_iterations: 10
-odom_prior_xy: 0.02           # m: std of the odometry's predicted position (0: none)
+odom_prior_xy: 0.005          # m: std of the odometry's predicted position (0: none)
 odom_prior_theta: 0.0         # rad (0: none)

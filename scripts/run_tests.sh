@@ -87,7 +87,7 @@ for path in sorted(glob.glob(os.path.join(sys.argv[1], '**', '*.xml'), recursive
     for case in root.iter('testcase'):
         for bad in list(case.findall('failure')) + list(case.findall('error')):
             text = (bad.get('message') or bad.text or '').strip().splitlines()
-            text = [line for line in text if line.strip()][-3:]
+            text = [line.strip() for line in text if line.strip()][:2]   # the assertion
             print('  %s: %s' % (case.get('name'), ' | '.join(text)[:400]))
             found = True
 if not found:

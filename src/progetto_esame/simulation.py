@@ -120,7 +120,11 @@ class Simulation:
         self.p = p
         self.world = world
         self.cfg = config or SimConfig()
-        self._rng = np.random.default_rng(self.cfg.seed)
+        self._rng = np.random.default_rng(self.cfg.seed)           # laser noise
+        # the slip noise has its own stream: its draws come at fixed sim times, so a
+        # seed gives the same encoder errors in every run, however many laser draws
+        # (hits per scan) came between them
+        self._slip_rng = np.random.default_rng([self.cfg.seed, 1])
         with _quiet_stdout(not gui):
             self.cid = p.connect(p.GUI if gui else p.DIRECT)
             if self.cid < 0:
@@ -143,7 +147,7 @@ class Simulation:
         self._cmd = [0.0, 0.0]
         self._enc = np.zeros(2)          # encoder angles (rad), slip included
         self._true_angle = self._read_wheel_angles()
-        self._slip_bias = self._rng.normal(0.0, self.cfg.wheel_slip_bias_stddev, 2) \
+        self._slip_bias = self._slip_rng.normal(0.0, self.cfg.wheel_slip_bias_stddev, 2) \
             if self.cfg.wheel_slip_bias_stddev > 0 else np.zeros(2)
         self._slip_now = np.zeros(2)
         self._slip_next_t = 0.0
@@ -323,7 +327,7 @@ class Simulation:
         self._true_angle = ang
         cfg = self.cfg
         if cfg.wheel_slip_stddev > 0 and self.time >= self._slip_next_t:
-            self._slip_now = self._rng.normal(0.0, cfg.wheel_slip_stddev, 2)
+            self._slip_now = self._slip_rng.normal(0.0, cfg.wheel_slip_stddev, 2)
             self._slip_next_t = self.time + cfg.wheel_slip_period
         self._enc += delta * (1.0 + self._slip_bias + self._slip_now)
 

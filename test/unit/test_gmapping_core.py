@@ -35,7 +35,7 @@ def test_params_defaults_are_slam_gmappings():
     assert (p.resampleThreshold, p.occ_thresh) == (0.5, 0.25)
     assert p.maxRange is None and p.maxUrange is None
     assert p.clear_no_return and p.icp_iterations == 10    # the extensions
-    assert p.odom_prior_xy == 0.02 and p.odom_prior_theta == 0.0
+    assert p.odom_prior_xy == 0.005 and p.odom_prior_theta == 0.0
     assert p.validate() is p
 
 

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from progetto_esame.gmapping import LaserGeometry, ScanMatcher, TiledGrids, prepare_scan
+from progetto_esame.gmapping import GMappingParams, LaserGeometry, ScanMatcher, TiledGrids, prepare_scan
 from progetto_esame.gmapping.processor import FULLNESS_THRESHOLD
 from progetto_esame.world import load_world
 
@@ -139,9 +139,10 @@ def test_odometry_prior_pulls_along_a_corridor_not_across_it():
     assert xs[0] < prior[0] - 0.05
 
 
-def test_odometry_prior_is_outweighed_where_the_scan_is_clear(world, mapped):
+@pytest.mark.parametrize('prior_xy', [0.01, GMappingParams().odom_prior_xy])
+def test_odometry_prior_is_outweighed_where_the_scan_is_clear(world, mapped, prior_xy):
     g, _ = mapped
-    m = ScanMatcher(g, prior_xy=0.01, prior_theta=0.01)
+    m = ScanMatcher(g, prior_xy=prior_xy, prior_theta=0.01)
     s = scan(world, TRUE, noise=0.01, seed=98)
     prior = TRUE + [0.08, -0.06, math.radians(3.0)]  # a wrong odometry guess
     got, _ = m.optimize([0], prior[None], s.match_points, prior=prior[None])

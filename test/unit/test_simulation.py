@@ -100,6 +100,26 @@ def test_slip_noise_makes_encoders_disagree_with_the_motion():
         s.close()
 
 
+def test_slip_noise_of_a_seed_does_not_depend_on_the_laser_draws():
+    """A seed means the same encoder errors, however many laser scans (and noise draws)
+    were taken meanwhile: the slam rostest relies on it for a reproducible drift."""
+    readings = []
+    for scans_every in (0, 7):
+        s = Simulation(box_room(), config=SimConfig(renderer='tiny', wheel_slip_bias_stddev=0.01,
+                                                    wheel_slip_stddev=0.05, seed=5,
+                                                    laser_noise_stddev=0.01))
+        try:
+            s.apply_wheel_speeds(1.0, 1.2)
+            for k in range(300):
+                s.step(5)
+                if scans_every and k % scans_every == 0:
+                    s.scan()
+            readings.append(s.wheel_states()[0])
+        finally:
+            s.close()
+    np.testing.assert_allclose(readings[0], readings[1], rtol=0, atol=1e-12)
+
+
 def test_contacts_with_walls_are_counted(sim):
     assert sim.contact_count == 0
     sim.apply_wheel_speeds(3.0, 3.0)        # straight into the obstacle 0.6 m ahead
