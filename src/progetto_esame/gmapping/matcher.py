@@ -221,8 +221,9 @@ class ScanMatcher:
             for ux, uy, ww in ((nx, ny, w), (-ny, nx, wt)):
                 r = ux * ex + uy * ey                               # (n, B) cells
                 jac = np.stack([ux, uy, uy * rx - ux * ry], -1)     # (n, B, 3)
-                h += np.einsum('nb,nbi,nbj->nij', ww, jac, jac)
-                gvec += np.einsum('nb,nb,nbi->ni', ww, r, jac)
+                wj = ww[..., None] * jac                             # batched J^T W J, J^T W r
+                h += np.matmul(wj.transpose(0, 2, 1), jac)
+                gvec += np.matmul((ww * r)[:, None, :], jac)[:, 0, :]
             sw = w.sum(1)
             ok = sw >= 20
             if not ok.any():
