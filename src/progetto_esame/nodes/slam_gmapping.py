@@ -39,8 +39,8 @@ started over.
     likelihood sampling, off in its code too). Extensions: ``~clear_no_return`` true,
     ``~icp_iterations`` 10 (least-squares steps after each match; 0: gmapping's climb
     alone), ``~odom_prior_xy`` 0.005 and ``~odom_prior_theta`` 0 (m, rad: stds of the
-    odometry prior in those steps; 0: none), ``~tf_timeout`` 0.2 (s to wait for a transform), ``~seed`` (random seed,
-    -1: random).
+    odometry prior in those steps; 0: none), ``~tf_timeout`` 0.2 (s to wait for a
+    transform), ``~seed`` (random seed, -1: random).
 """
 import math
 import threading
