@@ -15,7 +15,7 @@
   <arg name="rviz" default="false"/>
   <arg name="profile" default="fast" doc="simulator profile: fast (camera 2 Hz) or report (all sensors at the report's rates)"/>
   <arg name="real_time_factor" default="0" doc="1 = real time, 0 = as fast as the machine allows"/>
-  <arg name="lockstep" default="true" doc="the simulation waits for the odometry when the machine is loaded"/>
+  <arg name="lockstep" default="true" doc="the simulation waits for the odometry and the planner when the machine is loaded"/>
   <arg name="x0" default="" doc="start pose; empty: the world file's"/>
   <arg name="y0" default=""/>
   <arg name="yaw0" default=""/>

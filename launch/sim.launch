@@ -12,7 +12,7 @@
   <arg name="wheel_slip_bias_stddev" default="0.0"/>
   <arg name="laser_noise_stddev" default="0.01"/>
   <arg name="seed" default="0"/>
-  <arg name="lockstep" default="false" doc="hold the simulation while the odometry lags behind (results independent of machine load)"/>
+  <arg name="lockstep" default="false" doc="hold the simulation while the odometry (or the planner, when it runs) lags behind: results independent of machine load"/>
 
   <param name="/use_sim_time" value="true"/>
   <param name="robot_description" textfile="$(find progetto_esame)/urdf/my_robot.urdf"/>
@@ -31,7 +31,11 @@
     <param name="wheel_slip_bias_stddev" value="$(arg wheel_slip_bias_stddev)"/>
     <param name="laser_noise_stddev" value="$(arg laser_noise_stddev)"/>
     <param name="seed" value="$(arg seed)"/>
-    <rosparam if="$(arg lockstep)" param="sync_topics">[my_robot/odom]</rosparam>
+    <!-- the odometry within 20 ms (1 kHz encoders), the planner within two laser scans
+         (its force arrow answers each scan; not waited for until it publishes) -->
+    <rosparam if="$(arg lockstep)" param="sync_topics">
+      [my_robot/odom, {topic: planner/force, max_lag: 0.05}]
+    </rosparam>
   </node>
 
   <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher">

@@ -19,7 +19,9 @@ values) and to each new destination, with no exploration; it never exits by itse
 :ROS Publishers:
     ``my_robot/cmd_planner`` (progetto_esame/planner_msg): at the laser rate
     ``~force`` (visualization_msgs/Marker): the force as an arrow (1 m per
-    ``1 / ~force_arrow_scale`` m/s^2) at the robot, frame ``~frame_id``, 10 Hz
+    ``1 / ~force_arrow_scale`` m/s^2) at the robot, frame ``~frame_id``, stamped with
+    the scan it answers, one per driving command (the simulator's lockstep waits for
+    it: mission.launch)
     ``~goal`` (visualization_msgs/Marker): spheres at where the field pulls now (id 0,
     green: the area, an escape goal, a 1 m step) and at the destination /x_f, /y_f
     (id 1, blue), frame ``~frame_id``, 10 Hz
@@ -207,7 +209,7 @@ class PlannerNode:
         self.pub_status = rospy.Publisher('~status', String, queue_size=5, latch=True)
         self.pub_result = rospy.Publisher('~result', String, queue_size=1, latch=True)
         rospy.Subscriber('my_robot/odom', odom_msg, self._on_odom, queue_size=5, tcp_nodelay=True)
-        rospy.Subscriber('my_robot/laser/scan', LaserScan, self._on_scan, queue_size=2)
+        rospy.Subscriber('my_robot/laser/scan', LaserScan, self._on_scan, queue_size=3)
         rospy.Subscriber('opencv/qr_data', String, self._on_qr, queue_size=50)
         rospy.Subscriber('map', OccupancyGrid, self._on_map, queue_size=1)
         rospy.on_shutdown(self._on_shutdown)
@@ -280,8 +282,9 @@ class PlannerNode:
             self._publish(planner_msg(acc_x=cmd.acc_x, acc_y=cmd.acc_y,
                                       theta_acc=cmd.theta_acc, stay_still=cmd.stay_still))
             self._n += 1
+            self._publish_force(msg.header.stamp, pose)
             if self._n % 4 == 0:
-                self._publish_markers(msg.header.stamp, pose)
+                self._publish_goals(msg.header.stamp)
             self._write_destination()
             self._publish_status()
             finished = self.mission.finished and not self.done
@@ -300,7 +303,7 @@ class PlannerNode:
             rospy.loginfo('planner: %s', e)
         self.mission.events = []
 
-    def _publish_markers(self, stamp, pose):
+    def _publish_force(self, stamp, pose):
         f = self.mission.nav.force
         m = Marker()
         m.header.stamp, m.header.frame_id = stamp, self.frame_id
@@ -311,6 +314,8 @@ class PlannerNode:
         m.color.r, m.color.g, m.color.b, m.color.a = 1.0, 0.3, 0.0, 1.0
         m.pose.orientation.w = 1.0
         self.pub_force.publish(m)
+
+    def _publish_goals(self, stamp):
         for i, (g, rgb) in enumerate(((self.mission.goal, (0.1, 0.9, 0.2)),
                                       (self.mission.destination, (0.2, 0.4, 1.0)))):
             s = Marker()

@@ -35,9 +35,10 @@ sleeps (never rospy.Rate: that would wait on the /clock this node publishes).
     ~camera_latency``, laser
     ``~laser_noise_stddev``, wheels ``~wheel_max_torque ~max_wheel_speed``, slip
     noise ``~wheel_slip_stddev ~wheel_slip_bias_stddev ~seed``; lockstep
-    ``~sync_topics`` (list of stamped topics, e.g. the odometry, the bridge may not
-    run ahead of by more than ``~sync_max_lag`` s of sim time; a topic silent for
-    ``~sync_timeout`` wall seconds is not waited for; empty: free running).
+    ``~sync_topics`` (stamped topics the bridge may not run ahead of, e.g. the
+    odometry: each a name, held to ``~sync_max_lag`` s of sim time, or
+    ``{topic: NAME, max_lag: S}``; a topic silent for ``~sync_timeout`` wall seconds,
+    or not heard yet, is not waited for; empty: free running).
 """
 import math
 import struct
@@ -89,8 +90,10 @@ class _SyncTopic:
     """Header stamp of the latest message on a topic, read from the raw bytes (no
     deserialisation: any message whose first field is a std_msgs/Header)."""
 
-    def __init__(self, topic):
+    def __init__(self, topic, max_lag):
         self.topic = topic
+        self.max_lag = max_lag     # sim seconds the bridge may run ahead of it
+        self.waits = 0             # simulation steps held for it
         self.stamp = None          # sim seconds
         self.wall = None           # wall time it arrived
         self.sub = rospy.Subscriber(topic, rospy.AnyMsg, self._cb, queue_size=1)
@@ -101,6 +104,29 @@ class _SyncTopic:
             secs, nsecs = struct.unpack_from('<II', buf, 4)
             self.stamp = secs + nsecs * 1e-9
             self.wall = time.monotonic()
+
+
+def parse_sync_topics(entries, default_lag):
+    """The ~sync_topics param as ``[(topic, max_lag_s)]``: each entry a name (held to
+    ``default_lag`` s) or ``{topic: NAME, max_lag: S}``; ValueError says what is wrong."""
+    if not isinstance(entries, (list, tuple)):
+        raise ValueError('~sync_topics must be a list, got %r' % (entries,))
+    out = []
+    for e in entries:
+        if isinstance(e, str) and e:
+            topic, lag = e, default_lag
+        elif isinstance(e, dict) and isinstance(e.get('topic'), str) and e['topic'] \
+                and set(e) <= {'topic', 'max_lag'}:
+            topic, lag = e['topic'], e.get('max_lag', default_lag)
+        else:
+            raise ValueError('~sync_topics entry %r is neither a topic name nor '
+                             '{topic: NAME, max_lag: S}' % (e,))
+        if isinstance(lag, bool) or not isinstance(lag, (int, float)) \
+                or not (math.isfinite(lag) and lag > 0.0):
+            raise ValueError('~sync_topics %s: max_lag %r is not a positive number of '
+                             'seconds' % (topic, lag))
+        out.append((topic, float(lag)))
+    return out
 
 
 class SimBridge:
@@ -179,10 +205,14 @@ class SimBridge:
             t.transform.rotation.w = 1.0
             self._static.sendTransform(t)
         # lockstep: do not run ahead of the nodes that close the control loop
-        self.sync = [_SyncTopic(t) for t in gp('~sync_topics', []) or []]
         self.sync_max_lag = float(gp('~sync_max_lag', 0.02))
+        try:
+            self.sync = [_SyncTopic(topic, lag) for topic, lag in
+                         parse_sync_topics(gp('~sync_topics', []) or [], self.sync_max_lag)]
+        except ValueError as e:
+            rospy.logfatal('sim_bridge: %s', e)
+            raise SystemExit(1)
         self.sync_timeout = float(gp('~sync_timeout', 1.0))
-        self.sync_waits = 0
         self._scan_template = self._make_scan_template()
         self._info = self._make_camera_info()
 
@@ -350,26 +380,27 @@ class SimBridge:
             if now - log_wall >= 10.0:
                 rospy.loginfo('sim_bridge: sim time %.1f s, real-time factor %.2f%s',
                               t, (t - log_sim) / (now - log_wall),
-                              ', waited for %s %d times' % (
-                                  ' '.join(s.topic for s in self.sync), self.sync_waits)
+                              ', waited for %s' % ', '.join(
+                                  '%s %d times' % (s.topic, s.waits) for s in self.sync)
                               if self.sync else '')
                 log_wall, log_sim = now, t
 
     def _wait_for_sync(self, t):
-        """Holds the simulation while a ~sync_topics publisher lags more than
-        ~sync_max_lag of sim time behind it, so a loaded machine runs the whole loop
+        """Holds the simulation while a ~sync_topics publisher lags more than its
+        max_lag of sim time behind it, so a loaded machine runs the whole loop
         slower instead of letting the nodes act on stale data. A topic silent for
         ~sync_timeout wall seconds is not waited for (a node that stopped or died)."""
-        waited = False
+        counted = set()
         while not rospy.is_shutdown():
             now = time.monotonic()
             late = [s for s in self.sync if s.stamp is not None
-                    and t - s.stamp > self.sync_max_lag and now - s.wall < self.sync_timeout]
+                    and t - s.stamp > s.max_lag and now - s.wall < self.sync_timeout]
             if not late:
                 break
-            if not waited:
-                waited = True
-                self.sync_waits += 1
+            for s in late:
+                if s.topic not in counted:
+                    counted.add(s.topic)
+                    s.waits += 1
             time.sleep(0.0002)
 
     def close(self):
