@@ -5,7 +5,14 @@ looks up the field of its cell, the mean hit point m of the closest occupied cel
 within ``kernelSize`` cells (see grid.py), and adds exp(-|e - m|^2 / sigma) (metres);
 end points with no occupied cell near add nothing. The log-likelihood used for
 the particle weights adds -|e - m|^2 / lsigma per end point, or
-nullLikelihood / lsigma (nullLikelihood = -0.5) for one with nothing near.
+nullLikelihood / lsigma (nullLikelihood = -0.5) for one with nothing near or, as
+gmapping's free-cell test has it, whose matched cell has an occupied cell in front
+of it (one cell back along the beam): a wall a particle drew thick with a misplaced
+trajectory would otherwise match more end points and win the weights. (Without the
+test, a recorded mission replayed with 8 filter seeds: map precision 0.83-1.00, the
+best particle switching to ones 7-10 cm off where a new room comes into view; with
+it 0.999-1.000 on two missions.) The climb's score leaves the test out (gmapping's
+has it there too): its field is precomputed per cell, independent of the beam.
 
 The pose is optimised by gmapping's greedy hill climbing: from the odometry guess,
 try the six moves +-lstep in x and y (map frame) and +-astep in theta, take the
@@ -31,7 +38,7 @@ class ScanMatcher:
 
     def __init__(self, grids, sigma=0.05, lsigma=0.075, lstep=0.05, astep=0.05,
                  iterations=5, max_loops=200, search_radius=1.0, icp_iterations=3,
-                 prior_xy=0.0, prior_theta=0.0, tangential=0.3):
+                 prior_xy=0.0, prior_theta=0.0, tangential=0.3, fullness=0.1):
         self.grids = grids
         self.sigma = float(sigma)
         self.lsigma = float(lsigma)
@@ -44,6 +51,7 @@ class ScanMatcher:
         self.prior_xy = float(prior_xy)            # m: std of the odometry prior in them
         self.prior_theta = float(prior_theta)      # rad
         self.tangential = float(tangential)        # weight of the along-surface residual
+        self.fullness = float(fullness)            # occupied: hits / visits > fullness
 
     def _window(self, p, poses, pts):
         g = self.grids
@@ -125,11 +133,35 @@ class ScanMatcher:
             z = np.zeros(len(p))
             return z, z.copy()
         win, pc = self._window(p, poses, pts)
-        d2 = self._d2(win, np.arange(len(p)), poses[:, None, :], pc)[:, 0, :]
+        k = np.arange(len(p))
+        ex, ey, rx, ry = (a[:, 0, :] for a in self._residuals(win, k, poses[:, None, :], pc))
+        d2 = ex * ex + ey * ey
         m2 = d2 * np.float32(self.grids.delta ** 2)                  # metres^2
         s = np.exp(m2 * np.float32(-1.0 / self.sigma)).sum(axis=-1, dtype=np.float64)
-        ll = np.where(d2 < _FOUND, -m2.astype(np.float64), NULL_LIKELIHOOD) / self.lsigma
+        found = d2 < _FOUND
+        found &= ~self._occupied_in_front(win, k, poses, ex, ey, rx, ry, found)
+        ll = np.where(found, -m2.astype(np.float64), NULL_LIKELIHOOD) / self.lsigma
         return s, ll.sum(axis=-1)
+
+    def _occupied_in_front(self, win, k, poses, ex, ey, rx, ry, found):
+        """gmapping's free-cell test: (n, B) True where the cell one step back along
+        the beam from an end point's matched occupied cell is occupied too: a wall
+        drawn thick by a misplaced trajectory, or a beam grazing a wall (both count as
+        a miss)."""
+        g = self.grids
+        centre = g.to_cells(poses[:, 0], poses[:, 1])
+        ox = (centre.real - win.x0[k])[:, None]
+        oy = (centre.imag - win.y0[k])[:, None]
+        r = np.maximum(np.hypot(rx, ry), 1e-6)
+        # the matched occupied cell's mean hit point, one cell back towards the robot
+        bx = np.where(found, rx + ox - ex - rx / r, ox)
+        by = np.where(found, ry + oy - ey - ry / r, oy)
+        ix = np.clip(np.floor(bx).astype(np.int64), 0, win.W - 1)
+        iy = np.clip(np.floor(by).astype(np.int64), 0, win.W - 1)
+        flat = win.flat(k[:, None], iy, ix)
+        hits = np.take(g.hits.reshape(-1), flat).astype(np.float32)
+        visits = np.take(g.visits.reshape(-1), flat).astype(np.float32)
+        return found & (hits > self.fullness * np.maximum(visits, 1.0))
 
     def optimize(self, p, poses, pts, prior=None):
         """Hill-climbs every particle's pose; returns (poses (n, 3), scores (n,)).

@@ -61,10 +61,10 @@ class GMappingParams:
     # al.'s improved proposal; it holds the pose where the scan says nothing (along
     # a corridor, on a cell-wide plateau of the score) and is outweighed where it
     # does. 0: that part left out. 0.005 m is what the report's motion model gives
-    # one 0.5 m update (srr 0.01 m/m). A whole recorded mission replayed with 8 seeds:
-    # map precision mean 0.91, worst 0.84 (0.02 m: mean 0.82, worst 0.66); the slip
-    # bench drive ends 0.03-0.04 m off (0.02 m: 0.015). A heading part fights the
-    # walls when the encoders drift (slip rostest)
+    # one 0.5 m update (srr 0.01 m/m). A whole recorded mission replayed with 8 seeds
+    # (before the likelihood's free-cell test, matcher.py): map precision mean 0.91,
+    # worst 0.84 (0.02 m: mean 0.82, worst 0.66). A heading part fights the walls
+    # when the encoders drift: 0.002 rad took the slip bench drive to 0.42 m off
     odom_prior_xy: float = 0.005
     odom_prior_theta: float = 0.0
 
