@@ -24,14 +24,15 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'src'))
 from progetto_esame.qr import qr_modules  # noqa: E402
-from progetto_esame.qr_detection import (CAMERA_HFOV, CAMERA_Z, QRDetector,  # noqa: E402
+from progetto_esame.qr_detection import (CAMERA_HFOV, CAMERA_PITCH, CAMERA_Z,  # noqa: E402
+                                         DEFAULT_STAGES, QRDetector,
                                          binarize, candidate_regions, grey_image,
                                          markers_in_view, rectify, robot_fits, viewing_pose,
                                          zbar_decode)
 from progetto_esame.simulation import SimConfig, Simulation  # noqa: E402
 from progetto_esame.world import load_world  # noqa: E402
 
-DISTANCES = (0.5, 0.6, 0.7, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)
+DISTANCES = (0.4, 0.5, 0.7, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)
 ANGLES = (0, 15, 30, 45, 60)
 BEARINGS = (0.0, 0.15, -0.15, 0.3, -0.3)   # rad, marker left (+) / right (-) of the optical axis
 
@@ -93,8 +94,10 @@ METHODS = [
     ('ROI, binary + upscaled', _lib(stages=['binary', 'upscaled'])),
     ('ROI, binary + rectified', _lib(stages=['binary', 'rectified'])),
     ('ROI, binary + OpenCV QRCodeDetector', _OpenCVSecondStage().detect),
-    ('ROI, binary + rectified + upscaled (default)',
-     _lib(stages=['binary', 'rectified', 'upscaled'])),
+    ('ROI, binary + rectified + upscaled', _lib(stages=['binary', 'rectified', 'upscaled'])),
+    ('ROI, binary + grid + rectified + upscaled',
+     _lib(stages=['binary', 'grid', 'rectified', 'upscaled'])),
+    ('ROI, binary + grid (default)', _lib(stages=list(DEFAULT_STAGES))),
 ]
 
 
@@ -220,17 +223,20 @@ def main():
     fx = 640.0 / math.tan(CAMERA_HFOV / 2)
     tan_v = math.tan(CAMERA_HFOV / 2) * 720 / 1280.0
     per_module = fx * m.size / modules            # pixels per module at 1 m, head-on
+    top = m.height + m.size / 2 - CAMERA_Z                  # marker top above the camera
+    near = top / math.tan(CAMERA_PITCH + math.atan(tan_v))
     print('Markers: %.2f m, centre %.2f m high (%d modules with the border). Distance: '
           'horizontal, camera to marker centre. Angle: off the marker\'s normal. Physical '
-          'limits: below %.2f m the top of the marker (%.2f m high) is above the level '
-          'camera\'s view (%.3f m high, vertical half-FOV %.1f deg); a module spans '
-          '%.2f cos(angle) / distance pixels (fx = %.0f px): under 2 (Nyquist) beyond %.1f m '
-          'head-on and %.1f m at 45 deg.'
-          % (m.size, m.height, modules, (m.height + m.size / 2 - CAMERA_Z) / tan_v,
-             m.height + m.size / 2, CAMERA_Z, math.degrees(math.atan(tan_v)), per_module, fx,
-             per_module / 2, per_module * math.cos(math.pi / 4) / 2))
+          'limits: below %.2f m the top of the marker (%.2f m high) is above the camera\'s '
+          'view (%.3f m high, pitched up %.2f rad, vertical half-FOV %.1f deg); a module '
+          'spans %.2f cos(angle) / distance pixels (fx = %.0f px): 1.5 px at %.1f m head-on '
+          'and %.1f m at 45 deg, 1 px at %.1f m and %.1f m. The default stages: %s.'
+          % (m.size, m.height, modules, near, m.height + m.size / 2, CAMERA_Z, CAMERA_PITCH,
+             math.degrees(math.atan(tan_v)), per_module, fx, per_module / 1.5,
+             per_module * math.cos(math.pi / 4) / 1.5, per_module,
+             per_module * math.cos(math.pi / 4), ', '.join(DEFAULT_STAGES)))
     for name, _ in METHODS:
-        if name.startswith(('report', 'ROI, binary + rectified + upscaled')):
+        if name.startswith('report') or name.endswith('(default)'):
             print()
             print('## Detection rate (decoded frames / frames), %s' % name)
             print('| angle \\ distance (m) | ' + ' | '.join('%g' % d for d in DISTANCES) + ' |')
@@ -248,10 +254,10 @@ def main():
           'ms: CPU per frame, RGB array in, symbols out, over the frames with a marker (median, '
           '95th percentile, maximum) and the empty ones (median).' % a.samples)
     print()
-    print('| method | decoded, all | decoded, 0.7-3 m at 0-45 deg | wrong | envelope at >= 80 % '
-          '(deg: m) | ms median | ms p95 | ms max | ms empty |')
-    print('|---|---|---|---|---|---|---|---|---|')
-    issue = [(d, ang) for d in DISTANCES for ang in ANGLES if 0.7 <= d <= 3.0 and ang <= 45]
+    print('| method | decoded, all | decoded, 0.5-3 m at 0-45 deg | wrong | envelope at >= 80 % '
+          '(deg: m) | ms mean | ms median | ms p95 | ms max | ms empty |')
+    print('|---|---|---|---|---|---|---|---|---|---|')
+    issue = [(d, ang) for d in DISTANCES for ang in ANGLES if 0.5 <= d <= 3.0 and ang <= 45]
     n_issue = sum(total[c] for c in issue)
     for name, _ in METHODS:
         env = []
@@ -269,10 +275,10 @@ def main():
         decoded = sum(ok[name].values())
         in_issue = sum(ok[name][c] for c in issue)
         t = np.array(ms_marker[name])
-        print('| %s | %d/%d (%.0f %%) | %.0f %% | %d | %s | %.1f | %.1f | %.1f | %.1f |' % (
+        print('| %s | %d/%d (%.0f %%) | %.0f %% | %d | %s | %.1f | %.1f | %.1f | %.1f | %.1f |' % (
             name, decoded, n_marker, 100.0 * decoded / max(n_marker, 1),
             100.0 * in_issue / max(n_issue, 1), wrong[name], ', '.join(env),
-            np.median(t), np.percentile(t, 95), t.max(),
+            t.mean(), np.median(t), np.percentile(t, 95), t.max(),
             np.median(ms_empty[name]) if ms_empty[name] else float('nan')))
     print()
     print('In the node, cv_bridge + grey conversion of a 1280x720 rgb8 message adds %.1f ms.'

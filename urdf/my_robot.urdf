@@ -135,7 +135,11 @@
     <origin xyz="0.1 0 0.1505" rpy="0 0 0"/>
   </joint>
 
-  <!-- RGB camera (1280x720, 30 Hz, horizontal FOV 1.39 rad) on the front rim; x forward -->
+  <!-- RGB camera (1280x720, 30 Hz, horizontal FOV 1.39 rad) on the front rim; x forward,
+       pitched up 0.25 rad: level, 0.077 m above the floor and with a vertical half-FOV of
+       25 deg, it lost the top of a marker (0.3 m high) closer than ~0.7 m; pitched, it sees
+       the whole marker from 0.5 m and the floor from ~0.3 m ahead (the report does not say
+       how the camera is mounted) -->
   <link name="camera">
     <inertial>
       <mass value="0.01"/>
@@ -150,7 +154,7 @@
   <joint name="joint_camera" type="fixed">
     <parent link="base_link"/>
     <child link="camera"/>
-    <origin xyz="0.165 0 0.077" rpy="0 0 0"/>
+    <origin xyz="0.165 0 0.077" rpy="0 -0.25 0"/>
   </joint>
 
   <!-- optical frame (z forward, x right, y down) for sensor_msgs/Image and CameraInfo -->

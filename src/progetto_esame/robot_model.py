@@ -32,6 +32,7 @@ class RobotModel:
     caster_mass: float
     caster_x: float
     joint_origins: Dict[str, Tuple[float, float, float]]   # joint name -> xyz in parent
+    joint_rpy: Dict[str, Tuple[float, float, float]]       # joint name -> roll pitch yaw (rad)
 
     def mount(self, link: str) -> Tuple[float, float, float]:
         """xyz of a sensor link ('laser', 'camera') in base_link."""
@@ -40,12 +41,18 @@ class RobotModel:
                 return xyz
         raise KeyError('no joint_%s in the URDF' % link)
 
+    def mount_rpy(self, link: str) -> Tuple[float, float, float]:
+        """Roll, pitch, yaw (rad) of a sensor link in base_link (pitch < 0 looks up)."""
+        if 'joint_' + link not in self.joint_rpy:
+            raise KeyError('no joint_%s in the URDF' % link)
+        return self.joint_rpy['joint_' + link]
 
-def _xyz(elem) -> Tuple[float, float, float]:
+
+def _xyz(elem, attr: str = 'xyz') -> Tuple[float, float, float]:
     o = elem.find('origin')
     if o is None:
         return (0.0, 0.0, 0.0)
-    return tuple(float(v) for v in o.get('xyz', '0 0 0').split())
+    return tuple(float(v) for v in o.get(attr, '0 0 0').split())
 
 
 def load_robot_model(path: Optional[str] = None) -> RobotModel:
@@ -72,4 +79,5 @@ def load_robot_model(path: Optional[str] = None) -> RobotModel:
         wheel_separation=abs(left_y - right_y),
         caster_radius=float(caster.get('radius')), caster_mass=mass('caster_wheel'),
         caster_x=_xyz(joints['joint_caster_wheel'])[0],
-        joint_origins={n: _xyz(j) for n, j in joints.items()})
+        joint_origins={n: _xyz(j) for n, j in joints.items()},
+        joint_rpy={n: _xyz(j, 'rpy') for n, j in joints.items()})

@@ -224,6 +224,26 @@ class Simulation:
         for m in self.world.markers:
             self.marker_ids[m.id] = self._add_marker(m)
 
+    def _marker_pose(self, x, y, height, facing):
+        """pybullet position and orientation of a marker quad on a wall at (x, y)."""
+        # 1 cm off the wall, so the renderer does not mix the two surfaces: with the
+        # EGL depth buffer and the 0.02 m near plane, 2 mm z-fought into stripes from
+        # 2 m off-axis and hid the marker behind the wall from 4 m head-on
+        ox, oy = 0.01 * math.cos(facing), 0.01 * math.sin(facing)
+        return ([x + ox, y + oy, height],
+                self.p.getQuaternionFromEuler([0, 0, facing]))
+
+    def place_marker(self, marker_id: str, x: float, y: float, height: float, facing: float):
+        """Moves marker ``marker_id``'s quad to the wall point (x, y) (m), its centre
+        ``height`` m up, printed side towards ``facing`` (rad): what-if layouts for the
+        detector's tests and benchmark (the markers are visual only, the laser does not
+        see them)."""
+        if marker_id not in self.marker_ids:
+            raise KeyError('no marker %r (markers: %s)' % (marker_id, ', '.join(self.marker_ids)))
+        pos, orn = self._marker_pose(x, y, height, facing)
+        self.p.resetBasePositionAndOrientation(self.marker_ids[marker_id], pos, orn,
+                                               physicsClientId=self.cid)
+
     def _add_marker(self, m):
         """A QR code as a textured quad (a mesh with uvs, so the image is not tiled)."""
         p, cid = self.p, self.cid
@@ -237,12 +257,8 @@ class Simulation:
         _write_quad_obj(obj, m.size)
         vis = p.createVisualShape(p.GEOM_MESH, fileName=obj, rgbaColor=[1, 1, 1, 1],
                                   physicsClientId=cid)
-        # 1 cm off the wall, so the renderer does not mix the two surfaces: with the
-        # EGL depth buffer and the 0.02 m near plane, 2 mm z-fought into stripes from
-        # 2 m off-axis and hid the marker behind the wall from 4 m head-on
-        ox, oy = 0.01 * math.cos(m.facing), 0.01 * math.sin(m.facing)
-        b = p.createMultiBody(0, -1, vis, basePosition=[m.x + ox, m.y + oy, m.height],
-                              baseOrientation=p.getQuaternionFromEuler([0, 0, m.facing]),
+        pos, orn = self._marker_pose(m.x, m.y, m.height, m.facing)
+        b = p.createMultiBody(0, -1, vis, basePosition=pos, baseOrientation=orn,
                               physicsClientId=cid)
         p.changeVisualShape(b, -1, textureUniqueId=tex, physicsClientId=cid)
         self.body_names[b] = 'marker_' + m.id

@@ -1,16 +1,19 @@
 """The QR detector on frames rendered by the simulator (no ROS master), on synthetic
 images, and the node's image conversion and newest-frame mailbox.
 
-Envelope asserted: distance (horizontal, camera to marker centre) 0.7-2.0 m at 0-30 deg
-off the marker's normal and 0.7-1.5 m at 45 deg, for id1, id2 and id3, the marker
-centred or 0.3 rad off the optical axis; the report's own pipeline (whole frame,
-threshold 50, zbar) at 0.7-1.0 m. bench/bench_qr.py samples more densely and further:
-the default decodes at least 80 % of the frames up to 2.5 m head-on and at 30 deg, 2 m at
-15 and 45 deg, about half of them at 3 m head-on. Not tested because not physically possible: closer than ~0.65 m the
-marker's top is out of the level camera's view; from 2 m at 45 deg id2 cannot be seen
-from inside room 2 (3 m deep, the marker 1.3 m from its south wall); beyond ~2.7 m
-head-on (1.9 m at 45 deg) a module is under 2 pixels.
+Envelope asserted: distance (horizontal, camera to marker centre) 0.5-3.0 m at 0, 15,
+30 and 45 deg off the marker's normal, for id1, id2 and id3, the marker centred or
+0.3 rad off the optical axis; the report's own pipeline (whole frame, threshold 50,
+zbar) at 0.5-1.0 m (0.5-0.7 m at 45 deg). Both hold with the EGL and the TinyRenderer
+frames. Room 2 is too small to see id2 from 2 m or more at 45 deg from
+inside it, so those frames show id2's symbol on id1's wall (the world with the two
+texts swapped). bench/bench_qr.py samples more densely and further. Not tested because
+not possible: closer than ~0.4 m the top of the marker is out of the camera's view
+(0.25 rad pitch, 25 deg vertical half-FOV); beyond ~3.5 m at 45 deg a module is under
+one pixel wide.
 """
+import contextlib
+import copy
 import math
 import threading
 import time
@@ -19,32 +22,48 @@ import cv2
 import numpy as np
 import pytest
 
-from progetto_esame.qr import qr_texture
-from progetto_esame.qr_detection import (STAGES, ImageFormatError, QRDetector, candidate_regions,
-                                         binarize, grey_image, markers_in_view, robot_fits,
-                                         viewing_pose)
+from progetto_esame.qr import qr_modules, qr_texture
+from progetto_esame.qr_detection import (STAGES, ImageFormatError, ModuleGrid, QRDetector,
+                                         binarize, candidate_regions, fit_module_grid,
+                                         grey_image, marker_quad, markers_in_view,
+                                         module_image, qr_function_patterns, read_modules,
+                                         refit_module_grid, robot_fits, viewing_pose,
+                                         zbar_decode)
 from progetto_esame.world import load_world
 
 MARKERS = ('id1', 'id2', 'id3')
 # (distance m, viewing angle deg, preferred bearing rad)
-ENVELOPE = [(0.7, 0, 0.0), (1.4, 0, 0.3), (2.0, 0, -0.3),
-            (0.7, 30, 0.3), (1.4, 30, 0.0), (2.0, 30, 0.0),
-            (0.7, 45, 0.0), (1.1, 45, -0.3), (1.5, 45, 0.0)]
-NEAR = [(0.7, 0, 0.0), (1.0, 0, 0.3), (0.7, 30, 0.3), (1.0, 30, -0.3), (0.7, 45, 0.0),
-        (1.0, 45, 0.3)]
+ENVELOPE = [(0.5, 0, 0.0), (1.0, 0, 0.3), (2.0, 0, -0.3), (3.0, 0, 0.0),
+            (0.5, 15, 0.3), (1.5, 15, 0.0), (3.0, 15, -0.3),
+            (0.5, 30, 0.3), (1.0, 30, 0.0), (2.0, 30, 0.0), (3.0, 30, 0.3),
+            (0.5, 45, 0.0), (1.0, 45, -0.3), (1.5, 45, 0.0), (2.0, 45, 0.3), (2.5, 45, 0.0),
+            (3.0, 45, 0.0)]
+NEAR = [(0.5, 0, 0.0), (0.7, 0, 0.0), (1.0, 0, 0.3), (0.5, 30, 0.0), (0.7, 30, 0.3),
+        (1.0, 30, -0.3), (0.5, 45, 0.3), (0.7, 45, 0.0)]
 
 WORLD = load_world()
 
 
-def feasible_pose(marker_id, distance, angle_deg, bearing):
+def swapped_world(world, a='id1', b='id2'):
+    """A copy of ``world`` with the texts of markers ``a`` and ``b`` swapped."""
+    w = copy.deepcopy(world)
+    ma, mb = w.marker(a), w.marker(b)
+    ma.id, mb.id = b, a
+    return w
+
+
+SWAPPED = swapped_world(WORLD)
+
+
+def feasible_pose(marker_id, distance, angle_deg, bearing, world=WORLD):
     """A pose the robot can really take that sees the marker as asked: either side of the
     marker's normal, the preferred bearing first."""
-    m = WORLD.marker(marker_id)
+    m = world.marker(marker_id)
     for b in (bearing, 0.0, 0.3, -0.3):
         for sign in (1, -1):
             pose = viewing_pose(m, distance, sign * math.radians(angle_deg), b)
-            seen = [v for v in markers_in_view(WORLD, pose) if v[0].id == marker_id]
-            if robot_fits(WORLD, pose[0], pose[1]) and seen:
+            seen = [v for v in markers_in_view(world, pose) if v[0].id == marker_id]
+            if robot_fits(world, pose[0], pose[1]) and seen:
                 return pose
     raise AssertionError('no feasible pose for %s at %.1f m, %d deg'
                          % (marker_id, distance, angle_deg))
@@ -58,11 +77,26 @@ def sim():
     s.close()
 
 
+@contextlib.contextmanager
+def markers_swapped(sim, a='id1', b='id2'):
+    """``sim`` with the quads of markers ``a`` and ``b`` swapped (as in SWAPPED), then
+    put back."""
+    ma, mb = WORLD.marker(a), WORLD.marker(b)
+    try:
+        sim.place_marker(a, mb.x, mb.y, mb.height, mb.facing)
+        sim.place_marker(b, ma.x, ma.y, ma.height, ma.facing)
+        yield
+    finally:
+        sim.place_marker(a, ma.x, ma.y, ma.height, ma.facing)
+        sim.place_marker(b, mb.x, mb.y, mb.height, mb.facing)
+
+
 _frames = {}
 
 
 def frame(sim, key, pose):
     """The camera image from ``pose`` (rendered once per module run)."""
+    key = (id(sim),) + tuple(key)
     if key not in _frames:
         sim.set_pose(*pose)
         sim.step(10)
@@ -70,13 +104,13 @@ def frame(sim, key, pose):
     return _frames[key]
 
 
-def marker_frame(sim, marker_id, d, a, b):
-    return frame(sim, (marker_id, d, a, b), feasible_pose(marker_id, d, a, b))
+def marker_frame(sim, marker_id, d, a, b, world=WORLD):
+    return frame(sim, (marker_id, d, a, b), feasible_pose(marker_id, d, a, b, world))
 
 
-def projected_centre(sim, marker_id, camera):
+def projected_centre(sim, world, marker_id, camera):
     """Pixel (u, v) of the marker's centre through the simulator's pinhole camera."""
-    m = WORLD.marker(marker_id)
+    m = world.marker(marker_id)
     pos, rot = camera
     fx, fy, cx, cy = sim.camera_intrinsics()
     p = np.array([m.x, m.y, m.height]) - pos
@@ -88,11 +122,22 @@ def projected_centre(sim, marker_id, camera):
 @pytest.mark.parametrize('marker_id', MARKERS)
 @pytest.mark.parametrize('d,a,b', ENVELOPE)
 def test_default_detector_decodes_the_marker_over_the_envelope(sim, marker_id, d, a, b):
-    img, camera = marker_frame(sim, marker_id, d, a, b)
+    world = WORLD
+    try:
+        feasible_pose(marker_id, d, a, b)
+    except AssertionError:          # id2 far and oblique: room 2 is too small
+        assert marker_id == 'id2' and a == 45 and d >= 2.0
+        world = SWAPPED
+    if world is SWAPPED:
+        with markers_swapped(sim):
+            img, camera = frame(sim, ('swapped', marker_id, d, a, b),
+                                feasible_pose(marker_id, d, a, b, world))
+    else:
+        img, camera = marker_frame(sim, marker_id, d, a, b)
     found = QRDetector().detect(img, 'rgb8')
     assert [s.data for s in found] == [marker_id]
     # the outline is where the marker is, whatever stage decoded it
-    u, v = projected_centre(sim, marker_id, camera)
+    u, v = projected_centre(sim, world, marker_id, camera)
     cu, cv = found[0].centre
     size_px = 767.0 * 0.16 / d
     assert math.hypot(cu - u, cv - v) < max(6.0, 0.1 * size_px), (found[0], (u, v))
@@ -122,10 +167,10 @@ def test_binary_stage_is_the_threshold_50_image(sim):
 
 
 def test_markers_too_close_are_cut_and_not_reported_wrongly(sim):
-    """At 0.5 m the top of the marker is above the camera's view: nothing (and certainly
+    """At 0.3 m the top of the marker is above the camera's view: nothing (and certainly
     nothing wrong) is decoded, whatever the stages."""
     for marker_id in MARKERS:
-        img, _ = frame(sim, (marker_id, 0.5, 0, 0.0), feasible_pose(marker_id, 0.5, 0, 0.0))
+        img, _ = frame(sim, (marker_id, 0.3, 0, 0.0), feasible_pose(marker_id, 0.3, 0, 0.0))
         grey = grey_image(img)
         assert (grey[0] < 50).any()          # the symbol's modules reach the top row
         assert QRDetector(stages=STAGES).detect(img) == []
@@ -228,6 +273,141 @@ def test_bad_detector_parameters_are_refused():
         QRDetector(stages=[])
     with pytest.raises(ValueError, match='threshold'):
         QRDetector(threshold=300)
+
+
+# ------------------------------------------------------------------ the module grid stage
+# texts of QR versions 1 to 4 at error correction M (qrcode picks the smallest version)
+VERSION_TEXTS = {1: 'id1', 2: 'marker of room 2', 3: 'the marker of room number three',
+                 4: 'a longer marker text, of QR version four: 0123456789'}
+
+
+@pytest.mark.parametrize('version', sorted(VERSION_TEXTS))
+def test_function_patterns_are_those_of_real_symbols(version):
+    """Every module qr_function_patterns calls known is the same in real symbols of that
+    version, whatever they encode."""
+    dark, known = qr_function_patterns(version)
+    n = 17 + 4 * version
+    assert dark.shape == known.shape == (n, n)
+    assert 0.15 < known.mean() < 0.5 and not (dark & ~known).any()
+    texts = [VERSION_TEXTS[version], VERSION_TEXTS[version][::-1], VERSION_TEXTS[version] + '?']
+    for text in texts:
+        symbol = qr_modules(text, border=0)
+        assert symbol.shape == (n, n), text
+        assert np.array_equal(symbol[known], dark[known]), text
+    # and the data modules do differ between texts
+    assert not np.array_equal(qr_modules(texts[0], 0)[~known], qr_modules(texts[1], 0)[~known])
+    with pytest.raises(ValueError, match='version'):
+        qr_function_patterns(7)
+
+
+def test_module_image_decodes():
+    for text in VERSION_TEXTS.values():
+        img = module_image(qr_modules(text, border=0))
+        assert [d.data.decode() for d in zbar_decode(img)] == [text]
+
+
+def render_marker(text, pixels_per_module, tilt=0.0, rotation=0.0, wall=120, paper=230,
+                  supersample=8):
+    """A grey image of the printed marker (the simulator's texture, light paper on a
+    wall), area-sampled like a filtered texture: ``pixels_per_module`` across the
+    middle, the right edge ``tilt`` x shorter than the left (seen obliquely), turned by
+    ``rotation`` rad. Returns the image and the true module -> image homography."""
+    n = qr_modules(text, border=0).shape[0]
+    h = w = int(1.6 * (n + 2) * pixels_per_module) + 40
+    half = 0.5 * (n + 2) * pixels_per_module
+    cx, cy = 0.5 * w, 0.5 * h
+    left, right = half * (1 + tilt / 2), half * (1 - tilt / 2)
+    quad = np.array([[-half, -left], [half, -right], [half, right], [-half, left]])
+    c, s = math.cos(rotation), math.sin(rotation)
+    quad = quad @ np.array([[c, s], [-s, c]]) + [cx, cy]
+    # module coordinates of the paper's corners: the one-module border around the symbol
+    paper_uv = np.float32([[-1, -1], [n + 1, -1], [n + 1, n + 1], [-1, n + 1]])
+    m_to_img = cv2.getPerspectiveTransform(paper_uv, quad.astype(np.float32))
+    tex = qr_texture(text, pixels_per_module=16, border=1).astype(np.float32)
+    tex = np.where(tex > 0, paper, 5).astype(np.float32)
+    # texture pixel -> module coordinates, then -> supersampled image pixels
+    t_to_m = np.array([[1 / 16.0, 0, 0.5 / 16 - 1], [0, 1 / 16.0, 0.5 / 16 - 1], [0, 0, 1]])
+    k = float(supersample)
+    up = np.array([[k, 0, 0.5 * k - 0.5], [0, k, 0.5 * k - 0.5], [0, 0, 1]])
+    big = cv2.warpPerspective(tex, up @ m_to_img @ t_to_m, (w * supersample, h * supersample),
+                              flags=cv2.INTER_LINEAR, borderValue=wall)
+    img = cv2.resize(big, (w, h), interpolation=cv2.INTER_AREA)
+    return np.clip(img, 0, 255).astype(np.uint8), m_to_img
+
+
+@pytest.mark.parametrize('version', [1, 2])
+@pytest.mark.parametrize('ppm,tilt,rotation', [(1.4, 0.0, 0.0), (1.6, 0.25, 0.05),
+                                               (2.2, 0.3, -0.1), (5.0, 0.2, 0.3)])
+def test_grid_fit_finds_the_true_modules(version, ppm, tilt, rotation):
+    """Down to 1.4 px per module, seen obliquely: the fitted grid is within a fifth of a
+    module of the truth everywhere and reads the symbol's modules, where the report's
+    zbar alone decodes nothing."""
+    text = VERSION_TEXTS[version]
+    img, m_to_img = render_marker(text, ppm, tilt, rotation)
+    quad = marker_quad(img)
+    assert quad is not None
+    grid = fit_module_grid(img, quad)
+    assert grid is not None and grid.version == version
+    n = grid.size
+    uv = np.stack(np.meshgrid(np.linspace(0, n, 5), np.linspace(0, n, 5)), -1).reshape(-1, 2)
+    truth = cv2.perspectiveTransform(uv.reshape(-1, 1, 2), m_to_img).reshape(-1, 2)
+    err = np.hypot(*(grid.to_image(uv) - truth).T).max()
+    assert err < 0.2 * ppm, err
+    assert grid.function_error < 0.02
+    read = read_modules(img, grid)
+    symbol = qr_modules(text, border=0)
+    assert np.mean(read != symbol) < 0.01
+    found = QRDetector(stages=['grid']).detect(img, 'mono8')
+    assert [s.data for s in found] == [text] and found[0].stage == 'grid'
+    if ppm < 2:
+        assert QRDetector(stages=['binary'], roi=False).detect(img, 'mono8') == []
+
+
+def test_refit_on_the_whole_symbol_moves_a_grid_to_the_truth():
+    """A grid a third of a module off is pulled back by refitting on every module."""
+    ppm = 1.6
+    img, m_to_img = render_marker('id1', ppm, 0.2, 0.05)
+    grid = fit_module_grid(img, marker_quad(img))
+    n = grid.size
+    uv = np.stack(np.meshgrid(np.linspace(0, n, 5), np.linspace(0, n, 5)), -1).reshape(-1, 2)
+    truth = cv2.perspectiveTransform(uv.reshape(-1, 1, 2), m_to_img).reshape(-1, 2)
+
+    def error(g):
+        return np.hypot(*(g.to_image(uv) - truth).T).max()
+
+    shift = np.array([[1, 0, 0.35], [0, 1, -0.3], [0, 0, 1]])
+    off = ModuleGrid(grid.version, shift @ grid.homography, 1.0)
+    assert error(off) > 0.4 * ppm
+    refit = refit_module_grid(img, off, qr_modules('id1', border=0))
+    assert error(refit) < 0.2 * ppm
+
+
+def test_grid_stage_finds_nothing_in_a_pattern_that_is_not_a_symbol():
+    rng = np.random.default_rng(3)
+    img = np.full((160, 200), 120, np.uint8)
+    blocks = np.kron(rng.random((23, 23)) < 0.5, np.ones((2, 2), bool))
+    img[34:80, 50:96] = np.where(blocks, 5, 230)
+    quad = marker_quad(img)
+    assert quad is not None
+    grid = fit_module_grid(img, quad)
+    assert grid is None or grid.function_error > 0.05
+    assert QRDetector(stages=['grid']).detect(img, 'mono8') == []
+
+
+def test_a_moved_marker_quad_is_rendered_where_it_was_placed(sim):
+    """Simulation.place_marker moves the quad: id2's symbol seen on id1's wall (as the
+    envelope test does for the views room 2 is too small for), and put back."""
+    m1 = WORLD.marker('id1')
+    pose = feasible_pose('id1', 1.0, 0, 0.0)
+    with markers_swapped(sim):
+        sim.set_pose(*pose)
+        sim.step(2)
+        assert [s.data for s in QRDetector().detect(sim.camera_image())] == ['id2']
+    sim.set_pose(*pose)
+    sim.step(2)
+    assert [s.data for s in QRDetector().detect(sim.camera_image())] == ['id1']
+    with pytest.raises(KeyError, match='id7'):
+        sim.place_marker('id7', m1.x, m1.y, m1.height, m1.facing)
 
 
 # ------------------------------------------------------------------ the node's pieces

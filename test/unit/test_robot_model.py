@@ -19,3 +19,17 @@ def test_urdf_matches_the_report():
     assert m.caster_mass == pytest.approx(0.01)
     # sensors on the front
     assert m.mount('laser')[0] > 0 and m.mount('camera')[0] == pytest.approx(0.165)
+
+
+def test_camera_mount_is_the_one_the_qr_geometry_assumes():
+    """The QR tests and benchmark place the robot with qr_detection's camera constants:
+    they must be the URDF's (x, height, the 0.25 rad upward pitch)."""
+    from progetto_esame.qr_detection import CAMERA_PITCH, CAMERA_X, CAMERA_Z
+    m = load_robot_model()
+    x, y, z = m.mount('camera')
+    assert (x, y, z) == pytest.approx((CAMERA_X, 0.0, CAMERA_Z))
+    roll, pitch, yaw = m.mount_rpy('camera')
+    assert (roll, yaw) == (0.0, 0.0)
+    assert -pitch == pytest.approx(CAMERA_PITCH)      # URDF pitch < 0 looks up
+    with pytest.raises(KeyError):
+        m.mount_rpy('bumper')

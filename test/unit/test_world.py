@@ -36,9 +36,10 @@ def test_report_world_numbers(world):
 
 
 def test_markers_need_an_exploration_cycle(world):
-    """From a room's reference point no marker is within the QR detector's documented
-    envelope (3 m, 45 deg off the marker's normal) in plain sight: the initial spin
-    cannot find it, at least one exploration cycle is needed (as in the report)."""
+    """The report's placement: from a room's reference point no marker is in plain sight
+    within 3 m and 45 deg off its normal (the envelope the detector is held to), so the
+    report's detector needed at least one exploration cycle. This one decodes further
+    head-on (to ~4 m), so id1 and id2 are often read during the first spin (README)."""
     for m, room in (('id1', 'room1'), ('id2', 'room2'), ('id3', 'room3')):
         mk, ref = world.marker(m), world.room(room).reference
         dist = math.hypot(mk.x - ref[0], mk.y - ref[1])

@@ -22,8 +22,8 @@ rospy's default 64 kB buffer is what makes a queue_size=1 image subscriber lag).
     only when a marker is seen for the first time, for the log line
 :ROS Parameters:
     ``~threshold`` (int, grey level, default 50: the report's),
-    ``~stages`` (list or comma-separated string of binary, rectified, upscaled, grey;
-    default [binary, rectified, upscaled]), ``~roi`` (bool, default true: scan regions
+    ``~stages`` (list or comma-separated string of binary, grid, rectified, upscaled,
+    grey; default [binary, grid]), ``~roi`` (bool, default true: scan regions
     of interest rather than whole frames), ``~pose_topic`` (default /my_robot/odom),
     ``~pose_timeout`` (wall s to wait for a pose, default 0.5),
     ``~stats_period`` (wall s between throughput log lines, default 60; 0 = never)
