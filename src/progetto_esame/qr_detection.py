@@ -776,7 +776,7 @@ class QRDetector:
             grid = None if quad is None else fit_module_grid(grey, quad, paper)
             if grid is None:
                 return None
-            ppm, quiet = 6, 4
+            ppm, quiet = 3, 4      # px per module, quiet-zone modules of the clean symbol
             dark = read_modules(grey, grid)
             decoded = zbar_decode(module_image(dark, ppm, quiet))
             if not decoded:     # a second reading, the grid fitted on the whole symbol
