@@ -425,6 +425,8 @@ def _refine_homography(g: np.ndarray, h_ct: np.ndarray, template, damping: float
     c, s = 0.5 * (side - 1), 0.5 * side
     norm = np.array([[1 / s, 0, -c / s], [0, 1 / s, -c / s], [0, 0, 1]])
     # the image pixels that start on the template's known area or near it
+    if not np.isfinite(h_ct).all() or abs(np.linalg.det(h_ct)) < 1e-12:
+        return None
     inv = np.linalg.inv(h_ct)
     box = cv2.perspectiveTransform(np.float64([[0, 0], [side, 0], [side, side], [0, side]])
                                    .reshape(-1, 1, 2), inv).reshape(-1, 2)
@@ -490,6 +492,8 @@ def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
     outline reading when the first leaves function-pattern modules wrong."""
     import cv2
     q = np.asarray(quad, np.float32).reshape(4, 2)
+    if not np.isfinite(q).all() or abs(cv2.contourArea(q)) < 64.0:
+        return None     # not a quadrilateral a symbol could be read in (8 x 8 px at least)
     # a large symbol is fitted on a smaller copy (the fit needs ~3 px per module; the
     # quad spans at least 23 modules, a version 1 symbol and its border)
     f = min(1.0, _GRID_SHARP * 23 / max(1.0, math.sqrt(abs(cv2.contourArea(q)))))

@@ -392,6 +392,10 @@ def test_grid_stage_finds_nothing_in_a_pattern_that_is_not_a_symbol():
     grid = fit_module_grid(img, quad)
     assert grid is None or grid.function_error > 0.05
     assert QRDetector(stages=['grid']).detect(img, 'mono8') == []
+    # outlines no symbol fits in: a point, a line, not finite
+    for bad in ([[10, 10]] * 4, [[10, 10], [20, 10], [30, 10], [40, 10]],
+                [[np.nan, 0], [1, 0], [1, 1], [0, 1]]):
+        assert fit_module_grid(img, np.float32(bad)) is None
 
 
 def test_a_moved_marker_quad_is_rendered_where_it_was_placed(sim):
