@@ -396,6 +396,13 @@ def _function_error(g: np.ndarray, grid: ModuleGrid) -> float:
     return float(np.mean(_centre_dark(g, grid, dark, known)[known] != dark[known]))
 
 
+def _unit_grey(grey: np.ndarray) -> np.ndarray:
+    """``grey`` as float32 stretched to 0 (its darkest) .. 1 (its lightest): the scale the
+    grid templates use."""
+    g = grey.astype(np.float32)
+    return (g - g.min()) / max(1.0, float(g.max() - g.min()))
+
+
 def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray, interpolation: int) -> np.ndarray:
     """``img`` at the points (x, y) (pixels, any number of them: cv2.remap takes maps of
     under 32767 columns, so they are folded into rows)."""
@@ -506,8 +513,7 @@ def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
         if grid is not None:
             grid.homography = grid.homography @ to_small
         return grid
-    g = grey.astype(np.float32)
-    g = (g - g.min()) / max(1.0, float(g.max() - g.min()))
+    g = _unit_grey(grey)
     k = _GRID_FIT_PPM / _GRID_PPM
     shrink = np.array([[k, 0, 0.5 * k - 0.5], [0, k, 0.5 * k - 0.5], [0, 0, 1]])
 
@@ -580,8 +586,7 @@ def read_modules(grey: np.ndarray, grid: ModuleGrid, footprint: float = 1.5,
     import cv2
     dark_fp, known = qr_function_patterns(grid.version)
     n = grid.size
-    g = grey.astype(np.float32)
-    g = (g - g.min()) / max(1.0, float(g.max() - g.min()))
+    g = _unit_grey(grey)
     if grid.pixels_per_module() >= _GRID_SHARP:
         return _centre_read(g, grid)
     # the pixels over the paper (the symbol and its one-module light border)
@@ -653,8 +658,7 @@ def refit_module_grid(grey: np.ndarray, grid: ModuleGrid, dark: np.ndarray) -> M
     """``grid`` refined on every module of the symbol read through it (``dark``, n x n),
     not only its function patterns: twice the pixels for the fit, for a second reading
     when the first did not decode. ``grid`` itself when the refinement degenerates."""
-    g = grey.astype(np.float32)
-    g = (g - g.min()) / max(1.0, float(g.max() - g.min()))
+    g = _unit_grey(grey)
     to_t = _module_to_template(grid.version)
     h_ct = _refine_homography(g, to_t @ grid.homography,
                               _template(dark, np.ones_like(dark, dtype=bool)))
