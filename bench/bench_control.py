@@ -44,7 +44,7 @@ def run_rostest(scenario, rtf):
         wall = time.monotonic() - t0
     ok = proc.returncode == 0 and 'RESULT: SUCCESS' in proc.stdout
     if not ok:
-        failed = [l.strip() for l in proc.stdout.splitlines() if '[FAILURE]' in l or '[ERROR]' in l]
+        failed = [ln.strip() for ln in proc.stdout.splitlines() if "[FAILURE]" in ln or "[ERROR]" in ln]
         print('bench_control: rostest %s failed: %s' % (scenario, failed or proc.stdout[-2000:]))
     if not os.path.exists(path):
         tail = '\n'.join(proc.stdout.splitlines()[-30:])
@@ -130,8 +130,9 @@ def plot(d, scenario):
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    from progetto_esame.control import ControlParams, max_wheel_speed
-    from progetto_esame.world import load_world
+
+    from progetto_esame.common.world import load_world
+    from progetto_esame.control.tracking import ControlParams, max_wheel_speed
     p = ControlParams()
     files = []
 

@@ -21,10 +21,15 @@ sys.path.insert(0, os.path.join(HERE, '..', 'src'))
 sys.path.insert(0, os.path.join(HERE, '..', 'test', 'unit'))
 from planner_sim import drive, make_scan  # noqa: E402
 
-from progetto_esame.mission import distance_to_solids  # noqa: E402
-from progetto_esame.potential_field import (NavParams, Navigator, clearances,  # noqa: E402
-                                            detect_obstacles, total_force)
-from progetto_esame.world import load_world  # noqa: E402
+from progetto_esame.common.world import load_world  # noqa: E402
+from progetto_esame.planning.mission import distance_to_solids  # noqa: E402
+from progetto_esame.planning.potential_field import (  # noqa: E402
+    Navigator,
+    NavParams,
+    clearances,
+    detect_obstacles,
+    total_force,
+)
 
 U_TRAP = os.path.join(HERE, '..', 'test', 'rostest', 'u_trap_world.yaml')
 

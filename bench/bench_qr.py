@@ -23,14 +23,24 @@ from collections import defaultdict
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'src'))
-from progetto_esame.qr import qr_modules  # noqa: E402
-from progetto_esame.qr_detection import (CAMERA_HFOV, CAMERA_PITCH, CAMERA_Z,  # noqa: E402
-                                         DEFAULT_STAGES, QRDetector,
-                                         binarize, candidate_regions, grey_image,
-                                         markers_in_view, rectify, robot_fits, viewing_pose,
-                                         zbar_decode)
-from progetto_esame.simulation import SimConfig, Simulation  # noqa: E402
-from progetto_esame.world import load_world  # noqa: E402
+from progetto_esame.common.world import load_world  # noqa: E402
+from progetto_esame.perception.qr_detection import (  # noqa: E402
+    CAMERA_HFOV,
+    CAMERA_PITCH,
+    CAMERA_Z,
+    DEFAULT_STAGES,
+    QRDetector,
+    binarize,
+    candidate_regions,
+    grey_image,
+    markers_in_view,
+    rectify,
+    robot_fits,
+    viewing_pose,
+    zbar_decode,
+)
+from progetto_esame.sim.markers import qr_modules  # noqa: E402
+from progetto_esame.sim.simulation import SimConfig, Simulation  # noqa: E402
 
 DISTANCES = (0.4, 0.5, 0.7, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)
 ANGLES = (0, 15, 30, 45, 60)
@@ -200,6 +210,7 @@ def main():
     try:
         from cv_bridge import CvBridge
         from sensor_msgs.msg import Image
+
         from progetto_esame.nodes.qr_detector import grey_from_msg
         m = Image(height=720, width=1280, encoding='rgb8', step=3840, data=rgb.tobytes())
         bridge = CvBridge()

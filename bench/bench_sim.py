@@ -15,10 +15,9 @@ import subprocess
 import sys
 import time
 
-
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'src'))
-from progetto_esame.simulation import SimConfig, Simulation  # noqa: E402
-from progetto_esame.world import load_world  # noqa: E402
+from progetto_esame.common.world import load_world  # noqa: E402
+from progetto_esame.sim.simulation import SimConfig, Simulation  # noqa: E402
 
 
 def library_run(renderer, sim_seconds, laser=True, camera_rate=0.0):
@@ -109,7 +108,8 @@ def main():
     a = ap.parse_args()
 
     print('## Simulation library, report world, %.0f s of sim time per row' % a.sim_seconds)
-    print('| configuration | renderer | real-time factor | physics step (us) | scan (ms) | camera frame (ms) |')
+    print('| configuration | renderer | real-time factor | physics step (us) | scan (ms) '
+          '| camera frame (ms) |')
     print('|---|---|---|---|---|---|')
     rows = [('physics only', 'tiny', False, 0.0), ('physics + laser 40 Hz', 'tiny', True, 0.0),
             ('+ camera 30 Hz 1280x720', 'egl', True, 30.0),

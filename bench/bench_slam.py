@@ -5,7 +5,7 @@ Records two simulated runs with the Simulation class (pybullet, no ROS) along th
 route of the slam rostest (out of the start room, across the corridor, into room
 3, one turn on the spot), steering on the true pose like the rostest (the slip noise
 corrupts the encoders only, so the path is the same in both runs), the odometry
-integrated from the encoders at 1 kHz (progetto_esame.odometry), the laser at 40 Hz:
+integrated from the encoders at 1 kHz (progetto_esame.control.odometry), the laser at 40 Hz:
 
 * ``clean``: no wheel slip, no laser noise;
 * ``noisy``: the slam rostest's noise, wheel slip 0.02 white + 0.005 bias (seed 15: ~1 deg/m of
@@ -17,7 +17,7 @@ Then replays each run into GridSlamProcessor with config/gmapping.yaml's values 
 own), and prints: integrated scans, CPU ms per integrated scan (mean, median, 90th
 percentile, max, and the split match / integrate), the process's peak RSS above
 its baseline with the data loaded, the tiles' memory, map precision / recall
-against the true world (progetto_esame.evaluation) and the final and RMS position
+against the true world (progetto_esame.evaluation.scoring) and the final and RMS position
 error of the SLAM pose and of the raw odometry at the integrated scans.
 
 Run from a sourced workspace: /usr/bin/python3 bench/bench_slam.py
@@ -37,10 +37,10 @@ import yaml
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, '..', 'src'))
-from progetto_esame.evaluation import map_agreement, pose_error  # noqa: E402
-from progetto_esame.gmapping import GMappingParams, GridSlamProcessor, LaserGeometry  # noqa: E402
-from progetto_esame.gmapping.synthetic import RouteFollower  # noqa: E402
-from progetto_esame.world import load_world  # noqa: E402
+from progetto_esame.common.world import load_world  # noqa: E402
+from progetto_esame.evaluation.scoring import map_agreement, pose_error  # noqa: E402
+from progetto_esame.slam import GMappingParams, GridSlamProcessor, LaserGeometry  # noqa: E402
+from progetto_esame.slam.synthetic import RouteFollower  # noqa: E402
 
 ROUTE = [(6.2, 3.5), (8.6, 4.6), (10.9, 5.3)]      # as test/rostest/test_slam.py
 RHO, D, V, W_MAX = 0.033, 0.24, 0.2, 0.6
@@ -52,8 +52,8 @@ CONFIG = os.path.join(HERE, '..', 'config', 'gmapping.yaml')
 
 def record(noise, seed=15, max_sim_time=200.0):
     """Drives the route in the simulator; returns stamps, scans, odometry and true poses."""
-    from progetto_esame.odometry import DiffDriveOdometry
-    from progetto_esame.simulation import SimConfig, Simulation
+    from progetto_esame.control.odometry import DiffDriveOdometry
+    from progetto_esame.sim.simulation import SimConfig, Simulation
     world = load_world()
     cfg = SimConfig(renderer='tiny', seed=seed, **noise)
     sim = Simulation(world, config=cfg)

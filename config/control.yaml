@@ -4,7 +4,7 @@ v_max: 0.066              # m/s, output limit
 omega_max: 0.275          # rad/s, output limit
 xi: 0.7                   # k1 = k3 = 2 xi sqrt(omega_d^2 + b v_d^2)
 b: 10.0                   # k2 = b
-# feasibility of the reference (added to the report's law, see progetto_esame.control)
+# feasibility of the reference (added to the report's law, see progetto_esame.control.tracking)
 v_ref_max: 0.0594         # m/s: 0.9 v_max, the feedback keeps 10 % to catch up
 omega_ref_max: 0.2475     # rad/s: 0.9 omega_max
 a_ref_max: 0.4            # m/s^2: reference tangential acceleration

@@ -1,7 +1,7 @@
 # planner node: potential field, local-minimum escape, exploration routine.
 # Defaults are the report's numbers (section "Planner Node" and "Exploration routine");
-# the rest are this project's choices, explained in progetto_esame.potential_field
-# and progetto_esame.exploration.
+# the rest are this project's choices, explained in progetto_esame.planning.potential_field
+# and progetto_esame.planning.exploration.
 
 # attractive force: k_a e/|e| when |e| > attractive_switch, k_a e otherwise
 k_a: 20.0

@@ -2,7 +2,7 @@
 # Walls are taken wall by wall from the original project's worlds/building.world
 # (0.1 m thick, 2 m high). All coordinates are world / map frame, metres and radians.
 #
-# Schema (progetto_esame.world.load_world checks it and names the file and the
+# Schema (progetto_esame.common.world.load_world checks it and names the file and the
 # problem when something is wrong):
 #   walls:     segment [x1, y1, x2, y2] (the wall's centre line), optional thickness, height
 #   obstacles: box: centre [x, y], size [sx, sy, sz], optional yaw, z (height of its base)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs the test suites and ends with one line the CI reads: "N passed, N failed".
-#   run_tests.sh all            unit tests (pytest), then every rostest
-#   run_tests.sh unit [ARGS]    pytest only (ARGS go to pytest)
+#   run_tests.sh all            ruff, unit tests (pytest), then every rostest
+#   run_tests.sh unit [ARGS]    ruff and pytest only (ARGS go to pytest)
 #   run_tests.sh rostest [NAME] every rostest, or test/rostest/NAME.test
 # Needs the workspace sourced (make does it). Exit status non-zero on any failure.
 set -uo pipefail
@@ -12,6 +12,16 @@ mkdir -p "$results"
 passed=0; failed=0
 recap=$(mktemp)   # one block per failure, printed again just above the last line
 trap 'rm -f "$recap"' EXIT
+
+# ruff over the whole package (ruff.toml); a finding counts as one failure
+run_lint() {
+  echo "=== ruff"
+  if (cd "$root" && /usr/bin/python3 -m ruff check --output-format concise .); then
+    passed=$((passed + 1))
+  else
+    failed=$((failed + 1)); echo "ruff: findings above (ruff check --fix fixes most)" >> "$recap"
+  fi
+}
 
 run_unit() {
   local xml="$results/pytest.xml" out
@@ -105,9 +115,9 @@ run_rostests() {
 }
 
 case "$mode" in
-  unit) run_unit "$@" ;;
+  unit) run_lint; run_unit "$@" ;;
   rostest) run_rostests "${1:-}" ;;
-  all) run_unit; run_rostests ;;
+  all) run_lint; run_unit; run_rostests ;;
   *) echo "usage: run_tests.sh all|unit|rostest [NAME]"; exit 2 ;;
 esac
 if [ -s "$recap" ]; then

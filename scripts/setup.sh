@@ -27,10 +27,18 @@ if [ ${#missing[@]} -gt 0 ]; then
   $SUDO apt-get install -y -q "${missing[@]}"
 fi
 
-if ! /usr/bin/python3 -c "import pybullet" 2>/dev/null; then
-  echo "setup: installing pybullet from PyPI into the system Python"
-  SUDO=""
-  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
-  $SUDO /usr/bin/python3 -m pip install -q --break-system-packages "pybullet==3.2.7"
-fi
+# PyPI packages for the system Python (not in Debian 12): name, version, import name
+PIP_PACKAGES=(
+  "pybullet==3.2.7 pybullet"      # the simulator
+  "ruff==0.17.7 ruff"             # the linter make test runs first
+)
+for entry in "${PIP_PACKAGES[@]}"; do
+  read -r spec module <<< "$entry"
+  if ! /usr/bin/python3 -c "import $module" 2>/dev/null; then
+    echo "setup: installing $spec from PyPI into the system Python"
+    SUDO=""
+    [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+    $SUDO /usr/bin/python3 -m pip install -q --break-system-packages "$spec"
+  fi
+done
 echo "setup: all dependencies present"

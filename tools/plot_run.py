@@ -10,23 +10,19 @@ true one. A table of the main figures is printed and written to OUTDIR/summary.m
 Record a run with ``roslaunch progetto_esame mission.launch record:=true``.
 """
 import argparse
-import math
 import os
 import sys
 
+import matplotlib
 import numpy as np
 
-import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, '..', 'src'))
-from progetto_esame.world import Box, load_world, rasterize  # noqa: E402
-
-
-def _yaw(q):
-    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+from progetto_esame.common.geometry import yaw_from_quaternion  # noqa: E402
+from progetto_esame.common.world import Box, load_world, rasterize  # noqa: E402
 
 
 def _wrap(a):
@@ -44,7 +40,7 @@ def read_bag(path):
             if topic == '/my_robot/ground_truth':
                 p = m.pose.pose
                 s['gt'].append((m.header.stamp.to_sec(), p.position.x, p.position.y,
-                                _yaw(p.orientation)))
+                                yaw_from_quaternion(p.orientation)))
             elif topic == '/my_robot/odom':
                 s['odom'].append((m.header.stamp.to_sec(), m.position.x, m.position.y, m.yaw))
             elif topic == '/my_robot/cmd_planner':
@@ -64,7 +60,7 @@ def read_bag(path):
             elif topic in ('/tf', '/tf_static'):
                 for tr in m.transforms:
                     q, p = tr.transform.rotation, tr.transform.translation
-                    row = (tr.header.stamp.to_sec(), p.x, p.y, _yaw(q))
+                    row = (tr.header.stamp.to_sec(), p.x, p.y, yaw_from_quaternion(q))
                     if tr.header.frame_id == 'map' and tr.child_frame_id == 'odom':
                         s['map_odom'].append(row)
                     elif tr.header.frame_id == 'odom' and tr.child_frame_id == 'base_link':
@@ -220,7 +216,7 @@ def main():
     if map_yaml or d['map'] is not None:
         fig, axs = plt.subplots(1, 2, figsize=(12, 6))
         if map_yaml:
-            from progetto_esame.map_io import load_map
+            from progetto_esame.common.map_io import load_map
             m = load_map(map_yaml)
             occ, res, origin = m.data.astype(np.int16), m.resolution, m.origin[:2]
         else:

@@ -29,10 +29,10 @@ from std_msgs.msg import Float64, String, UInt32
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_clock, wait_for  # noqa: E402
 
-from progetto_esame.control import ControlParams, max_wheel_speed  # noqa: E402
+from progetto_esame.common.geometry import wrap_angle, yaw_from_quaternion  # noqa: E402
+from progetto_esame.common.world import load_world  # noqa: E402
+from progetto_esame.control.tracking import ControlParams, max_wheel_speed  # noqa: E402
 from progetto_esame.msg import odom_msg, planner_msg  # noqa: E402
-from progetto_esame.odometry import wrap_angle  # noqa: E402
-from progetto_esame.world import load_world  # noqa: E402
 
 ODOM_POS_MAX = 8e-3            # m, the report's figures 19-22
 ODOM_YAW_MAX = math.radians(1.0)
@@ -41,9 +41,6 @@ TRACK_YAW_MAX = math.radians(2.0)
 ROBOT_RADIUS = 0.165
 P = ControlParams()
 
-
-def yaw_of(q):
-    return 2.0 * math.atan2(q.z, q.w)
 
 
 def stamp(m):
@@ -61,8 +58,9 @@ def set_niceness(node, niceness):
     warning and nothing changes): they get the CPU first, the simulator slows down
     instead. On an idle machine nothing changes.
     """
-    import rosgraph
     import xmlrpc.client
+
+    import rosgraph
     try:
         pid = os.getpid()
         if node is not None:
@@ -85,12 +83,12 @@ class Run:
                                            m.vel_x, m.vel_y, m.w))
         # t, x, y, yaw, v (child frame x), omega
         self.gt = arr('gt', lambda m: (stamp(m), m.pose.pose.position.x, m.pose.pose.position.y,
-                                       yaw_of(m.pose.pose.orientation),
+                                       yaw_from_quaternion(m.pose.pose.orientation),
                                        m.twist.twist.linear.x, m.twist.twist.angular.z))
         self.err = arr('err', lambda m: (stamp(m), m.vector.x, m.vector.y, m.vector.z))
         self.cmd = arr('cmd', lambda m: (stamp(m), m.twist.linear.x, m.twist.angular.z))
         self.des = arr('des', lambda m: (stamp(m), m.pose.position.x, m.pose.position.y,
-                                         yaw_of(m.pose.orientation)))
+                                         yaw_from_quaternion(m.pose.orientation)))
         # receive time (sim s), command (rad/s)
         self.left = np.array([(t, m.data) for t, m in recs['left'].snapshot()])
         self.right = np.array([(t, m.data) for t, m in recs['right'].snapshot()])
@@ -230,7 +228,7 @@ class ControlRunChecks(unittest.TestCase):
             tt = tr.transform
             self.assertAlmostEqual(tt.translation.x, row[1], places=6)
             self.assertAlmostEqual(tt.translation.y, row[2], places=6)
-            self.assertAlmostEqual(wrap_angle(yaw_of(tt.rotation) - row[3]), 0.0, places=6)
+            self.assertAlmostEqual(wrap_angle(yaw_from_quaternion(tt.rotation) - row[3]), 0.0, places=6)
             checked += 1
         self.assertGreater(checked, 20)
 

@@ -26,8 +26,8 @@ from std_msgs.msg import String, UInt32
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_clock, wait_for  # noqa: E402
 
-from progetto_esame.evaluation import map_agreement  # noqa: E402
-from progetto_esame.world import load_world  # noqa: E402
+from progetto_esame.common.world import load_world  # noqa: E402
+from progetto_esame.evaluation.scoring import map_agreement  # noqa: E402
 
 
 def read_pgm(path):

@@ -23,9 +23,9 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_for  # noqa: E402
 from test_mission import read_pgm  # noqa: E402
 
-from progetto_esame.evaluation import map_agreement  # noqa: E402
-from progetto_esame.map_io import load_map  # noqa: E402
-from progetto_esame.world import load_world  # noqa: E402
+from progetto_esame.common.map_io import load_map  # noqa: E402
+from progetto_esame.common.world import load_world  # noqa: E402
+from progetto_esame.evaluation.scoring import map_agreement  # noqa: E402
 
 FOLDER = '/tmp/progetto_esame_test_mission_sigint'
 
@@ -52,7 +52,8 @@ class MissionSigint(unittest.TestCase):
             if launch.poll() is None:
                 launch.kill()
         yaml_path = os.path.join(FOLDER, 'map.yaml')
-        self.assertTrue(os.path.isfile(yaml_path), os.listdir(FOLDER) if os.path.isdir(FOLDER) else 'no folder')
+        self.assertTrue(os.path.isfile(yaml_path),
+                        os.listdir(FOLDER) if os.path.isdir(FOLDER) else 'no folder')
         img = read_pgm(os.path.join(FOLDER, 'map.pgm'))
         grid = load_map(yaml_path)
         self.assertEqual(img.shape, grid.data.shape)

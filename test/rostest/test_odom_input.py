@@ -22,8 +22,8 @@ from sensor_msgs.msg import JointState
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_for  # noqa: E402
 
+from progetto_esame.common.geometry import wrap_angle  # noqa: E402
 from progetto_esame.msg import odom_msg  # noqa: E402
-from progetto_esame.odometry import wrap_angle  # noqa: E402
 
 RHO, D = 0.033, 0.24
 START = (1.0, 2.0, 0.5)

@@ -62,8 +62,7 @@ class TestPlannerGoto(unittest.TestCase):
 
     def min_clearance_to_path(self):
         """Closest approach of the true path to the world's solids (m)."""
-        from progetto_esame.mission import distance_to_solids
-        from progetto_esame.world import load_world
+        from progetto_esame.common.world import distance_to_solids, load_world
         w = load_world()
         path = [(m.pose.pose.position.x, m.pose.pose.position.y)
                 for _, m in self.gt.snapshot()[::20]]

@@ -19,7 +19,7 @@ from std_msgs.msg import String
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_clock, wait_for, wait_sim  # noqa: E402
 
-from progetto_esame.map_io import load_map  # noqa: E402
+from progetto_esame.common.map_io import load_map  # noqa: E402
 
 
 def fake_map():

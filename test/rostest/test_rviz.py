@@ -19,9 +19,8 @@ import rostest
 from nav_msgs.msg import OccupancyGrid
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from helpers import Recorder, wait_clock, wait_for  # noqa: E402
-
 import cv2  # noqa: E402
+from helpers import Recorder, wait_clock, wait_for  # noqa: E402
 
 
 def free_display():

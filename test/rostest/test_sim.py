@@ -16,7 +16,7 @@ from std_msgs.msg import Float64, UInt32
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_clock, wait_for, wait_sim  # noqa: E402
 
-from progetto_esame.world import load_world  # noqa: E402
+from progetto_esame.common.world import load_world  # noqa: E402
 
 START = (1.715, 5.5, math.pi)
 LASER_X = 0.1
@@ -81,8 +81,8 @@ class TestSimBridge(unittest.TestCase):
         self.assertLess(err.max(), 0.02)
 
     def test_4_camera_sees_id1(self):
-        from pyzbar import pyzbar
         import cv2
+        from pyzbar import pyzbar
         msg = rospy.wait_for_message('/my_robot/camera1/image_raw', Image, timeout=120.0)
         self.assertEqual((msg.width, msg.height, msg.encoding), (1280, 720, 'rgb8'))
         img = np.frombuffer(msg.data, np.uint8).reshape(720, 1280, 3)

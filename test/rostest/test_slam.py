@@ -6,10 +6,10 @@ of the start room, across the corridor and into room 3, then spins it once on th
 spot. It steers on the ground truth (a test harness may; no node does), along
 waypoints checked against the true world to stay clear of every wall, so the route
 is the same whatever the noise. The bridge's slip noise corrupts the encoders only,
-so the raw odometry drifts while the robot drives the same path. Asserted on what the nodes published: the SLAM pose
-(tf map -> base_link) stays closer to /my_robot/ground_truth than the raw odometry,
+so the raw odometry drifts while the robot drives the same path. Asserted on what the nodes
+published: the SLAM pose (tf map -> base_link) stays closer to /my_robot/ground_truth than the raw odometry,
 /map agrees with the world's true occupancy (precision and recall >= 0.85 over the
-area seen, progetto_esame.evaluation), map -> odom comes at the configured period
+area seen, progetto_esame.evaluation.scoring), map -> odom comes at the configured period
 and future-dated, ~entropy is published, bad scans are refused without harm.
 """
 import math
@@ -30,9 +30,10 @@ from tf2_msgs.msg import TFMessage
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_clock, wait_for, wait_sim  # noqa: E402
 
-from progetto_esame.evaluation import interpolate_poses, map_agreement, pose_error  # noqa: E402
-from progetto_esame.gmapping.synthetic import RouteFollower  # noqa: E402
-from progetto_esame.world import load_world  # noqa: E402
+from progetto_esame.common.geometry import yaw_from_quaternion  # noqa: E402
+from progetto_esame.common.world import load_world  # noqa: E402
+from progetto_esame.evaluation.scoring import interpolate_poses, map_agreement, pose_error  # noqa: E402
+from progetto_esame.slam.synthetic import RouteFollower  # noqa: E402
 
 START = (5.5, 1.5, math.pi / 2)
 WAYPOINTS = [(6.2, 3.5), (8.6, 4.6), (10.9, 5.3)]  # out of the start room, into room 3
@@ -40,9 +41,6 @@ RHO, D = 0.033, 0.24                                # wheel radius, separation (
 ROBOT_RADIUS = 0.165
 V, W_MAX = 0.2, 0.6                                 # m/s, rad/s
 
-
-def yaw_of(q):
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def clearance(world, a, b, height=0.15):
@@ -91,7 +89,7 @@ class TestSlamGMapping(unittest.TestCase):
     def _pose(cls, target, stamp=rospy.Time(0)):
         t = cls.tf.lookup_transform(target, 'base_link', stamp, rospy.Duration(1.0))
         tr = t.transform.translation
-        return t.header.stamp, np.array([tr.x, tr.y, yaw_of(t.transform.rotation)])
+        return t.header.stamp, np.array([tr.x, tr.y, yaw_from_quaternion(t.transform.rotation)])
 
     @classmethod
     def _wheels(cls, v, w):
@@ -126,7 +124,7 @@ class TestSlamGMapping(unittest.TestCase):
             if now - last_sample >= 0.5:
                 cls._sample()
                 last_sample = now
-            cmd = route.command(p.position.x, p.position.y, yaw_of(p.orientation))
+            cmd = route.command(p.position.x, p.position.y, yaw_from_quaternion(p.orientation))
             if cmd is None:
                 break
             cls._wheels(*cmd)
@@ -160,7 +158,7 @@ class TestSlamGMapping(unittest.TestCase):
     def _truth_at(self, stamps):
         gt = [(m.header.stamp.to_sec(), m.pose.pose) for _, m in self.truth.snapshot()]
         t = np.array([s for s, _ in gt])
-        poses = np.array([[p.position.x, p.position.y, yaw_of(p.orientation)] for _, p in gt])
+        poses = np.array([[p.position.x, p.position.y, yaw_from_quaternion(p.orientation)] for _, p in gt])
         return interpolate_poses(stamps, t, poses)
 
     # ------------------------------------------------------------ the checks

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """rostest of slam_gmapping fed by ``rosbag play --clock`` (slam_bag.test).
 
-Writes a bag of a synthetic drive in the report's world (progetto_esame.gmapping.synthetic:
+Writes a bag of a synthetic drive in the report's world (progetto_esame.slam.synthetic:
 exact scans with 1 cm noise, odometry 2 % long, turns 4 % wide, 0.03 rad/m of drift)
 with /scan, /tf (odom -> base_link) and a latched /tf_static (base_link -> laser),
 plays it at 4x, and checks what the node published: /map against the world's true
@@ -31,9 +31,9 @@ from tf2_msgs.msg import TFMessage
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_for  # noqa: E402
 
-from progetto_esame.evaluation import map_agreement, pose_error  # noqa: E402
-from progetto_esame.gmapping import synthetic  # noqa: E402
-from progetto_esame.world import load_world  # noqa: E402
+from progetto_esame.common.world import load_world  # noqa: E402
+from progetto_esame.evaluation.scoring import map_agreement, pose_error  # noqa: E402
+from progetto_esame.slam import synthetic  # noqa: E402
 
 ROUTE = [(6.2, 3.4), (8.5, 4.2), (9.0, 5.2), (11.5, 5.4)]   # start room to room 3
 DT = 0.05                                                   # 20 Hz scans

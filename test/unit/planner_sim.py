@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from progetto_esame.potential_field import Scan
+from progetto_esame.planning.potential_field import Scan
 
 V_MAX = 0.066
 OMEGA_MAX = 0.275

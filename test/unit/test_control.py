@@ -3,10 +3,21 @@ import math
 
 import pytest
 
-from progetto_esame.control import (ACCEL, STAY, TURN, ControlParams, ReferenceGenerator,
-                                    TrackingController, dlov_control, dlov_gains,
-                                    max_wheel_speed, tracking_error, wheel_speeds)
-from progetto_esame.odometry import integrate_pose, unicycle_from_wheels, wrap_angle
+from progetto_esame.common.geometry import wrap_angle
+from progetto_esame.control.odometry import integrate_pose, unicycle_from_wheels
+from progetto_esame.control.tracking import (
+    ACCEL,
+    STAY,
+    TURN,
+    ControlParams,
+    ReferenceGenerator,
+    TrackingController,
+    dlov_control,
+    dlov_gains,
+    max_wheel_speed,
+    tracking_error,
+    wheel_speeds,
+)
 
 P = ControlParams()
 DT = 0.01

@@ -4,9 +4,15 @@ import math
 import numpy as np
 import pytest
 
-from progetto_esame.evaluation import (dilate, interpolate_poses, map_agreement, pose_error,
-                                       trajectory_errors, truth_grid)
-from progetto_esame.world import load_world
+from progetto_esame.common.world import load_world
+from progetto_esame.evaluation.scoring import (
+    dilate,
+    interpolate_poses,
+    map_agreement,
+    pose_error,
+    trajectory_errors,
+    truth_grid,
+)
 
 RES = 0.05
 ORIGIN = (-1.0, -1.0)

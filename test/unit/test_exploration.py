@@ -9,9 +9,9 @@ import pytest
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from planner_sim import KinematicRobot, make_scan  # noqa: E402
 
-from progetto_esame.exploration import Explorer, ExploreParams, Spin  # noqa: E402
-from progetto_esame.potential_field import Navigator, NavParams  # noqa: E402
-from progetto_esame.world import parse_world  # noqa: E402
+from progetto_esame.common.world import parse_world  # noqa: E402
+from progetto_esame.planning.exploration import ExploreParams, Explorer, Spin  # noqa: E402
+from progetto_esame.planning.potential_field import Navigator, NavParams  # noqa: E402
 
 
 def box_world(xmin, ymin, xmax, ymax, extra=()):

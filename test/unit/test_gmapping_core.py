@@ -4,9 +4,19 @@ import math
 import numpy as np
 import pytest
 
-from progetto_esame.gmapping import (GMappingParams, MotionModel, ParamError, compose, inverse,
-                                     neff, normalize_log_weights, relative, systematic_resample,
-                                     weight_entropy, wrap_angle)
+from progetto_esame.slam import (
+    GMappingParams,
+    MotionModel,
+    ParamError,
+    compose,
+    inverse,
+    neff,
+    normalize_log_weights,
+    relative,
+    systematic_resample,
+    weight_entropy,
+    wrap_angle,
+)
 
 
 def test_compose_inverse_relative_round_trip():

@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from progetto_esame.gmapping import LaserGeometry, TiledGrids, prepare_scan
-from progetto_esame.gmapping import grid as grid_module
-from progetto_esame.gmapping.processor import FULLNESS_THRESHOLD
-from progetto_esame.world import load_world, rasterize
+from progetto_esame.common.world import load_world, rasterize
+from progetto_esame.slam import LaserGeometry, TiledGrids, prepare_scan
+from progetto_esame.slam import grid as grid_module
+from progetto_esame.slam.processor import FULLNESS_THRESHOLD
 
 ANGLES = np.linspace(-3.14, 3.14, 360)
 LASER_X = 0.1
@@ -116,7 +116,7 @@ def test_scan_into_empty_map_marks_free_and_occupied_cells(world):
 
 
 def grid_module_dilate(mask):
-    from progetto_esame.evaluation import dilate
+    from progetto_esame.evaluation.scoring import dilate
     return dilate(mask, 1)
 
 

@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from progetto_esame.gmapping import GMappingParams, LaserGeometry, ScanMatcher, TiledGrids, prepare_scan
-from progetto_esame.gmapping.processor import FULLNESS_THRESHOLD
-from progetto_esame.world import load_world
+from progetto_esame.common.world import load_world
+from progetto_esame.slam import GMappingParams, LaserGeometry, ScanMatcher, TiledGrids, prepare_scan
+from progetto_esame.slam.processor import FULLNESS_THRESHOLD
 
 ANGLES = np.linspace(-3.14, 3.14, 360)
 GEOM = LaserGeometry.from_pose(ANGLES, 0.1, 0.0, 0.0)
@@ -111,7 +111,7 @@ def test_least_squares_steps_make_the_match_more_precise(world):
     """Along a drive, each scan matched from its true pose against the map of the
     earlier scans (at their true poses): the refined pose stays nearer the truth than
     gmapping's climb alone, which stops anywhere on a plateau about a cell wide."""
-    from progetto_esame.gmapping import synthetic
+    from progetto_esame.slam import synthetic
     route = [(6.2, 3.4), (8.5, 4.2), (9.0, 5.2), (11.5, 5.4)]
     g = TiledGrids(1, 0.05, -1, -1, 15, 15)
     errors = {0: [], 3: []}
@@ -136,7 +136,7 @@ def test_least_squares_steps_make_the_match_more_precise(world):
 def _corridor():
     """Two parallel walls 2 m apart, far longer than the 4 m laser: along x the scan
     says nothing."""
-    from progetto_esame.world import parse_world
+    from progetto_esame.common.world import parse_world
     return parse_world({'bounds': [-12, -2, 12, 4], 'start': {'x': 0, 'y': 1},
                         'walls': [{'segment': [-11, 0, 11, 0]}, {'segment': [-11, 2, 11, 2]}]})
 

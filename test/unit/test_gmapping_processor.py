@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from progetto_esame.evaluation import map_agreement, pose_error
-from progetto_esame.gmapping import GMappingParams, GridSlamProcessor, LaserGeometry, compose
-from progetto_esame.gmapping import synthetic
-from progetto_esame.gmapping.synthetic import LASER_ANGLES as ANGLES, laser_scan
-from progetto_esame.world import load_world
+from progetto_esame.common.world import load_world
+from progetto_esame.evaluation.scoring import map_agreement, pose_error
+from progetto_esame.slam import GMappingParams, GridSlamProcessor, LaserGeometry, compose, synthetic
+from progetto_esame.slam.synthetic import LASER_ANGLES as ANGLES
+from progetto_esame.slam.synthetic import laser_scan
 
 START = np.array([5.5, 1.5, math.pi / 2])
 

@@ -5,9 +5,15 @@ import numpy as np
 import pytest
 import yaml
 
-from progetto_esame import map_io
-from progetto_esame.map_io import (MapData, MapFileError, grid_to_pgm, load_map, save_map,
-                                   save_map_with_fallback)
+from progetto_esame.common import map_io
+from progetto_esame.common.map_io import (
+    MapData,
+    MapFileError,
+    grid_to_pgm,
+    load_map,
+    save_map,
+    save_map_with_fallback,
+)
 
 
 def sample_grid():

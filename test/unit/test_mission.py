@@ -9,12 +9,11 @@ import pytest
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from planner_sim import KinematicRobot, visible_markers  # noqa: E402
 
-from progetto_esame import mission as mission_mod  # noqa: E402
-from progetto_esame.exploration import ExploreParams  # noqa: E402
-from progetto_esame.mission import (Mission, MissionParams, distance_to_solids,  # noqa: E402
-                                    route_through_doors, validate_goal)
-from progetto_esame.potential_field import Command  # noqa: E402
-from progetto_esame.world import load_world, parse_world  # noqa: E402
+from progetto_esame.common.world import distance_to_solids, load_world, parse_world  # noqa: E402
+from progetto_esame.planning import mission as mission_mod  # noqa: E402
+from progetto_esame.planning.exploration import ExploreParams  # noqa: E402
+from progetto_esame.planning.mission import Mission, MissionParams, route_through_doors, validate_goal  # noqa: E402
+from progetto_esame.planning.potential_field import Command  # noqa: E402
 
 WORLD = load_world()
 

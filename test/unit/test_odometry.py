@@ -4,9 +4,15 @@ import math
 import numpy as np
 import pytest
 
-from progetto_esame.odometry import (DiffDriveOdometry, VelocityWindow, integrate_pose,
-                                     pose_covariance, twist_covariance, unicycle_from_wheels,
-                                     wrap_angle)
+from progetto_esame.common.geometry import wrap_angle
+from progetto_esame.control.odometry import (
+    DiffDriveOdometry,
+    VelocityWindow,
+    integrate_pose,
+    pose_covariance,
+    twist_covariance,
+    unicycle_from_wheels,
+)
 
 RHO, D = 0.033, 0.24
 

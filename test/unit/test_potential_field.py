@@ -9,11 +9,23 @@ import pytest
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from planner_sim import ANGLE_INC, ANGLE_MIN, KinematicRobot, drive, make_scan  # noqa: E402
 
-from progetto_esame.potential_field import (  # noqa: E402
-    Command, FieldParams, NavParams, Navigator, Obstacle, Scan, StuckDetector,
-    attractive_force, choose_escape_goal, clearances, detect_obstacles, obstacle_points,
-    repulsive_force, total_force)
-from progetto_esame.world import load_world, parse_world  # noqa: E402
+from progetto_esame.common.world import load_world, parse_world  # noqa: E402
+from progetto_esame.planning.potential_field import (  # noqa: E402
+    Command,
+    FieldParams,
+    Navigator,
+    NavParams,
+    Obstacle,
+    Scan,
+    StuckDetector,
+    attractive_force,
+    choose_escape_goal,
+    clearances,
+    detect_obstacles,
+    obstacle_points,
+    repulsive_force,
+    total_force,
+)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 U_TRAP = os.path.join(HERE, '..', 'rostest', 'u_trap_world.yaml')

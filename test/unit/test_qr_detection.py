@@ -22,14 +22,27 @@ import cv2
 import numpy as np
 import pytest
 
-from progetto_esame.qr import qr_modules, qr_texture
-from progetto_esame.qr_detection import (STAGES, ImageFormatError, ModuleGrid, QRDetector,
-                                         binarize, candidate_regions, fit_module_grid,
-                                         grey_image, marker_quad, markers_in_view,
-                                         module_image, qr_function_patterns, read_modules,
-                                         refit_module_grid, robot_fits, viewing_pose,
-                                         zbar_decode)
-from progetto_esame.world import load_world
+from progetto_esame.common.world import load_world
+from progetto_esame.perception.qr_detection import (
+    STAGES,
+    ImageFormatError,
+    ModuleGrid,
+    QRDetector,
+    binarize,
+    candidate_regions,
+    fit_module_grid,
+    grey_image,
+    marker_quad,
+    markers_in_view,
+    module_image,
+    qr_function_patterns,
+    read_modules,
+    refit_module_grid,
+    robot_fits,
+    viewing_pose,
+    zbar_decode,
+)
+from progetto_esame.sim.markers import qr_modules, qr_texture
 
 MARKERS = ('id1', 'id2', 'id3')
 # (distance m, viewing angle deg, preferred bearing rad)
@@ -71,7 +84,7 @@ def feasible_pose(marker_id, distance, angle_deg, bearing, world=WORLD):
 
 @pytest.fixture(scope='module')
 def sim():
-    from progetto_esame.simulation import SimConfig, Simulation
+    from progetto_esame.sim.simulation import SimConfig, Simulation
     s = Simulation(WORLD, config=SimConfig(renderer='auto'))
     yield s
     s.close()
@@ -447,6 +460,7 @@ def test_node_converts_every_supported_message_encoding(sim, bridge):
 
 def test_node_refuses_bad_messages_with_the_reason(bridge):
     from sensor_msgs.msg import Image
+
     from progetto_esame.nodes.qr_detector import grey_from_msg
     ok = image_msg(np.zeros((720, 1280, 3), np.uint8), 'rgb8')
     short = Image(height=720, width=1280, encoding='rgb8', step=3840, data=ok.data[:-10])

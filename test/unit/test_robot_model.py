@@ -1,7 +1,7 @@
 """The URDF has the report's numbers."""
 import pytest
 
-from progetto_esame.robot_model import load_robot_model
+from progetto_esame.common.robot_model import load_robot_model
 
 
 def test_urdf_matches_the_report():
@@ -24,7 +24,7 @@ def test_urdf_matches_the_report():
 def test_camera_mount_is_the_one_the_qr_geometry_assumes():
     """The QR tests and benchmark place the robot with qr_detection's camera constants:
     they must be the URDF's (x, height, the 0.25 rad upward pitch)."""
-    from progetto_esame.qr_detection import CAMERA_PITCH, CAMERA_X, CAMERA_Z
+    from progetto_esame.perception.qr_detection import CAMERA_PITCH, CAMERA_X, CAMERA_Z
     m = load_robot_model()
     x, y, z = m.mount('camera')
     assert (x, y, z) == pytest.approx((CAMERA_X, 0.0, CAMERA_Z))

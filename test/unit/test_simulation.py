@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from progetto_esame.simulation import SimConfig, Simulation
-from progetto_esame.world import parse_world
+from progetto_esame.common.world import parse_world
+from progetto_esame.sim.simulation import SimConfig, Simulation
 
 pytest.importorskip('pybullet')
 

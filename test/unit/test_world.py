@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import yaml
 
-from progetto_esame.world import (Box, WorldFileError, load_world, parse_world, rasterize)
+from progetto_esame.common.world import Box, WorldFileError, load_world, parse_world, rasterize
 
 
 @pytest.fixture(scope='module')

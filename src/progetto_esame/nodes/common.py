@@ -1,7 +1,29 @@
-"""What several nodes share: reading the world file named by their ``~world`` param."""
+"""What several nodes share: the parameter reader (the one policy for a bad value) and
+the world file named by their ``~world`` param."""
+from typing import Type, TypeVar
+
 import rospy
 
-from progetto_esame.world import WorldFileError, default_world_path, load_world
+from progetto_esame.common.params import MISSING, ParamError, fill_params
+from progetto_esame.common.world import WorldFileError, default_world_path, load_world
+
+T = TypeVar('T')
+
+
+def private_lookup(name: str):
+    """``~name`` from the parameter server, MISSING when it is not set."""
+    key = '~' + name
+    return rospy.get_param(key) if rospy.has_param(key) else MISSING
+
+
+def read_params(cls: Type[T], node: str) -> T:
+    """The node's parameter dataclass filled from its private parameters; a bad value
+    is a fatal log line naming the parameter, its value and the allowed range, and exit."""
+    try:
+        return fill_params(cls, private_lookup)
+    except ParamError as e:
+        rospy.logfatal('%s: bad parameter: %s', node, e)
+        raise SystemExit(1)
 
 
 def world_from_param(node):

@@ -1,7 +1,7 @@
 """control: trajectory-tracking control of the robot (the report's Control node).
 
 Turns the planner's desired acceleration into wheel speeds with
-:class:`progetto_esame.control.TrackingController`: the De Luca-Oriolo-Vendittelli
+:class:`progetto_esame.control.tracking.TrackingController`: the De Luca-Oriolo-Vendittelli
 nonlinear tracking law on a reference integrated from ``planner_msg`` as
 docs/interfaces.md fixes it (``stay_still`` stops the wheels at once and holds the
 reference at the robot; ``theta_acc != 0`` turns in place, theta_acc integrated into
@@ -9,7 +9,7 @@ omega_d; otherwise (acc_x, acc_y) is the world-frame acceleration integrated int
 desired velocity and pose, heading along the velocity, omega_d = (ydd xd_dot - xdd
 yd_dot) / (xd_dot^2 + yd_dot^2)).
 
-What it adds to keep the reference feasible (see progetto_esame.control): the
+What it adds to keep the reference feasible (see progetto_esame.control.tracking): the
 reference runs at most at ``~v_ref_max`` and ``~omega_ref_max`` (0.9 of the output
 limits, so the feedback has room to catch up), accelerates at most at
 ``~a_ref_max`` and ``~alpha_ref_max``, its heading follows the desired velocity's
@@ -62,9 +62,9 @@ import rospy
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from std_msgs.msg import Float64
 
-from progetto_esame.control import STAY, ControlParams, TrackingController
+from progetto_esame.common.robot_model import load_robot_model
+from progetto_esame.control.tracking import STAY, ControlParams, TrackingController
 from progetto_esame.msg import odom_msg, planner_msg
-from progetto_esame.robot_model import load_robot_model
 
 
 class ControlNode:

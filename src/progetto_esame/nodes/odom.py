@@ -1,7 +1,7 @@
 """odom: wheel odometry of the robot from its encoders (the report's Odom node).
 
 Integrates every ``joint_states`` reading (1000 Hz from the simulator, the report's
-integration rate) with :class:`progetto_esame.odometry.DiffDriveOdometry`: exact
+integration rate) with :class:`progetto_esame.control.odometry.DiffDriveOdometry`: exact
 arc when omega != 0, second-order Runge-Kutta otherwise. The pose starts at the
 world's start pose, so ``odom`` coincides with the world frame at t = 0 and the
 positions published are world coordinates. Every stamp is the encoder reading's
@@ -52,11 +52,15 @@ from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
+from progetto_esame.common.robot_model import load_robot_model
+from progetto_esame.common.world import WorldFileError, default_world_path, load_world
+from progetto_esame.control.odometry import (
+    DiffDriveOdometry,
+    VelocityWindow,
+    pose_covariance,
+    twist_covariance,
+)
 from progetto_esame.msg import odom_msg
-from progetto_esame.odometry import (DiffDriveOdometry, VelocityWindow, pose_covariance,
-                                     twist_covariance)
-from progetto_esame.robot_model import load_robot_model
-from progetto_esame.world import WorldFileError, default_world_path, load_world
 
 
 def _period_ns(rate):

@@ -1,6 +1,6 @@
 """planner: the report's Planner node: potential field, exploration, mission, map saving.
 
-On every laser scan it runs the mission (progetto_esame.mission) with the latest
+On every laser scan it runs the mission (progetto_esame.planning.mission) with the latest
 odometry pose and publishes the potential field's force on ``my_robot/cmd_planner``
 as the desired acceleration (or ``theta_acc`` for the spins, ``stay_still`` to stop).
 The destination is kept in the global params ``/x_f``, ``/y_f``: the node writes them
@@ -69,13 +69,15 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker
 
-from progetto_esame.exploration import ExploreParams
-from progetto_esame.map_io import MapData, save_map_with_fallback
-from progetto_esame.mission import GotoMission, Mission, MissionParams
+from progetto_esame.common.geometry import yaw_from_quaternion
+from progetto_esame.common.map_io import MapData, save_map_with_fallback
+from progetto_esame.common.paths import package_path
+from progetto_esame.common.robot_model import load_robot_model
 from progetto_esame.msg import odom_msg, planner_msg
-from progetto_esame.potential_field import FieldParams, NavParams, Scan
-from progetto_esame.robot_model import load_robot_model
 from progetto_esame.nodes.common import world_from_param
+from progetto_esame.planning.exploration import ExploreParams
+from progetto_esame.planning.mission import GotoMission, Mission, MissionParams
+from progetto_esame.planning.potential_field import FieldParams, NavParams, Scan
 
 
 def _read_params(cls, obj=None, skip=()):
@@ -115,17 +117,13 @@ def package_maps_folder():
         import rospkg
         return os.path.join(rospkg.RosPack().get_path('progetto_esame'), 'maps')
     except Exception:                                   # not in a ROS package path
-        here = os.path.dirname(os.path.abspath(__file__))
-        return os.path.normpath(os.path.join(here, '..', '..', '..', 'maps'))
+        return package_path('maps')
 
 
 def ros_home():
     """ROS_HOME, or ~/.ros as ROS uses by default."""
     return os.environ.get('ROS_HOME') or os.path.join(os.path.expanduser('~'), '.ros')
 
-
-def _yaw(q):
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 class PlannerNode:
@@ -235,7 +233,7 @@ class PlannerNode:
         grid = MapData(np.asarray(msg.data, dtype=np.int8).reshape(info.height, info.width),
                        float(info.resolution),
                        (info.origin.position.x, info.origin.position.y,
-                        _yaw(info.origin.orientation)))
+                        yaw_from_quaternion(info.origin.orientation)))
         with self.lock:
             self.grid = grid
 

@@ -1,6 +1,6 @@
 """opencv: the report's QR marker detector node (executable ``qr_detector``, named ``opencv``).
 
-Converts each camera image with cv_bridge, runs :class:`progetto_esame.qr_detection.QRDetector`
+Converts each camera image with cv_bridge, runs :class:`progetto_esame.perception.qr_detection.QRDetector`
 (grey-scale, the report's fixed threshold 50, zbar; regions of interest and fallback
 stages as configured) and publishes every decoded symbol. The first sighting of each
 marker is logged at info level with the robot's pose.
@@ -37,8 +37,15 @@ import rospy
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
-from progetto_esame.qr_detection import (DEFAULT_STAGES, REPORT_THRESHOLD, ImageFormatError,
-                                         QRDetector, bytes_per_pixel, grey_image)
+from progetto_esame.perception.qr_detection import (
+    DEFAULT_STAGES,
+    REPORT_THRESHOLD,
+    ImageFormatError,
+    QRDetector,
+    bytes_per_pixel,
+    grey_image,
+)
+
 
 def grey_from_msg(msg, bridge):
     """The 8-bit grey image of a sensor_msgs/Image; :class:`ImageFormatError` (with the

@@ -47,16 +47,16 @@ import time
 import warnings
 
 import rospy
+import tf2_ros
 from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState, LaserScan
 from std_msgs.msg import Float64, UInt32
-import tf2_ros
 
-from progetto_esame.camera_worker import CameraWorker
-from progetto_esame.simulation import SimConfig, Simulation, default_urdf_path
 from progetto_esame.nodes.common import world_from_param
+from progetto_esame.sim.camera_worker import CameraWorker
+from progetto_esame.sim.simulation import SimConfig, Simulation, default_urdf_path
 
 
 class _Every:

@@ -1,6 +1,6 @@
 """slam_gmapping: laser SLAM with a Rao-Blackwellized particle filter, a drop-in for ROS's.
 
-The filter is :mod:`progetto_esame.gmapping` (numpy); this node feeds it each laser
+The filter is :mod:`progetto_esame.slam` (numpy); this node feeds it each laser
 scan with the odometry pose of the robot at the scan's stamp, read from tf
 (``odom_frame -> base_frame``), and the laser's mounting (``base_frame -> laser``,
 from robot_state_publisher's /tf_static), as slam_gmapping does. The particles
@@ -49,13 +49,14 @@ import traceback
 import numpy as np
 import rospy
 import tf2_ros
-from rospy.numpy_msg import numpy_msg
 from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import MapMetaData, OccupancyGrid
+from rospy.numpy_msg import numpy_msg
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64
 
-from progetto_esame.gmapping import GMappingParams, GridSlamProcessor, LaserGeometry, ParamError
+from progetto_esame.common.geometry import yaw_from_quaternion
+from progetto_esame.slam import GMappingParams, GridSlamProcessor, LaserGeometry, ParamError
 
 _INTS = ('particles', 'kernelSize', 'iterations', 'lskip', 'icp_iterations')
 _UNUSED = ('llsamplerange', 'llsamplestep', 'lasamplerange', 'lasamplestep')
@@ -82,10 +83,6 @@ def read_params(get=rospy.get_param):
         values[name] = v
     return GMappingParams(**values).validate()
 
-
-def quaternion_yaw(q):
-    """Yaw (rad) of a geometry_msgs quaternion."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def rotation_matrix(q):
@@ -188,7 +185,7 @@ class SlamGMapping:
         if t is None:
             return None
         tr = t.transform.translation
-        return np.array([tr.x, tr.y, quaternion_yaw(t.transform.rotation)])
+        return np.array([tr.x, tr.y, yaw_from_quaternion(t.transform.rotation)])
 
     # ----------------------------------------------------------------- scans
     def init_laser(self, msg):

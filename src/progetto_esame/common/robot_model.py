@@ -4,18 +4,18 @@ Odometry and control need the wheel radius rho and the wheel separation D; the
 report gives rho = 0.033 m and D = 0.24 m, and :func:`load_robot_model` reads them
 from urdf/my_robot.urdf so the numbers can never disagree with the model.
 """
-import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from typing import Dict, Optional, Tuple
+
+from .paths import package_path
 
 __all__ = ['RobotModel', 'load_robot_model', 'default_urdf_path']
 
 
 def default_urdf_path() -> str:
     """Path of the robot's URDF in this package's source tree."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    return os.path.normpath(os.path.join(here, '..', '..', 'urdf', 'my_robot.urdf'))
+    return package_path('urdf', 'my_robot.urdf')
 
 
 @dataclass
@@ -58,7 +58,7 @@ def _xyz(elem, attr: str = 'xyz') -> Tuple[float, float, float]:
 def load_robot_model(path: Optional[str] = None) -> RobotModel:
     """Reads the robot's dimensions from a URDF (default: this package's my_robot.urdf)."""
     root = ET.parse(path or default_urdf_path()).getroot()
-    links = {l.get('name'): l for l in root.findall('link')}
+    links = {lk.get('name'): lk for lk in root.findall('link')}
     joints = {j.get('name'): j for j in root.findall('joint')}
 
     def cyl(link):      # the visual is the true shape (the wheels collide as spheres)

@@ -26,6 +26,7 @@ __all__ = ['CameraWorker']
 def _serve(conn, shm_name):
     """The child: builds the world it is sent, then renders every (eye, forward, up)."""
     from multiprocessing import resource_tracker
+
     from .simulation import Simulation
     shm = shared_memory.SharedMemory(name=shm_name)
     # the parent owns the segment: Python 3.11 registers attached ones too, and would
@@ -65,10 +66,10 @@ class CameraWorker:
         # a fresh interpreter (not a fork of a process with rospy's threads in it)
         ours, theirs = socket.socketpair()
         env = dict(os.environ)
-        lib = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        lib = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
         env['PYTHONPATH'] = os.pathsep.join([lib] + [p for p in [env.get('PYTHONPATH')] if p])
         self._proc = subprocess.Popen(
-            [sys.executable, '-m', 'progetto_esame.camera_worker', str(theirs.fileno()),
+            [sys.executable, '-m', 'progetto_esame.sim.camera_worker', str(theirs.fileno()),
              self._shm.name], pass_fds=[theirs.fileno()], stdout=subprocess.DEVNULL, env=env)
         theirs.close()
         self._conn = Connection(ours.detach())
@@ -129,7 +130,7 @@ class CameraWorker:
 
 
 def main(argv=None):
-    """Entry point of the child process: ``python -m progetto_esame.camera_worker FD SHM``."""
+    """Entry point of the child process: ``python -m progetto_esame.sim.camera_worker FD SHM``."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('fd', type=int)
     ap.add_argument('shm')

@@ -1,4 +1,4 @@
-"""Synthetic laser drives in a :class:`~progetto_esame.world.World`, for tests and demos.
+"""Synthetic laser drives in a :class:`~progetto_esame.common.world.World`, for tests and demos.
 
 Scans come from :meth:`World.raycast` (exact, optionally with Gaussian noise), from a
 laser mounted like the robot's (0.1 m ahead of base_link, 360 beams over
@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from .geometry import compose, wrap_angle
+from ..common.geometry import compose, wrap_angle
 
 __all__ = ['LASER_ANGLES', 'LASER_X', 'RouteFollower', 'laser_scan', 'drive']
 

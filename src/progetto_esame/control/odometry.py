@@ -20,16 +20,14 @@ import math
 from dataclasses import dataclass
 from typing import List, Optional, Tuple
 
-__all__ = ['unicycle_from_wheels', 'integrate_pose', 'wrap_angle', 'DiffDriveOdometry',
+from ..common.geometry import wrap_angle
+
+__all__ = ['unicycle_from_wheels', 'integrate_pose', 'DiffDriveOdometry',
            'OdometryUpdate', 'VelocityWindow', 'pose_covariance', 'twist_covariance']
 
 # |omega dt| below this (rad) counts as "omega = 0": RK2 is then exact to ~1e-24 m
 OMEGA_DT_EPS = 1e-9
 
-
-def wrap_angle(a: float) -> float:
-    """``a`` wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def unicycle_from_wheels(dphi_l: float, dphi_r: float, dt: float, rho: float,

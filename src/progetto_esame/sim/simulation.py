@@ -1,6 +1,6 @@
 """The pybullet simulation of the robot and its world (what Gazebo did in the report).
 
-:class:`Simulation` builds a :class:`~progetto_esame.world.World` in pybullet, loads
+:class:`Simulation` builds a :class:`~progetto_esame.common.world.World` in pybullet, loads
 the robot's URDF, drives its wheels as velocity motors with a torque limit, and
 gives the sensors: wheel encoders (with optional slip noise), a 2D laser, an RGB
 camera and the true pose. It has no ROS in it: the ``sim_bridge`` node wraps it
@@ -18,9 +18,9 @@ from typing import Optional, Tuple
 import cv2
 import numpy as np
 
-from .world import Box, World
-from .qr import qr_texture
-from .robot_model import default_urdf_path
+from ..common.robot_model import default_urdf_path
+from ..common.world import Box, World
+from .markers import qr_texture
 
 __all__ = ['SimConfig', 'Simulation', 'default_urdf_path', 'laser_angles']
 
@@ -108,7 +108,7 @@ class Simulation:
 
     One instance owns one pybullet physics client, so several can live in one
     process (tests). ``robot=False`` builds the static world alone (for rendering
-    it in another process: :class:`~progetto_esame.camera_worker.CameraWorker`)."""
+    it in another process: :class:`~progetto_esame.sim.camera_worker.CameraWorker`)."""
 
     LEFT, RIGHT = 0, 1
 
@@ -269,7 +269,8 @@ class Simulation:
         if not os.path.isfile(urdf_path):
             raise FileNotFoundError('robot URDF not found: %s' % urdf_path)
         self.robot = p.loadURDF(urdf_path, basePosition=[0, 0, 0],
-                                flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER, physicsClientId=cid)
+                                flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER,
+                                physicsClientId=cid)
         self.body_names[self.robot] = 'robot'
         self.joint = {}
         self.link = {}

@@ -42,7 +42,8 @@ import math
 from dataclasses import dataclass
 from typing import Optional, Tuple
 
-from progetto_esame.odometry import integrate_pose, wrap_angle
+from progetto_esame.common.geometry import wrap_angle
+from progetto_esame.control.odometry import integrate_pose
 
 __all__ = ['ControlParams', 'tracking_error', 'dlov_gains', 'dlov_control', 'wheel_speeds',
            'max_wheel_speed', 'ReferenceGenerator', 'TrackingController', 'ControlOutput',

@@ -15,8 +15,11 @@ from typing import List, Optional, Sequence, Tuple
 import numpy as np
 import yaml
 
+from .geometry import point_segment_distance
+from .paths import package_path
+
 __all__ = ['WorldFileError', 'Box', 'Cylinder', 'Room', 'Marker', 'World',
-           'load_world', 'parse_world', 'rasterize', 'default_world_path']
+           'load_world', 'parse_world', 'rasterize', 'default_world_path', 'distance_to_solids']
 
 
 class WorldFileError(ValueError):
@@ -182,9 +185,7 @@ class World:
 
 def default_world_path() -> str:
     """Path of the report's world, config/world.yaml of this package's source tree."""
-    import os
-    here = os.path.dirname(os.path.abspath(__file__))
-    return os.path.normpath(os.path.join(here, '..', '..', 'config', 'world.yaml'))
+    return package_path('config', 'world.yaml')
 
 
 def _num(path, what, v):
@@ -370,3 +371,22 @@ def rasterize(world: World, resolution: float, origin: Tuple[float, float],
             occ = dx * dx + dy * dy < s.radius * s.radius
         grid[r0:r1, c0:c1] |= occ
     return grid
+
+
+def distance_to_solids(world, x: float, y: float) -> float:
+    """Distance (m) from (x, y) to the nearest footprint edge of a wall or obstacle;
+    0 when the point lies inside one."""
+    segs = world.segments()
+    if len(segs) == 0:
+        return math.inf
+    d = float(point_segment_distance(x, y, segs))
+    for s in world.solids:
+        if hasattr(s, 'corners'):
+            c = s.corners()
+            # inside a convex footprint: on the left of every counter-clockwise edge
+            ex, ey = np.roll(c, -1, 0)[:, 0] - c[:, 0], np.roll(c, -1, 0)[:, 1] - c[:, 1]
+            if np.all(ex * (y - c[:, 1]) - ey * (x - c[:, 0]) >= 0.0):
+                return 0.0
+        elif math.hypot(x - s.cx, y - s.cy) <= s.radius:
+            return 0.0
+    return d

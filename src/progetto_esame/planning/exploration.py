@@ -20,7 +20,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .potential_field import MAIN_DIRECTIONS, Command, Navigator, Scan, clearances, wrap_angle
+from ..common.geometry import wrap_angle
+from .potential_field import MAIN_DIRECTIONS, Command, Navigator, Scan, clearances
 
 __all__ = ['ExploreParams', 'Explorer', 'Spin']
 

@@ -5,7 +5,7 @@ Mapping with Rao-Blackwellized Particle Filters" (IEEE T-RO 2007) and of their
 gmapping code's behaviour, with slam_gmapping's parameter names. No ROS here: the
 node nodes/slam_gmapping feeds it scans and odometry poses from tf.
 """
-from .geometry import compose, inverse, relative, wrap_angle
+from ..common.geometry import compose, inverse, relative, wrap_angle
 from .grid import TILE, TiledGrids, Window
 from .matcher import ScanMatcher
 from .motion_model import MotionModel

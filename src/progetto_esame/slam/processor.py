@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import compose, inverse, relative
+from ..common.geometry import compose, inverse, relative
 from .grid import TiledGrids
 from .matcher import ScanMatcher
 from .motion_model import MotionModel

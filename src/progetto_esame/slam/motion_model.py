@@ -17,7 +17,7 @@ the previous one, so the parameters mean what they say per metre and per radian.
 """
 import numpy as np
 
-from .geometry import compose, relative
+from ..common.geometry import compose, relative
 
 __all__ = ['MotionModel']
 

@@ -37,18 +37,16 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..common.geometry import wrap_angle
+
 __all__ = ['FieldParams', 'Scan', 'Obstacle', 'Command', 'attractive_force',
            'detect_obstacles', 'obstacle_points', 'repulsive_force', 'total_force',
            'StuckDetector', 'clearances', 'choose_escape_goal', 'NavParams', 'Navigator',
-           'MAIN_DIRECTIONS', 'wrap_angle']
+           'MAIN_DIRECTIONS']
 
 #: the four main directions of the report, as angles from the robot's heading (rad)
 MAIN_DIRECTIONS = {'heading': 0.0, 'left': math.pi / 2, 'back': math.pi, 'right': -math.pi / 2}
 
-
-def wrap_angle(a: float) -> float:
-    """``a`` wrapped into [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass

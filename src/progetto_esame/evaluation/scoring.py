@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .world import rasterize
+from ..common.world import rasterize
 
 __all__ = ['LASER_HEIGHT', 'MapAgreement', 'dilate', 'truth_grid', 'map_agreement',
            'pose_error', 'interpolate_poses', 'trajectory_errors']

@@ -7,8 +7,8 @@ recorded with where the robot was; the wanted one ends the exploration at once,
 another one found in a room (exploring it, or inside it on the way to its reference
 point) ends that room (the report: "otherwise adds the marker to the list and proceeds
 to the next room"). Rooms are left and entered through their doors when the world
-file gives them (:func:`route_through_doors`). When it is found, or every room is explored, the robot drives back to its start and
-the mission is finished (the node then saves the map).
+file gives them (:func:`route_through_doors`). When it is found, or every room is explored, the
+robot drives back to its start and the mission is finished (the node then saves the map).
 
 A user may send the robot to another area at any time (:meth:`Mission.request_area`,
 the node's ``rosparam set /x_f`` ``/y_f``): that area is driven to and explored next,
@@ -24,10 +24,11 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .exploration import Explorer, ExploreParams
+from ..common.world import distance_to_solids
+from .exploration import ExploreParams, Explorer
 from .potential_field import Command, Navigator, NavParams, Scan
 
-__all__ = ['Area', 'MissionParams', 'Mission', 'GotoMission', 'validate_goal', 'distance_to_solids',
+__all__ = ['Area', 'MissionParams', 'Mission', 'GotoMission', 'validate_goal',
            'route_through_doors']
 
 
@@ -57,28 +58,6 @@ class MissionParams:
     # 120 s through the door and 730 s (4 escapes) straight
     use_doors: bool = True
     via_tolerance: float = 0.4        # m: a door counts as passed this close
-
-
-def distance_to_solids(world, x: float, y: float) -> float:
-    """Distance (m) from (x, y) to the nearest footprint edge of a wall or obstacle;
-    0 when the point lies inside one."""
-    segs = world.segments()
-    if len(segs) == 0:
-        return math.inf
-    p, e = segs[:, :2], segs[:, 2:] - segs[:, :2]
-    t = np.clip(((x - p[:, 0]) * e[:, 0] + (y - p[:, 1]) * e[:, 1])
-                / np.maximum((e ** 2).sum(1), 1e-12), 0.0, 1.0)
-    d = float(np.hypot(p[:, 0] + t * e[:, 0] - x, p[:, 1] + t * e[:, 1] - y).min())
-    for s in world.solids:
-        if hasattr(s, 'corners'):
-            c = s.corners()
-            # inside a convex footprint: on the left of every counter-clockwise edge
-            ex, ey = np.roll(c, -1, 0)[:, 0] - c[:, 0], np.roll(c, -1, 0)[:, 1] - c[:, 1]
-            if np.all(ex * (y - c[:, 1]) - ey * (x - c[:, 0]) >= 0.0):
-                return 0.0
-        elif math.hypot(x - s.cx, y - s.cy) <= s.radius:
-            return 0.0
-    return d
 
 
 def validate_goal(world, x, y, clearance: float = 0.25) -> Tuple[bool, str]:

@@ -1,0 +1,1 @@
+"""Measuring the system against ground truth: map agreement, pose errors."""

@@ -1,0 +1,1 @@
+"""The planner: the report's potential field, exploration, and the mission sequencer."""
