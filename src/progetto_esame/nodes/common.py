@@ -1,8 +1,9 @@
-"""What several nodes share: the parameter reader (the one policy for a bad value) and
-the world file named by their ``~world`` param."""
+"""What several nodes share: the parameter reader (the one policy for a bad value), the
+lockstep answer, and the world file named by their ``~world`` param."""
 from typing import Type, TypeVar
 
 import rospy
+from std_msgs.msg import Time
 
 from progetto_esame.common.params import MISSING, ParamError, fill_params
 from progetto_esame.common.world import WorldFileError, default_world_path, load_world
@@ -35,3 +36,21 @@ def world_from_param(node):
     except WorldFileError as e:
         rospy.logfatal('%s: %s', node, e)
         raise SystemExit(1)
+
+
+class LockstepAnswer:
+    """A node's word to the simulator bridge's lockstep: ``~lockstep`` (std_msgs/Time)
+    carries the sim stamp of the newest input the node has completely answered (its
+    outputs for it published). The bridge holds the simulation until every node it
+    waits for has answered up to the stamp it depends on (docs/interfaces.md)."""
+
+    def __init__(self) -> None:
+        self._pub = rospy.Publisher('~lockstep', Time, queue_size=20)
+        self._last = None
+
+    def answer(self, stamp: rospy.Time) -> None:
+        """Tell the bridge every input stamped up to ``stamp`` has been answered."""
+        if self._last is not None and stamp <= self._last:
+            return
+        self._last = stamp
+        self._pub.publish(Time(data=stamp))
