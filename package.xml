@@ -27,16 +27,28 @@
   <exec_depend>cv_bridge</exec_depend>
   <exec_depend>robot_state_publisher</exec_depend>
   <exec_depend>rosbag</exec_depend>
+  <exec_depend>python3-rospkg</exec_depend>
+  <exec_depend>rviz</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-pyzbar</exec_depend>
   <exec_depend>python3-qrcode</exec_depend>
-  <!-- pybullet is not packaged by Debian: scripts/setup.sh installs it from PyPI -->
+  <!-- From PyPI (not packaged by Debian 12; scripts/setup.sh installs them into the system
+       Python, pinned there): pybullet, the simulator. The pip key is rosdep's name. -->
+  <exec_depend>python3-pybullet-pip</exec_depend>
+  <!-- graphics for the camera's EGL renderer (Mesa llvmpipe) -->
+  <exec_depend>libegl1</exec_depend>
+  <exec_depend>libgl1-mesa-dri</exec_depend>
 
   <test_depend>rostest</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-matplotlib</test_depend>
+  <!-- rviz's screenshot rostest: a virtual screen and imagemagick's import -->
+  <test_depend>xvfb</test_depend>
+  <test_depend>imagemagick</test_depend>
+  <!-- ruff, the linter make test runs first, comes from PyPI (scripts/setup.sh pins it);
+       Debian 12 has no package of it and rosdep no key, so it is not listed here -->
 
   <export>
   </export>

@@ -5,9 +5,12 @@ robot really went, the saved map files and their agreement with the true world.
 Private params (from the .test file): ``~expect_outcome`` (found / not_found),
 ``~expect_rooms`` (room names in order), ``~expect_markers`` (ids that must be seen),
 ``~home`` ([x, y]: where the robot started), ``~home_tolerance`` (m),
-``~map_folder``, ``~min_precision``, ``~min_recall``, ``~timeout`` (wall s),
+``~map_folder``, ``~min_precision``, ``~min_recall`` (recall over the true wall
+surface a laser saw from the robot's true path), ``~min_room_coverage`` (share of each
+explored room's true free cells the map knows as free), ``~timeout`` (wall s),
 ``~goal_change`` ([x, y, t]: ``rosparam set /x_f /y_f`` at sim time t),
-``~expect_user_area`` (bool: the changed goal must be explored).
+``~expect_user_area`` (bool: the changed goal must be explored), ``~world`` (the
+world file the mission ran in; default the package's).
 """
 import json
 import math
@@ -26,8 +29,8 @@ from std_msgs.msg import String, UInt32
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_clock, wait_for  # noqa: E402
 
-from progetto_esame.common.world import load_world  # noqa: E402
-from progetto_esame.evaluation.scoring import map_agreement  # noqa: E402
+from progetto_esame.common.world import default_world_path, load_world  # noqa: E402
+from progetto_esame.evaluation.scoring import map_agreement, room_coverage, truth_grid  # noqa: E402
 
 
 def read_pgm(path):
@@ -61,7 +64,7 @@ class MissionTest(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node('test_mission')
         gp = rospy.get_param
-        cls.world = load_world()
+        cls.world = load_world(gp('~world', default_world_path()))
         cls.timeout = float(gp('~timeout', 1500.0))
         cls.gt = Recorder('/my_robot/ground_truth', Odometry, queue_size=100)
         cls.contacts = Recorder('/my_robot/collisions', UInt32)
@@ -133,11 +136,29 @@ class MissionTest(unittest.TestCase):
         # map_server's trinary reading: p = (255 - v) / 255 against the thresholds
         p = (255.0 - img[::-1]) / 255.0
         data = np.where(p > meta['occupied_thresh'], 100, np.where(p < meta['free_thresh'], 0, -1))
-        ag = map_agreement(data, meta['resolution'], meta['origin'][:2], self.world)
-        rospy.loginfo('test: saved map vs the true world: %s', ag)
-        self.assertGreater(ag.known, 2000)
+        res, origin = meta['resolution'], meta['origin'][:2]
+        path = [(m.pose.pose.position.x, m.pose.pose.position.y) for _, m in self.gt.snapshot()]
+        self.assertGreater(len(path), 100, 'too little ground truth to score the map')
+        truth = truth_grid(self.world, res, origin, data.shape)
+        ag = map_agreement(data, res, origin, self.world, path, truth=truth)
+        rospy.loginfo('test: saved map vs the true world (recall over the walls in view of the '
+                      'true path): %s', ag)
         self.assertGreaterEqual(ag.precision, float(rospy.get_param('~min_precision', 0.85)))
         self.assertGreaterEqual(ag.recall, float(rospy.get_param('~min_recall', 0.85)))
+        # every room the robot explored is on the map
+        min_cov = float(rospy.get_param('~min_room_coverage', 0.85))
+        rooms = {r.name: r for r in self.world.rooms}
+        covered = {}
+        for v in self.result['rooms_visited']:
+            if v['name'] in rooms:
+                covered[v['name']] = room_coverage(data, res, origin, self.world, rooms[v['name']],
+                                                   truth=truth)
+        rospy.loginfo('test: room coverage (true free cells known free): %s',
+                      ', '.join('%s %.3f' % kv for kv in covered.items()))
+        self.assertTrue(covered, 'no room of the world explored')
+        for name, cov in covered.items():
+            self.assertGreaterEqual(cov, min_cov, 'room %s: %.3f of its free cells mapped'
+                                    % (name, cov))
 
 
 if __name__ == '__main__':

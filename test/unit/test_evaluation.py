@@ -4,14 +4,18 @@ import math
 import numpy as np
 import pytest
 
-from progetto_esame.common.world import load_world
+from progetto_esame.common.robot_model import load_robot_model
+from progetto_esame.common.world import load_world, rasterize
 from progetto_esame.evaluation.scoring import (
     dilate,
     interpolate_poses,
+    laser_height,
     map_agreement,
     pose_error,
+    room_coverage,
     trajectory_errors,
     truth_grid,
+    visible_surface,
 )
 
 RES = 0.05
@@ -56,26 +60,79 @@ def test_truth_at_the_laser_height(world, truth):
     r, c = cells(1.9, 2.1, 1.0, 1.2)     # start room west wall
     assert truth[r, c].any()
     box5 = world.obstacles[4]            # the stacked box, 0.3-0.6 m: above the laser plane
-    assert box5.z > 0.1505
-    everything = truth_grid(world, RES, ORIGIN, SHAPE, height=None)
+    assert box5.z > laser_height()
+    everything = rasterize(world, RES, ORIGIN, SHAPE, height=None)
     assert everything.sum() > truth.sum()
+
+
+def test_laser_height_is_the_urdf_chain():
+    model = load_robot_model()
+    assert laser_height() == pytest.approx(model.mount('laser')[2])   # base_link on the floor
+    assert model.height('base_link') == 0.0
+    with pytest.raises(KeyError):
+        model.height('no_such_link')
+
+
+START_ROOM_PATH = [(3.0, 1.0), (6.5, 1.0), (6.5, 2.5), (3.0, 2.5)]   # inside it, all free
 
 
 def test_perfect_map_of_the_start_room(world, truth):
     area = cells(2.05, 6.95, 0.05, 2.95)           # inside the start room, all free
     data = np.full(truth.shape, -1, np.int8)
     data[area] = np.where(truth[area], -1, 0)
-    a = map_agreement(data, RES, ORIGIN, world, truth=truth)
-    # the walls are in the one-cell rim of the area seen, but the map has none: all missed
+    a = map_agreement(data, RES, ORIGIN, world, START_ROOM_PATH, truth=truth)
+    # the walls were in view from the path, but the map has none: all missed
     assert a.occupied == 0 and a.precision == 1.0
     assert a.surface > 200 and a.recall == 0.0
-    # mapping the room's wall faces too gives a perfect score
+    # mapping the room's wall faces too gives a perfect precision; recall counts what
+    # the laser saw through the open north side as well, which this map left out
     area = cells(1.95, 7.05, -0.05, 3.05)
     data = map_of(truth, area)
-    a = map_agreement(data, RES, ORIGIN, world, truth=truth)
+    a = map_agreement(data, RES, ORIGIN, world, START_ROOM_PATH, truth=truth)
+    assert a.precision == 1.0 and 0.5 < a.recall < 0.95
+    assert a.known == data[area].size
+    # the whole world mapped perfectly: recall 1 over what the path saw
+    a = map_agreement(map_of(truth, cells(-0.5, 14.5, -0.5, 14.5)), RES, ORIGIN, world,
+                      START_ROOM_PATH, truth=truth)
     assert a.precision == 1.0 and a.recall == 1.0
-    assert a.surface > 200 and a.occupied > 200
-    assert a.known == data[area].size and a.seen > a.known
+
+
+def test_a_one_room_map_no_longer_scores_full_recall(world, truth):
+    """Recall counts the surface in view of the path (or all of it), not only where the
+    map is known: a map of the start room alone misses the other rooms' walls."""
+    data = map_of(truth, cells(1.95, 7.05, -0.05, 3.05))
+    a = map_agreement(data, RES, ORIGIN, world, truth=truth)        # no path: every wall
+    assert a.precision == 1.0 and a.recall < 0.25
+    tour = [(5.5, 1.5), (6.0, 4.5), (3.0, 8.0), (6.0, 8.0), (7.0, 12.0), (7.0, 8.0),
+            (11.0, 6.0), (6.0, 4.5), (5.5, 1.5)]
+    seen_all = visible_surface(world, RES, ORIGIN, SHAPE, tour)
+    seen_start = visible_surface(world, RES, ORIGIN, SHAPE, START_ROOM_PATH)
+    assert seen_start.sum() < seen_all.sum()
+    a = map_agreement(data, RES, ORIGIN, world, tour, truth=truth, visible=seen_all)
+    assert a.recall < 0.4
+
+
+def test_visible_surface_stops_at_the_walls_and_the_range(world):
+    # from inside room 2 nothing of room 3's east wall (x = 14) is in view
+    seen = visible_surface(world, RES, ORIGIN, SHAPE, [(7.0, 12.5)])
+    r, c = cells(13.9, 14.1, 3.0, 11.0)
+    assert not seen[r, c].any()
+    assert seen[cells(6.0, 8.0, 13.9, 14.1)].any()                 # its north wall is
+    short = visible_surface(world, RES, ORIGIN, SHAPE, [(7.0, 12.5)], max_range=1.6)
+    assert 0 < short.sum() < seen.sum()
+
+
+def test_room_coverage(world, truth):
+    room2 = world.room('room2')
+    full = map_of(truth, cells(-0.5, 14.5, -0.5, 14.5))
+    assert room_coverage(full, RES, ORIGIN, world, room2, truth=truth) == pytest.approx(1.0)
+    half = full.copy()
+    xmin, ymin, xmax, ymax = room2.bounds
+    half[cells(xmin, 0.5 * (xmin + xmax), ymin, ymax)] = -1
+    cov = room_coverage(half, RES, ORIGIN, world, room2, truth=truth)
+    assert 0.4 < cov < 0.6
+    empty = np.full(SHAPE, -1, np.int8)
+    assert room_coverage(empty, RES, ORIGIN, world, room2, truth=truth) == 0.0
 
 
 def test_shifted_map_loses_precision_and_recall(world, truth):
@@ -83,7 +140,8 @@ def test_shifted_map_loses_precision_and_recall(world, truth):
     good = map_of(truth, area)
     for shift, expect_ok in ((1, True), (3, False)):
         data = np.roll(good, shift, axis=1)
-        a = map_agreement(data, RES, ORIGIN, world, truth=truth)
+        a = map_agreement(data, RES, ORIGIN, world, START_ROOM_PATH, truth=truth,
+                          max_range=1.5)
         ok = a.precision >= 0.85 and a.recall >= 0.85
         assert ok == expect_ok, (shift, str(a))
 
@@ -91,10 +149,10 @@ def test_shifted_map_loses_precision_and_recall(world, truth):
 def test_spurious_cells_cost_precision_only(world, truth):
     area = cells(1.95, 7.05, -0.05, 3.05)
     data = map_of(truth, area)
-    base = map_agreement(data, RES, ORIGIN, world, truth=truth)
+    base = map_agreement(data, RES, ORIGIN, world, START_ROOM_PATH, truth=truth)
     r, c = cells(3.0, 4.0, 1.0, 2.0)          # a 20 x 20 cell phantom in the free room
     data[r, c] = 100
-    a = map_agreement(data, RES, ORIGIN, world, truth=truth)
+    a = map_agreement(data, RES, ORIGIN, world, START_ROOM_PATH, truth=truth)
     assert a.occupied == base.occupied + 400
     assert a.precision == pytest.approx(base.occupied / (base.occupied + 400))
     assert a.recall == base.recall
@@ -102,7 +160,8 @@ def test_spurious_cells_cost_precision_only(world, truth):
 
 def test_empty_map(world):
     a = map_agreement(np.full(SHAPE, -1, np.int8), RES, ORIGIN, world)
-    assert (a.precision, a.recall, a.occupied, a.surface, a.known) == (1.0, 1.0, 0, 0, 0)
+    assert (a.precision, a.recall, a.occupied, a.known) == (1.0, 0.0, 0, 0)
+    assert a.surface > 1000                     # every wall is still there to be found
     with pytest.raises(ValueError):
         map_agreement(np.zeros(10), RES, ORIGIN, world)
 

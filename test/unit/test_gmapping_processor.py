@@ -113,7 +113,9 @@ def test_minimum_score_keeps_the_odometry_pose(world):
 def test_slam_beats_drifting_odometry_and_maps_the_world(world):
     """Start room to room 3 with odometry 2 % long, turns 4 % wide, 0.03 rad/m drift."""
     slam = make_slam(particles=15, seed=3)
+    path = []
     for t, truth, odom, r in drive(world, ROUTE, scale=(0.02, 0.04), drift=0.03, dt=0.2):
+        path.append(truth[:2])
         if slam.process_scan(r, odom, t):
             last_truth, last_odom = truth, odom
     assert slam.count > 15
@@ -124,7 +126,7 @@ def test_slam_beats_drifting_odometry_and_maps_the_world(world):
     # map -> odom turns the current odometry pose into the SLAM pose
     assert np.allclose(compose(slam.map_to_odom(), last_odom), slam.best_pose(), atol=1e-9)
     m = slam.occupancy_grid()
-    agree = map_agreement(m.data, m.resolution, m.origin, world)
+    agree = map_agreement(m.data, m.resolution, m.origin, world, path)
     assert agree.precision >= 0.85 and agree.recall >= 0.85, str(agree)
     assert agree.known > 20000
 

@@ -5,7 +5,7 @@ report gives rho = 0.033 m and D = 0.24 m, and :func:`load_robot_model` reads th
 from urdf/my_robot.urdf so the numbers can never disagree with the model.
 """
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Dict, Optional, Tuple
 
 from .paths import package_path
@@ -33,6 +33,7 @@ class RobotModel:
     caster_x: float
     joint_origins: Dict[str, Tuple[float, float, float]]   # joint name -> xyz in parent
     joint_rpy: Dict[str, Tuple[float, float, float]]       # joint name -> roll pitch yaw (rad)
+    link_parent: Dict[str, Tuple[str, str]] = field(default_factory=dict)  # child -> (joint, parent)
 
     def mount(self, link: str) -> Tuple[float, float, float]:
         """xyz of a sensor link ('laser', 'camera') in base_link."""
@@ -46,6 +47,19 @@ class RobotModel:
         if 'joint_' + link not in self.joint_rpy:
             raise KeyError('no joint_%s in the URDF' % link)
         return self.joint_rpy['joint_' + link]
+
+
+    def height(self, link: str) -> float:
+        """Height (m) of ``link``'s origin above base_link (base_link is on the floor):
+        the joints' z offsets summed up the chain (the URDF's joints above the sensors
+        are not rotated about x or y)."""
+        z, name = 0.0, link
+        while name in self.link_parent:
+            joint, name = self.link_parent[name]
+            z += self.joint_origins[joint][2]
+        if name != 'base_link':
+            raise KeyError('link %s does not hang from base_link in the URDF' % link)
+        return z
 
 
 def _xyz(elem, attr: str = 'xyz') -> Tuple[float, float, float]:
@@ -80,4 +94,6 @@ def load_robot_model(path: Optional[str] = None) -> RobotModel:
         caster_radius=float(caster.get('radius')), caster_mass=mass('caster_wheel'),
         caster_x=_xyz(joints['joint_caster_wheel'])[0],
         joint_origins={n: _xyz(j) for n, j in joints.items()},
-        joint_rpy={n: _xyz(j, 'rpy') for n, j in joints.items()})
+        joint_rpy={n: _xyz(j, 'rpy') for n, j in joints.items()},
+        link_parent={j.find('child').get('link'): (n, j.find('parent').get('link'))
+                     for n, j in joints.items()})

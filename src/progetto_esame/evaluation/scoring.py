@@ -6,35 +6,45 @@ origin's y) with the true occupancy of the world rasterized on the same cells at
 the laser's height (so a box lower than the laser plane is not a wall to it):
 
 * ``known`` K: cells the map marks free or occupied (value >= 0);
-* ``area seen`` A: K plus a one-cell rim around it (8-neighbourhood). The laser
-  sees a wall from its free side, so a wall cell next to a cell the map knows was
-  in view even when the map never marked the wall cell itself (it is then a miss);
 * ``occupied`` O: cells with value >= ``occupied_threshold`` (50: the published
   100s; map_saver's 65 gives the same on a gmapping map);
 * ``true surface`` S: true solid cells with at least one 4-neighbour that is not
-  solid (the faces a laser can hit), inside A.
+  solid (the faces a laser can hit) that a laser on the robot's true ``path`` had
+  in view (:func:`visible_surface`: rays of the laser's range cast from points
+  along the path), or, with no path given, every such cell of the grid.
 
 precision = |O within ``tolerance`` cells of a true solid cell| / |O|: how much of
 what the map calls occupied is a real wall; recall = |S within ``tolerance`` cells
-of an O cell| / |S|: how much of the wall surface in view the map found. The
-tolerance is a Chebyshev distance (one cell: the 8 neighbours). An empty map has
-precision 1 by convention (nothing wrong claimed) and, with nothing in view,
-recall 1; the counts say when that happened.
+of an O cell| / |S|: how much of the wall surface the robot could see the map found.
+S does not depend on the map, so a map that covers one room of four scores the
+recall of what it left out (an earlier version counted S only where the map was
+known, and a one-room map scored ~1). The tolerance is a Chebyshev distance (one
+cell: the 8 neighbours). An empty map has precision 1 by convention (nothing wrong
+claimed).
+
+Coverage (:func:`room_coverage`): the share of a room's true free cells the map
+knows as free, so a test can ask that every room the robot explored is mapped.
 
 Pose errors: :func:`pose_error`, and :func:`trajectory_errors` which interpolates
 an estimated trajectory at the ground truth's stamps (or the reverse).
 """
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
+from ..common.robot_model import load_robot_model
 from ..common.world import rasterize
 
-__all__ = ['LASER_HEIGHT', 'MapAgreement', 'dilate', 'truth_grid', 'map_agreement',
-           'pose_error', 'interpolate_poses', 'trajectory_errors']
+__all__ = ['laser_height', 'MapAgreement', 'dilate', 'truth_grid', 'visible_surface',
+           'map_agreement', 'room_coverage', 'pose_error', 'interpolate_poses',
+           'trajectory_errors']
 
-LASER_HEIGHT = 0.1505     # m: the laser's plane above the floor (urdf/my_robot.urdf)
+
+def laser_height() -> float:
+    """Height (m) of the laser's scan plane above the floor, from the URDF."""
+    return load_robot_model().height('laser')
 
 
 @dataclass
@@ -44,13 +54,9 @@ class MapAgreement:
     recall: float
     occupied: int          # |O|
     occupied_near_truth: int
-    surface: int           # |S|: true wall-surface cells in the area seen
+    surface: int           # |S|: true wall-surface cells in view of the path (or all)
     surface_found: int
     known: int             # |K|
-    seen: int              # |A|
-
-    def as_dict(self):
-        return asdict(self)
 
     def __str__(self):
         return ('precision %.3f (%d/%d occupied cells within tolerance), recall %.3f '
@@ -74,9 +80,11 @@ def dilate(mask, radius=1):
     return out
 
 
-def truth_grid(world, resolution, origin, shape, height=LASER_HEIGHT):
-    """The world's true occupancy on a map's cells, at the laser's ``height``."""
-    return rasterize(world, resolution, origin, shape, height=height)
+def truth_grid(world, resolution: float, origin, shape, height: Optional[float] = None):
+    """The world's true occupancy on a map's cells, at the laser's ``height`` (m; None:
+    the URDF's laser height)."""
+    return rasterize(world, resolution, origin, shape,
+                     height=laser_height() if height is None else height)
 
 
 def _surface(solid):
@@ -86,13 +94,53 @@ def _surface(solid):
     return solid & ~inner
 
 
-def map_agreement(data, resolution, origin, world, height=LASER_HEIGHT, tolerance=1,
-                  occupied_threshold=50, truth=None):
+def _path_samples(path_xy, spacing: float) -> np.ndarray:
+    """Points along the polyline ``path_xy`` (N, 2), one every ``spacing`` m of travel
+    and both ends."""
+    p = np.asarray(path_xy, dtype=float).reshape(-1, 2)
+    if len(p) < 2:
+        return p
+    travel = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+    keep = np.unique(np.searchsorted(travel, np.arange(0.0, travel[-1], spacing)))
+    return np.vstack([p[keep], p[-1:]])
+
+
+def visible_surface(world, resolution: float, origin, shape, path_xy, max_range: float = 4.0,
+                    height: Optional[float] = None, rays: int = 360,
+                    spacing: float = 0.25) -> np.ndarray:
+    """True wall-surface cells a laser of ``max_range`` m at ``height`` (None: the
+    URDF's) saw from the robot's true path: ``rays`` exact rays cast from a point every
+    ``spacing`` m of ``path_xy`` (world frame), the cells their hits fall in."""
+    h = laser_height() if height is None else height
+    truth = rasterize(world, resolution, origin, shape, height=h)
+    surface = _surface(truth)
+    hit = np.zeros(shape, bool)
+    angles = np.linspace(-math.pi, math.pi, rays, endpoint=False)
+    c, s = np.cos(angles), np.sin(angles)
+    ox, oy = origin
+    for x, y in _path_samples(path_xy, spacing):
+        r = world.raycast(x, y, angles, max_range, height=h)
+        ok = np.isfinite(r)
+        # a hit lies on a solid's face: half a cell further along the ray is inside it
+        d = r[ok] + 0.5 * resolution
+        col = np.floor((x + d * c[ok] - ox) / resolution).astype(np.int64)
+        row = np.floor((y + d * s[ok] - oy) / resolution).astype(np.int64)
+        inside = (row >= 0) & (row < shape[0]) & (col >= 0) & (col < shape[1])
+        hit[row[inside], col[inside]] = True
+    return surface & dilate(hit, 1)
+
+
+def map_agreement(data, resolution: float, origin, world, path_xy=None,
+                  height: Optional[float] = None, tolerance: int = 1,
+                  occupied_threshold: int = 50, truth=None, visible=None,
+                  max_range: float = 4.0) -> MapAgreement:
     """Precision and recall of ``data``'s occupied cells against the world (module doc).
 
     ``data`` (rows, cols) int grid, ``origin`` (x, y) of its cell (0, 0) corner in the
-    world frame (the map frame is the world frame). ``truth`` may pass a precomputed
-    :func:`truth_grid` of the same shape."""
+    world frame (the map frame is the world frame). Recall counts the true surface in
+    view of ``path_xy`` (the robot's true positions, N x 2; None: all of it) within
+    ``max_range`` m. ``truth`` and ``visible`` may pass a precomputed
+    :func:`truth_grid` and :func:`visible_surface` of the same shape."""
     data = np.asarray(data)
     if data.ndim != 2:
         raise ValueError('map data must be 2-D (rows, cols), got shape %s' % (data.shape,))
@@ -100,10 +148,14 @@ def map_agreement(data, resolution, origin, world, height=LASER_HEIGHT, toleranc
         truth = truth_grid(world, resolution, origin, data.shape, height)
     elif truth.shape != data.shape:
         raise ValueError('truth grid %s and map %s differ in shape' % (truth.shape, data.shape))
+    if visible is None:
+        visible = _surface(truth) if path_xy is None else visible_surface(
+            world, resolution, origin, data.shape, path_xy, max_range, height)
+    elif visible.shape != data.shape:
+        raise ValueError('visible grid %s and map %s differ in shape' % (visible.shape, data.shape))
     known = data >= 0
     occupied = data >= occupied_threshold
-    seen = dilate(known, 1)
-    surface = _surface(truth) & seen
+    surface = visible & truth
     near_truth = occupied & dilate(truth, tolerance)
     found = surface & dilate(occupied, tolerance)
     n_occ, n_sur = int(occupied.sum()), int(surface.sum())
@@ -111,8 +163,30 @@ def map_agreement(data, resolution, origin, world, height=LASER_HEIGHT, toleranc
         precision=float(near_truth.sum()) / n_occ if n_occ else 1.0,
         recall=float(found.sum()) / n_sur if n_sur else 1.0,
         occupied=n_occ, occupied_near_truth=int(near_truth.sum()),
-        surface=n_sur, surface_found=int(found.sum()),
-        known=int(known.sum()), seen=int(seen.sum()))
+        surface=n_sur, surface_found=int(found.sum()), known=int(known.sum()))
+
+
+def room_coverage(data, resolution: float, origin, world, room,
+                  height: Optional[float] = None, free_threshold: int = 25,
+                  truth=None) -> float:
+    """Share of the true free cells inside ``room``'s bounds (a world Room) that the
+    map knows as free (0 <= value < ``free_threshold``); the cells next to a solid
+    are left out (a wall's own cell boundary is not a coverage question)."""
+    data = np.asarray(data)
+    if truth is None:
+        truth = truth_grid(world, resolution, origin, data.shape, height)
+    xmin, ymin, xmax, ymax = room.bounds
+    c0 = max(0, int(math.ceil((xmin - origin[0]) / resolution)))
+    c1 = min(data.shape[1], int(math.floor((xmax - origin[0]) / resolution)))
+    r0 = max(0, int(math.ceil((ymin - origin[1]) / resolution)))
+    r1 = min(data.shape[0], int(math.floor((ymax - origin[1]) / resolution)))
+    if c1 <= c0 or r1 <= r0:
+        return 0.0
+    free_true = ~dilate(truth, 1)[r0:r1, c0:c1]
+    d = data[r0:r1, c0:c1]
+    known_free = (d >= 0) & (d < free_threshold)
+    n = int(free_true.sum())
+    return float((known_free & free_true).sum()) / n if n else 1.0
 
 
 def pose_error(estimate, truth):
