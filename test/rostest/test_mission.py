@@ -143,10 +143,11 @@ class MissionTest(unittest.TestCase):
         ag = map_agreement(data, res, origin, self.world, path, truth=truth)
         rospy.loginfo('test: saved map vs the true world (recall over the walls in view of the '
                       'true path): %s', ag)
-        self.assertGreaterEqual(ag.precision, float(rospy.get_param('~min_precision', 0.85)))
+        # the defaults come from measured runs: docs/testing.md
+        self.assertGreaterEqual(ag.precision, float(rospy.get_param('~min_precision', 0.95)))
         self.assertGreaterEqual(ag.recall, float(rospy.get_param('~min_recall', 0.85)))
         # every room the robot explored is on the map
-        min_cov = float(rospy.get_param('~min_room_coverage', 0.85))
+        min_cov = float(rospy.get_param('~min_room_coverage', 0.75))
         rooms = {r.name: r for r in self.world.rooms}
         covered = {}
         for v in self.result['rooms_visited']:

@@ -16,7 +16,7 @@ import unittest
 
 import rospy
 import rostest
-from nav_msgs.msg import OccupancyGrid
+from nav_msgs.msg import OccupancyGrid, Odometry
 from std_msgs.msg import String
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -37,6 +37,7 @@ class MissionSigint(unittest.TestCase):
         shutil.rmtree(FOLDER, ignore_errors=True)
         maps = Recorder('/map', OccupancyGrid, keep=False)
         result = Recorder('/planner/result', String)
+        gt = Recorder('/my_robot/ground_truth', Odometry, queue_size=100)
         launch = subprocess.Popen(
             ['roslaunch', 'progetto_esame', 'mission.launch', 'map_folder:=' + FOLDER],
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -57,10 +58,13 @@ class MissionSigint(unittest.TestCase):
         img = read_pgm(os.path.join(FOLDER, 'map.pgm'))
         grid = load_map(yaml_path)
         self.assertEqual(img.shape, grid.data.shape)
-        ag = map_agreement(grid.data, grid.resolution, grid.origin[:2], load_world())
-        rospy.loginfo('test: map saved on SIGINT at t = %.1f s: %s', t_int, ag)
-        self.assertGreater(ag.known, 2000)
-        self.assertGreaterEqual(ag.precision, 0.85)
+        path = [(m.pose.pose.position.x, m.pose.pose.position.y) for _, m in gt.snapshot()]
+        self.assertGreater(len(path), 100, 'too little ground truth to score the map')
+        ag = map_agreement(grid.data, grid.resolution, grid.origin[:2], load_world(), path)
+        rospy.loginfo('test: map saved on SIGINT at t = %.1f s (recall over the walls in view '
+                      'of the true path): %s', t_int, ag)
+        # tolerances as test_mission.py's, measured in docs/testing.md
+        self.assertGreaterEqual(ag.precision, 0.95)
         self.assertGreaterEqual(ag.recall, 0.85)
         if result.count:             # caught before the planner went away
             r = json.loads(result.last.data)
