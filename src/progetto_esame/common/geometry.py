@@ -5,9 +5,10 @@ and broadcast over leading dimensions, so one call moves all the SLAM particles 
 once; the scalar helpers take and return plain floats for the 1 kHz loops.
 """
 import math
-from typing import Tuple
+from typing import Any, Tuple, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ['wrap_angle', 'compose', 'inverse', 'relative', 'yaw_from_quaternion',
            'quaternion_from_yaw', 'point_segment_distance']
@@ -15,14 +16,14 @@ __all__ = ['wrap_angle', 'compose', 'inverse', 'relative', 'yaw_from_quaternion'
 _TWO_PI = 2.0 * math.pi
 
 
-def wrap_angle(a):
+def wrap_angle(a: Union[float, ArrayLike]) -> Union[float, np.ndarray]:
     """``a`` wrapped to [-pi, pi): a float for a float, an array for an array."""
     if isinstance(a, (float, int)):
         return (a + math.pi) % _TWO_PI - math.pi
     return (np.asarray(a) + np.pi) % _TWO_PI - np.pi
 
 
-def compose(p, q):
+def compose(p: ArrayLike, q: ArrayLike) -> np.ndarray:
     """p (+) q: the pose q, given in the frame of pose p, expressed in p's parent frame."""
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
@@ -32,7 +33,7 @@ def compose(p, q):
     return np.stack([x, y, wrap_angle(p[..., 2] + q[..., 2])], axis=-1)
 
 
-def inverse(p):
+def inverse(p: ArrayLike) -> np.ndarray:
     """The pose that undoes ``p``: compose(p, inverse(p)) is the identity."""
     p = np.asarray(p, dtype=float)
     c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
@@ -41,12 +42,12 @@ def inverse(p):
     return np.stack([x, y, wrap_angle(-p[..., 2])], axis=-1)
 
 
-def relative(p_from, p_to):
+def relative(p_from: ArrayLike, p_to: ArrayLike) -> np.ndarray:
     """The increment from ``p_from`` to ``p_to`` in the frame of ``p_from`` (odometry's u)."""
     return compose(inverse(p_from), p_to)
 
 
-def yaw_from_quaternion(q) -> float:
+def yaw_from_quaternion(q: Any) -> float:
     """Yaw (rad) of a quaternion: an object with x, y, z, w (geometry_msgs) or a tuple
     (x, y, z, w)."""
     if hasattr(q, 'w'):
@@ -61,7 +62,7 @@ def quaternion_from_yaw(yaw: float) -> Tuple[float, float, float, float]:
     return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
 
 
-def point_segment_distance(px, py, segments) -> np.ndarray:
+def point_segment_distance(px: ArrayLike, py: ArrayLike, segments: ArrayLike) -> np.ndarray:
     """Distance (m) from each point (px, py) to the nearest of ``segments`` (N x 4 rows
     x1, y1, x2, y2): shape of px broadcast, the minimum over the segments."""
     seg = np.asarray(segments, dtype=float).reshape(-1, 4)

@@ -11,7 +11,7 @@ node with ``logfatal`` on the error: a bad value never runs silently.
 import dataclasses
 import math
 import typing
-from typing import Any, Callable, Optional, Type, TypeVar
+from typing import Any, Callable, Optional, Sequence, Type, TypeVar
 
 __all__ = ['ParamError', 'MISSING', 'fill_params', 'require_number', 'require_int',
            'require_choice']
@@ -92,7 +92,7 @@ def fill_params(cls: Type[T], lookup: Callable[[str], Any], validate: bool = Tru
     return obj
 
 
-def require_number(obj, name: str, lo: Optional[float] = None, hi: Optional[float] = None,
+def require_number(obj: Any, name: str, lo: Optional[float] = None, hi: Optional[float] = None,
                    lo_open: bool = False, hi_open: bool = False,
                    allow_none: bool = False) -> None:
     """ParamError unless ``obj.name`` is a finite number in the given range."""
@@ -112,7 +112,7 @@ def require_number(obj, name: str, lo: Optional[float] = None, hi: Optional[floa
                          % (name, (' ' + rng) if rng else '', v))
 
 
-def require_int(obj, name: str, lo: Optional[int] = None, hi: Optional[int] = None) -> None:
+def require_int(obj: Any, name: str, lo: Optional[int] = None, hi: Optional[int] = None) -> None:
     """ParamError unless ``obj.name`` is an integer in [lo, hi]."""
     v = getattr(obj, name)
     ok = isinstance(v, int) and not isinstance(v, bool)
@@ -126,7 +126,7 @@ def require_int(obj, name: str, lo: Optional[int] = None, hi: Optional[int] = No
         raise ParamError('%s must be an integer%s, got %r' % (name, (' ' + rng) if rng else '', v))
 
 
-def require_choice(obj, name: str, choices) -> None:
+def require_choice(obj: Any, name: str, choices: Sequence[Any]) -> None:
     """ParamError unless ``obj.name`` is one of ``choices``."""
     v = getattr(obj, name)
     if v not in choices:

@@ -75,11 +75,12 @@ def load_robot_model(path: Optional[str] = None) -> RobotModel:
     links = {lk.get('name'): lk for lk in root.findall('link')}
     joints = {j.get('name'): j for j in root.findall('joint')}
 
-    def cyl(link):      # the visual is the true shape (the wheels collide as spheres)
+    def cyl(link: str) -> Tuple[float, float]:
+        # the visual is the true shape (the wheels collide as spheres)
         c = links[link].find('visual/geometry/cylinder')
         return float(c.get('radius')), float(c.get('length'))
 
-    def mass(link):
+    def mass(link: str) -> float:
         return float(links[link].find('inertial/mass').get('value'))
 
     base_r, base_h = cyl('chassis')

@@ -10,7 +10,7 @@ Units are metres and radians; coordinates are the world frame, which is also the
 """
 import math
 from dataclasses import dataclass, field
-from typing import List, Optional, Sequence, Tuple
+from typing import Any, List, Optional, Sequence, Tuple
 
 import numpy as np
 import yaml
@@ -211,7 +211,7 @@ def _positive(path, what, v):
     return f
 
 
-def parse_world(data, path='<string>') -> World:
+def parse_world(data: Any, path: str = '<string>') -> World:
     """Builds a :class:`World` from the parsed yaml ``data``; raises WorldFileError."""
     if not isinstance(data, dict):
         raise WorldFileError(path, 'top level must be a mapping, got %s' % type(data).__name__)
@@ -373,7 +373,7 @@ def rasterize(world: World, resolution: float, origin: Tuple[float, float],
     return grid
 
 
-def distance_to_solids(world, x: float, y: float) -> float:
+def distance_to_solids(world: World, x: float, y: float) -> float:
     """Distance (m) from (x, y) to the nearest footprint edge of a wall or obstacle;
     0 when the point lies inside one."""
     segs = world.segments()

@@ -30,12 +30,13 @@ an estimated trajectory at the ground truth's stamps (or the reverse).
 """
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Sequence, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..common.robot_model import load_robot_model
-from ..common.world import rasterize
+from ..common.world import Room, World, rasterize
 
 __all__ = ['laser_height', 'MapAgreement', 'dilate', 'truth_grid', 'visible_surface',
            'map_agreement', 'room_coverage', 'pose_error', 'interpolate_poses',
@@ -65,7 +66,7 @@ class MapAgreement:
                    self.surface_found, self.surface, self.known))
 
 
-def dilate(mask, radius=1):
+def dilate(mask: ArrayLike, radius: int = 1) -> np.ndarray:
     """Boolean dilation by a (2 radius + 1)^2 square (Chebyshev distance <= radius)."""
     mask = np.asarray(mask, bool)
     r = int(radius)
@@ -80,7 +81,8 @@ def dilate(mask, radius=1):
     return out
 
 
-def truth_grid(world, resolution: float, origin, shape, height: Optional[float] = None):
+def truth_grid(world: World, resolution: float, origin: Sequence[float], shape: Tuple[int, int],
+               height: Optional[float] = None) -> np.ndarray:
     """The world's true occupancy on a map's cells, at the laser's ``height`` (m; None:
     the URDF's laser height)."""
     return rasterize(world, resolution, origin, shape,
@@ -105,7 +107,8 @@ def _path_samples(path_xy, spacing: float) -> np.ndarray:
     return np.vstack([p[keep], p[-1:]])
 
 
-def visible_surface(world, resolution: float, origin, shape, path_xy, max_range: float = 4.0,
+def visible_surface(world: World, resolution: float, origin: Sequence[float],
+                    shape: Tuple[int, int], path_xy: ArrayLike, max_range: float = 4.0,
                     height: Optional[float] = None, rays: int = 360,
                     spacing: float = 0.25) -> np.ndarray:
     """True wall-surface cells a laser of ``max_range`` m at ``height`` (None: the
@@ -130,9 +133,11 @@ def visible_surface(world, resolution: float, origin, shape, path_xy, max_range:
     return surface & dilate(hit, 1)
 
 
-def map_agreement(data, resolution: float, origin, world, path_xy=None,
+def map_agreement(data: ArrayLike, resolution: float, origin: Sequence[float], world: World,
+                  path_xy: Optional[ArrayLike] = None,
                   height: Optional[float] = None, tolerance: int = 1,
-                  occupied_threshold: int = 50, truth=None, visible=None,
+                  occupied_threshold: int = 50, truth: Optional[np.ndarray] = None,
+                  visible: Optional[np.ndarray] = None,
                   max_range: float = 4.0) -> MapAgreement:
     """Precision and recall of ``data``'s occupied cells against the world (module doc).
 
@@ -166,9 +171,10 @@ def map_agreement(data, resolution: float, origin, world, path_xy=None,
         surface=n_sur, surface_found=int(found.sum()), known=int(known.sum()))
 
 
-def room_coverage(data, resolution: float, origin, world, room,
+def room_coverage(data: ArrayLike, resolution: float, origin: Sequence[float], world: World,
+                  room: Room,
                   height: Optional[float] = None, free_threshold: int = 25,
-                  truth=None) -> float:
+                  truth: Optional[np.ndarray] = None) -> float:
     """Share of the true free cells inside ``room``'s bounds (a world Room) that the
     map knows as free (0 <= value < ``free_threshold``); the cells next to a solid
     are left out (a wall's own cell boundary is not a coverage question)."""
@@ -189,7 +195,7 @@ def room_coverage(data, resolution: float, origin, world, room,
     return float((known_free & free_true).sum()) / n if n else 1.0
 
 
-def pose_error(estimate, truth):
+def pose_error(estimate: ArrayLike, truth: ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
     """(position error m, absolute heading error rad) between two (x, y, theta) poses."""
     e = np.asarray(estimate, dtype=float)
     t = np.asarray(truth, dtype=float)
@@ -197,7 +203,7 @@ def pose_error(estimate, truth):
     return np.hypot(e[..., 0] - t[..., 0], e[..., 1] - t[..., 1]), np.abs(dth)
 
 
-def interpolate_poses(t_query, t, poses):
+def interpolate_poses(t_query: ArrayLike, t: ArrayLike, poses: ArrayLike) -> np.ndarray:
     """Poses (N, 3) at times ``t_query``, linear between samples (heading unwrapped).
 
     Times outside [t[0], t[-1]] take the end poses. ``t`` must be increasing."""
@@ -215,7 +221,8 @@ def interpolate_poses(t_query, t, poses):
     return out
 
 
-def trajectory_errors(t_est, est, t_true, true):
+def trajectory_errors(t_est: ArrayLike, est: ArrayLike, t_true: ArrayLike,
+                      true: ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
     """Position and heading errors of ``est`` at its own stamps, the truth interpolated.
 
     Returns (position errors (N,) m, heading errors (N,) rad); estimate stamps outside
