@@ -1,16 +1,16 @@
 #!/usr/bin/env python3
 """rviz with config/mission.rviz draws the SLAM map: a screenshot under Xvfb.
 
-Starts Xvfb on a free display and rviz on it while the mission runs, waits for a
-few /map messages, grabs the screen (ImageMagick's ``import``) and checks the 3D
-view: without a map it is rviz's dark background with grid lines; with one, the
-known free cells are drawn light. The screenshot is kept in the test results.
+Starts Xvfb on a free display and rviz on it while the mission runs, waits until
+rviz subscribes to /map and a few maps were published, then grabs the screen
+(ImageMagick's ``import``) until the 3D view shows the map or a timeout passes:
+without a map it is rviz's dark background with grid lines; with one, the known free
+cells are drawn light. The last screenshot is kept in the test results.
 """
 import os
 import shutil
 import subprocess
 import sys
-import time
 import unittest
 
 import numpy as np
@@ -20,7 +20,10 @@ from nav_msgs.msg import OccupancyGrid
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import cv2  # noqa: E402
+import rosgraph  # noqa: E402
 from helpers import Recorder, wait_clock, wait_for  # noqa: E402
+
+RVIZ = '/rviz_under_test'
 
 
 def free_display():
@@ -29,6 +32,27 @@ def free_display():
         if not os.path.exists('/tmp/.X%d-lock' % n) and not os.path.exists('/tmp/.X11-unix/X%d' % n):
             return n
     raise RuntimeError('no free X display')
+
+
+def subscribes(node, topic):
+    """True when the master lists ``node`` among ``topic``'s subscribers."""
+    _, subs, _ = rosgraph.Master('/test_rviz').getSystemState()
+    return any(t == topic and node in nodes for t, nodes in subs)
+
+
+def view_of(path):
+    """The screenshot's 3D view (right of the docked panels) in grey, or None."""
+    img = cv2.imread(path)
+    if img is None:
+        return None
+    h, w = img.shape[:2]
+    grey = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    return grey[int(0.1 * h):int(0.95 * h), int(0.3 * w):int(0.98 * w)]
+
+
+def light_share(view):
+    """Share of the view's pixels drawn light (the map's free cells)."""
+    return 0.0 if view is None else float((view > 200).mean())
 
 
 class RvizScreenshot(unittest.TestCase):
@@ -44,16 +68,26 @@ class RvizScreenshot(unittest.TestCase):
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         rviz = None
         try:
-            time.sleep(2.0)
-            self.assertIsNone(xvfb.poll(), 'Xvfb did not start')
+            self.assertTrue(wait_for(lambda: os.path.exists('/tmp/.X11-unix/X%d' % n)
+                                     or xvfb.poll() is not None, 30.0) and xvfb.poll() is None,
+                            'Xvfb did not start')
             config = os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..',
                                   'config', 'mission.rviz')
-            rviz = subprocess.Popen(['rviz', '-d', config, '__name:=rviz_under_test'], env=env,
+            rviz = subprocess.Popen(['rviz', '-d', config, '__name:=' + RVIZ[1:]], env=env,
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            self.assertTrue(wait_for(lambda: maps.count >= 3, 600.0), 'no /map published')
-            time.sleep(10.0)                      # rviz draws at 15 fps; give it a few frames
+            self.assertTrue(wait_for(lambda: subscribes(RVIZ, '/map') or rviz.poll() is not None,
+                                     120.0, poll=0.5), 'rviz never subscribed to /map')
             self.assertIsNone(rviz.poll(), 'rviz died')
-            subprocess.check_call(['import', '-window', 'root', out], env=env)
+            seen = maps.count
+            self.assertTrue(wait_for(lambda: maps.count >= max(3, seen + 2), 600.0),
+                            'no /map published')
+
+            def drawn():
+                subprocess.check_call(['import', '-window', 'root', out], env=env)
+                return light_share(view_of(out)) > 0.03
+            # rviz draws at 15 fps once the map arrived: screenshots until it shows (or 60 s)
+            wait_for(drawn, 60.0, poll=1.0)
+            self.assertIsNone(rviz.poll(), 'rviz died')
         finally:
             for p in (rviz, xvfb):
                 if p is not None and p.poll() is None:
@@ -62,13 +96,9 @@ class RvizScreenshot(unittest.TestCase):
                         p.wait(10)
                     except subprocess.TimeoutExpired:
                         p.kill()
-        img = cv2.imread(out)
-        self.assertIsNotNone(img, 'no screenshot')
-        h, w = img.shape[:2]
-        grey = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-        # the 3D view is right of the docked panels (about a third of the width)
-        view = grey[int(0.1 * h):int(0.95 * h), int(0.3 * w):int(0.98 * w)]
-        light = float((view > 200).mean())
+        view = view_of(out)
+        self.assertIsNotNone(view, 'no screenshot')
+        light = light_share(view)
         levels = len(np.unique(view))
         rospy.loginfo('test: screenshot %s: %.1f %% of the 3D view light, %d grey levels',
                       out, 100 * light, levels)
