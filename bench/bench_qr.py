@@ -24,23 +24,17 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'src'))
 from progetto_esame.common.world import load_world  # noqa: E402
-from progetto_esame.perception.qr_detection import (  # noqa: E402
-    CAMERA_HFOV,
-    CAMERA_PITCH,
-    CAMERA_Z,
-    DEFAULT_STAGES,
-    QRDetector,
+from progetto_esame.perception.detector import DEFAULT_STAGES, QRDetector  # noqa: E402
+from progetto_esame.perception.stages import (  # noqa: E402
     binarize,
     candidate_regions,
     grey_image,
-    markers_in_view,
     rectify,
-    robot_fits,
-    viewing_pose,
     zbar_decode,
 )
 from progetto_esame.sim.markers import qr_modules  # noqa: E402
 from progetto_esame.sim.simulation import SimConfig, Simulation  # noqa: E402
+from progetto_esame.sim.viewing import camera_mount, markers_in_view, robot_fits, viewing_pose  # noqa: E402,E501
 
 DISTANCES = (0.4, 0.5, 0.7, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)
 ANGLES = (0, 15, 30, 45, 60)
@@ -231,6 +225,8 @@ def main():
     print()
     m = world.markers[0]
     modules = qr_modules(m.id).shape[0]
+    cam = camera_mount()
+    CAMERA_HFOV, CAMERA_PITCH, CAMERA_Z = cam.hfov, cam.pitch, cam.z
     fx = 640.0 / math.tan(CAMERA_HFOV / 2)
     tan_v = math.tan(CAMERA_HFOV / 2) * 720 / 1280.0
     per_module = fx * m.size / modules            # pixels per module at 1 m, head-on

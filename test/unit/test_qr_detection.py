@@ -22,27 +22,27 @@ import cv2
 import numpy as np
 import pytest
 
+from progetto_esame.common.params import MISSING
 from progetto_esame.common.world import load_world
-from progetto_esame.perception.qr_detection import (
-    STAGES,
-    ImageFormatError,
+from progetto_esame.perception.detector import STAGES, QRDetector
+from progetto_esame.perception.module_grid import (
     ModuleGrid,
-    QRDetector,
-    binarize,
-    candidate_regions,
     fit_module_grid,
-    grey_image,
-    marker_quad,
-    markers_in_view,
     module_image,
     qr_function_patterns,
     read_modules,
     refit_module_grid,
-    robot_fits,
-    viewing_pose,
+)
+from progetto_esame.perception.stages import (
+    ImageFormatError,
+    binarize,
+    candidate_regions,
+    grey_image,
+    marker_quad,
     zbar_decode,
 )
 from progetto_esame.sim.markers import qr_modules, qr_texture
+from progetto_esame.sim.viewing import markers_in_view, robot_fits, viewing_pose
 
 MARKERS = ('id1', 'id2', 'id3')
 # (distance m, viewing angle deg, preferred bearing rad)
@@ -467,14 +467,14 @@ def test_node_refuses_bad_messages_with_the_reason(bridge):
     small_step = Image(height=720, width=1280, encoding='rgb8', step=1280, data=ok.data)
     empty = Image(height=0, width=0, encoding='rgb8', step=0, data=b'')
     mono16 = Image(height=720, width=1280, encoding='mono16', step=2560, data=bytes(2560 * 720))
-    for msg, why in ((short, 'corrupt'), (small_step, 'corrupt'), (empty, 'empty'),
+    for msg, why in ((short, 'corrupt'), (small_step, 'narrower than a row of 1280 pixels'), (empty, 'empty'),
                      (mono16, 'unsupported encoding')):
         with pytest.raises(ImageFormatError, match=why):
             grey_from_msg(msg, bridge)
 
 
 def test_latest_frame_keeps_only_the_newest():
-    from progetto_esame.nodes.qr_detector import LatestFrame
+    from progetto_esame.perception.detector import LatestFrame
     box = LatestFrame()
     for i in range(3):
         box.put(i)
@@ -494,7 +494,55 @@ def test_latest_frame_keeps_only_the_newest():
 
 
 def test_stages_parameter_parsing():
-    from progetto_esame.nodes.qr_detector import parse_stages
+    from progetto_esame.perception.detector import parse_stages
     assert parse_stages('binary, rectified upscaled') == ('binary', 'rectified', 'upscaled')
     assert parse_stages(['binary', 'grey']) == ('binary', 'grey')
     assert parse_stages('binary') == ('binary',)
+
+
+# ------------------------------------------------------------------ robustness
+# a start homography (image -> template pixels) whose first Gauss-Newton step leaves no
+# image pixel on the template: cv2.remap was called with an empty map and raised
+# "(-215:Assertion failed) !_map1.empty() in function 'remap'" (seen in a mission)
+EMPTY_MAP_START = np.array([[8.91597965e-03, -9.57060615e-01, -2.35438452e+01],
+                            [1.21324336e+00, 7.14269157e-01, -3.61543390e+01],
+                            [-2.19105430e-02, -2.27257701e-02, 1.0]])
+
+
+def test_grid_refinement_that_leaves_the_template_does_not_reach_remap():
+    from progetto_esame.perception import module_grid
+    g = np.random.default_rng(0).random((120, 160)).astype(np.float32)
+    # the reproduction: this start leaves no pixel on the template (no remap call at all)
+    assert module_grid._sample(g, np.zeros(0), np.zeros(0), cv2.INTER_LINEAR).size == 0
+    out = module_grid._refine_homography(g, EMPTY_MAP_START, module_grid._grid_template(1))
+    assert out is None or np.isfinite(out).all()
+
+
+def test_a_stage_that_raises_is_skipped_and_counted(monkeypatch):
+    """One stage failing on one region cannot raise through detect(): the next stage
+    still decodes and the failure is counted with its reason."""
+    img = paste(np.full((400, 400), 160, np.uint8), 'id1', 100, 100)
+    det = QRDetector(stages=['grid', 'binary'])
+
+    def broken(*a, **k):
+        raise cv2.error('simulated failure')
+
+    from progetto_esame.perception import detector
+    monkeypatch.setattr(detector, 'fit_module_grid', broken)
+    assert [s.data for s in det.detect(img, 'mono8')] == ['id1']
+    assert det.stage_errors >= 1 and 'grid stage' in det.last_stage_error
+
+
+def test_node_parameters_follow_the_policy():
+    from progetto_esame.common.params import ParamError, fill_params
+    from progetto_esame.perception.detector import DEFAULT_STAGES, QRParams
+    p = fill_params(QRParams, lambda k: {}.get(k, MISSING))
+    assert (p.threshold, p.stages, p.roi) == (50, DEFAULT_STAGES, True)
+    p = fill_params(QRParams, lambda k: {'stages': 'binary'}.get(k, MISSING))
+    assert p.stages == ('binary',)
+    for bad, name in (({'threshold': 300}, 'threshold'), ({'threshold': 'x'}, 'threshold'),
+                      ({'stages': ['binary', 'magic']}, 'stages'), ({'stages': []}, 'stages'),
+                      ({'pose_timeout': 0.0}, 'pose_timeout'),
+                      ({'stats_period': float('nan')}, 'stats_period')):
+        with pytest.raises(ParamError, match=name):
+            fill_params(QRParams, lambda k, bad=bad: bad.get(k, MISSING))

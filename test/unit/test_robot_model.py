@@ -22,14 +22,16 @@ def test_urdf_matches_the_report():
 
 
 def test_camera_mount_is_the_one_the_qr_geometry_assumes():
-    """The QR tests and benchmark place the robot with qr_detection's camera constants:
-    they must be the URDF's (x, height, the 0.25 rad upward pitch)."""
-    from progetto_esame.perception.qr_detection import CAMERA_PITCH, CAMERA_X, CAMERA_Z
+    """The QR tests and benchmark place the robot with sim.viewing's camera mount: it is
+    the URDF's (x 0.165 m, height 0.077 m, the 0.25 rad upward pitch)."""
+    from progetto_esame.sim.viewing import camera_mount
     m = load_robot_model()
+    mount = camera_mount()
     x, y, z = m.mount('camera')
-    assert (x, y, z) == pytest.approx((CAMERA_X, 0.0, CAMERA_Z))
+    assert (x, y, z) == pytest.approx((mount.x, 0.0, mount.z))
+    assert (mount.x, mount.z, mount.pitch) == pytest.approx((0.165, 0.077, 0.25))
     roll, pitch, yaw = m.mount_rpy('camera')
     assert (roll, yaw) == (0.0, 0.0)
-    assert -pitch == pytest.approx(CAMERA_PITCH)      # URDF pitch < 0 looks up
+    assert -pitch == pytest.approx(mount.pitch)      # URDF pitch < 0 looks up
     with pytest.raises(KeyError):
         m.mount_rpy('bumper')

@@ -1,7 +1,7 @@
 """QR marker images: generated with the ``qrcode`` library from the marker's text.
 
 The simulator textures each marker quad with :func:`qr_texture`; the detector side
-lives in :mod:`progetto_esame.perception.qr_detection`.
+lives in :mod:`progetto_esame.perception` (the viewing geometry in :mod:`.viewing`).
 """
 import numpy as np
 

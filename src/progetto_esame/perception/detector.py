@@ -1,0 +1,235 @@
+"""The QR detector the ``opencv`` node runs: :class:`QRDetector` chains the image stages
+(:mod:`.stages`) and the module grid (:mod:`.module_grid`) over regions of interest;
+:class:`LatestFrame` is the node's one-slot mailbox and :func:`parse_stages` reads its
+``stages`` parameter. Nothing here imports rospy.
+"""
+import threading
+from dataclasses import dataclass
+from typing import List, Sequence
+
+import numpy as np
+
+from progetto_esame.common.params import ParamError, require_int, require_number
+
+from .module_grid import fit_module_grid, module_image, read_modules, refit_module_grid
+from .stages import (
+    REPORT_THRESHOLD,
+    ImageFormatError,
+    Symbol,
+    binarize,
+    candidate_regions,
+    grey_image,
+    marker_outline,
+    marker_quad,
+    rectify,
+    zbar_decode,
+)
+
+__all__ = ['STAGES', 'DEFAULT_STAGES', 'QRDetector', 'QRParams', 'LatestFrame', 'parse_stages',
+           'ImageFormatError', 'Symbol', 'REPORT_THRESHOLD']
+
+STAGES = ('binary', 'grid', 'rectified', 'grey', 'upscaled')
+# the node's default: the report's stage, then the module grid (bench/bench_qr.py: the
+# rectified and upscaled stages after it decode no frame more)
+DEFAULT_STAGES = ('binary', 'grid')
+
+
+def _symbols(decoded, stage, offset=(0, 0), to_region=None) -> List[Symbol]:
+    """:class:`Symbol` records from pyzbar's, outlines moved to frame pixels."""
+    out = []
+    for d in decoded:
+        pts = np.array([(p.x, p.y) for p in d.polygon], dtype=float).reshape(-1, 2)
+        if to_region is not None and len(pts):
+            pts = to_region(pts)
+        pts = pts + np.asarray(offset, dtype=float)
+        out.append(Symbol(d.data.decode('utf-8', errors='replace'),
+                          tuple((int(round(x)), int(round(y))) for x, y in pts), stage))
+    return out
+
+
+class QRDetector:
+    """The decoding pipeline: ``detect(image, encoding)`` returns the :class:`Symbol` list.
+
+    :param threshold: the report's fixed binarisation threshold (grey levels).
+    :param stages: names from :data:`STAGES`, tried in order on each region until one
+        decodes; ``binary`` is the report's threshold-then-zbar.
+    :param roi: scan regions of interest (True) or, for ``binary`` and ``grey``, the
+        whole frame as the report did (False).
+    :param max_dark_fraction: a frame with more dark pixels than this is scanned whole.
+    """
+
+    def __init__(self, threshold: int = REPORT_THRESHOLD,
+                 stages: Sequence[str] = DEFAULT_STAGES, roi: bool = True,
+                 max_dark_fraction: float = 0.25, max_regions: int = 8):
+        threshold = int(threshold)
+        if not 0 <= threshold <= 255:
+            raise ValueError('threshold must be a grey level 0..255, got %r' % threshold)
+        stages = tuple(stages)
+        bad = [s for s in stages if s not in STAGES]
+        if bad or not stages:
+            raise ValueError('unknown or no stages %r (known: %s)' % (bad, ', '.join(STAGES)))
+        self.threshold = threshold
+        self.stages = stages
+        self.roi = bool(roi)
+        self.max_dark_fraction = float(max_dark_fraction)
+        self.max_regions = int(max_regions)
+        self.stage_errors = 0           # stages that raised on a region (and were skipped)
+        self.last_stage_error = ''
+
+    def detect(self, image: np.ndarray, encoding: str = 'rgb8') -> List[Symbol]:
+        """Every QR symbol decoded in ``image`` (sensor_msgs ``encoding``).
+
+        Raises :class:`ImageFormatError` for an image it cannot use."""
+        return self.detect_grey(grey_image(image, encoding))
+
+    def detect_grey(self, grey: np.ndarray) -> List[Symbol]:
+        """Like :meth:`detect`, from the 8-bit grey image."""
+        binary = binarize(grey, self.threshold)
+        too_dark = np.count_nonzero(binary == 0) > self.max_dark_fraction * binary.size
+        if self.roi and not too_dark:
+            return self._regions(grey, binary, self.stages)
+        for stage in self.stages:
+            if stage in _WHOLE_FRAME:
+                found = _symbols(zbar_decode(binary if stage == 'binary' else grey), stage)
+                if found:
+                    return found
+        if too_dark:    # no useful regions in a frame this dark
+            return []
+        return self._regions(grey, binary, [s for s in self.stages if s in _REGIONAL])
+
+    def _regions(self, grey, binary, stages) -> List[Symbol]:
+        """Tries ``stages`` in order on each candidate region; keeps the first success."""
+        found: List[Symbol] = []
+        if not stages:
+            return found
+        h, w = binary.shape
+        for x0, y0, x1, y1 in candidate_regions(binary, max_regions=self.max_regions):
+            region = binary[y0:y1, x0:x1]
+            # dark modules on the frame's edge: the symbol is cut (the camera is too
+            # close); only the cheap report stage tries it
+            cut = ((y0 == 0 and not region[0].all()) or (y1 == h and not region[-1].all())
+                   or (x0 == 0 and not region[:, 0].all())
+                   or (x1 == w and not region[:, -1].all()))
+            for stage in stages:
+                if cut and stage in _REGIONAL:
+                    continue
+                try:
+                    got = self._stage(stage, grey[y0:y1, x0:x1], region)
+                except Exception as e:   # one stage failing on one region: the next one tries
+                    self.stage_errors += 1
+                    self.last_stage_error = '%s stage: %s: %s' % (stage, type(e).__name__, e)
+                    got = None
+                if got:
+                    found.extend(_symbols(got[0], stage, (x0, y0), got[1]))
+                    break
+        return found
+
+    def _stage(self, stage, grey, binary):
+        """zbar's records for one stage on one region and the map of their points back
+        to region pixels (None: identity), or None when it found nothing."""
+        import cv2
+        if stage == 'binary':
+            # a light frame around the crop: zbar needs the quiet zone, even at the edge
+            pad = 8
+            b = cv2.copyMakeBorder(binary, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=255)
+            decoded, back = zbar_decode(b), (lambda p: p - pad)
+        elif stage == 'grey':
+            decoded, back = zbar_decode(grey), None
+        elif stage == 'upscaled':
+            # 2x, but not beyond _UPSCALED_MAX px: large regions have large modules
+            f = min(2.0, _UPSCALED_MAX / float(max(grey.shape)))
+            if f < 1.25:
+                return None
+            up = cv2.resize(grey, None, fx=f, fy=f, interpolation=cv2.INTER_CUBIC)
+            decoded, back = zbar_decode(up), (lambda p: p / f)
+        elif stage == 'grid':
+            quad, paper = marker_outline(grey, self.threshold)
+            grid = None if quad is None else fit_module_grid(grey, quad, paper)
+            if grid is None:
+                return None
+            ppm, quiet = 3, 4      # px per module, quiet-zone modules of the clean symbol
+            dark = read_modules(grey, grid)
+            decoded = zbar_decode(module_image(dark, ppm, quiet))
+            if not decoded:     # a second reading, the grid fitted on the whole symbol
+                grid = refit_module_grid(grey, grid, dark)
+                decoded = zbar_decode(module_image(read_modules(grey, grid), ppm, quiet))
+            back = (lambda p: grid.to_image((p + 0.5) / ppm - quiet))
+        else:   # rectified
+            quad = marker_quad(grey, self.threshold)
+            if quad is None:
+                return None
+            warped, h = rectify(grey, quad)
+            inv = np.linalg.inv(h)
+            decoded = zbar_decode(warped)
+            back = (lambda p: cv2.perspectiveTransform(
+                p.reshape(-1, 1, 2).astype(np.float64), inv).reshape(-1, 2))
+        return (decoded, back) if decoded else None
+
+
+_WHOLE_FRAME = ('binary', 'grey')      # stages that can scan a whole frame
+_REGIONAL = ('grid', 'rectified', 'upscaled')   # stages that need a region
+_UPSCALED_MAX = 400                     # px, longer side of an upscaled region
+
+
+class LatestFrame:
+    """A one-slot mailbox: ``put`` replaces what is there (counting it as dropped),
+    ``take`` waits for and removes the newest item (the node never queues frames)."""
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._item = None
+        self.received = 0
+        self.dropped = 0
+
+    def put(self, item) -> None:
+        """Stores ``item`` as the newest, dropping an older one not yet taken."""
+        with self._cond:
+            if self._item is not None:
+                self.dropped += 1
+            self._item = item
+            self.received += 1
+            self._cond.notify()
+
+    def take(self, timeout=None):
+        """The newest item, waiting up to ``timeout`` s (None: forever); None on timeout."""
+        with self._cond:
+            if self._item is None:
+                self._cond.wait(timeout)
+            item, self._item = self._item, None
+            return item
+
+
+def parse_stages(value) -> tuple:
+    """The ``stages`` parameter as a tuple of names: a list, or a string separated by
+    commas or spaces."""
+    if isinstance(value, str):
+        value = value.replace(',', ' ').split()
+    return tuple(str(v).strip() for v in value)
+
+
+@dataclass
+class QRParams:
+    """The ``opencv`` node's parameters (defaults: the report's threshold 50 and the
+    default stages); :meth:`validate` names a bad one, its value and what is allowed."""
+    threshold: int = REPORT_THRESHOLD       # grey level of the report's binarisation
+    stages: object = DEFAULT_STAGES        # list, or a string separated by commas/spaces
+    roi: bool = True                       # regions of interest (False: whole frames)
+    pose_topic: str = '/my_robot/odom'     # read once per new marker, for the log line
+    pose_timeout: float = 0.5              # wall s to wait for that pose
+    stats_period: float = 60.0             # wall s between throughput log lines; 0 never
+
+    def validate(self) -> 'QRParams':
+        """ParamError for a value the detector cannot run with; ``stages`` as a tuple."""
+        require_int(self, 'threshold', 0, 255)
+        try:
+            stages = parse_stages(self.stages)
+        except TypeError:
+            raise ParamError('stages must be a list of names, got %r' % (self.stages,))
+        bad = [x for x in stages if x not in STAGES]
+        if bad or not stages:
+            raise ParamError('stages must be a non-empty list of %s, got %r'
+                             % (', '.join(STAGES), self.stages))
+        self.stages = stages
+        require_number(self, 'pose_timeout', 0.0, lo_open=True)
+        require_number(self, 'stats_period', 0.0)
+        return self

@@ -1,0 +1,437 @@
+"""The module-grid stage: the far markers, a few pixels per module, blurred.
+
+zbar samples one pixel per module and loses them; knowing what every QR symbol looks
+like (its function patterns) the symbol's module grid is fitted to the image
+(:func:`fit_module_grid`: version, orientation and a homography, Gauss-Newton on the
+grey levels), each module is read as the reflectance that best explains the pixels
+over it (:func:`read_modules`), and a clean synthetic symbol (:func:`module_image`) goes
+to a decoder, whose Reed-Solomon decoding still checks every read (a wrong read
+decodes nothing rather than something wrong).
+"""
+import functools
+import math
+from dataclasses import dataclass
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+
+__all__ = ['GRID_VERSIONS', 'ModuleGrid', 'qr_function_patterns', 'fit_module_grid',
+           'read_modules', 'refit_module_grid', 'module_image']
+
+GRID_VERSIONS = (1, 2, 3, 4)   # QR versions the grid stage tries (21 to 33 modules)
+_GRID_PPM = 6                  # px per module of the function-pattern template
+_GRID_MARGIN = 2               # modules around the symbol in the template (border + unknown)
+_GRID_FIT_PPM = 2.0            # px per module of the rectified region the fit runs on
+_GRID_MAX_ERROR = 0.15         # function-pattern modules read wrong: above it, no grid
+_GRID_BLUR = 0.5               # template blur (Gaussian sigma, modules)
+_GRID_SHARP = 3.0              # px per module from which a module is read at its centre
+_GRID_ITERATIONS = 6           # Gauss-Newton steps of the grid fit, at most
+_GRID_STEP_TOL = 1e-3          # ... until no parameter moves more than this (normalised)
+
+
+def qr_function_patterns(version: int) -> Tuple[np.ndarray, np.ndarray]:
+    """The modules that every QR symbol of ``version`` (1-6) has whatever it encodes, as
+    two n x n boolean matrices (n = 17 + 4 version, row-major from the top-left):
+    ``dark`` and ``known``. Known: the three finder patterns with their light separators,
+    the two timing patterns, the dark module and, from version 2, the alignment pattern
+    (ISO/IEC 18004); the format and data modules are unknown."""
+    if not 1 <= int(version) <= 6:
+        raise ValueError('QR version 1-6 expected, got %r' % version)
+    return _function_patterns(int(version))
+
+
+@functools.lru_cache(maxsize=8)
+def _function_patterns(version: int) -> Tuple[np.ndarray, np.ndarray]:
+    """:func:`qr_function_patterns`, cached (the arrays are read-only)."""
+    n = 17 + 4 * version
+    dark = np.zeros((n, n), bool)
+    known = np.zeros((n, n), bool)
+    r, c = np.mgrid[-1:8, -1:8]
+    ring = np.maximum(abs(r - 3), abs(c - 3))
+    finder = (ring <= 1) | (ring == 3)
+    for r0, c0 in ((0, 0), (0, n - 7), (n - 7, 0)):
+        rr, cc = r + r0, c + c0
+        ok = (rr >= 0) & (rr < n) & (cc >= 0) & (cc < n)
+        known[rr[ok], cc[ok]] = True
+        dark[rr[ok], cc[ok]] = finder[ok]
+    k = np.arange(8, n - 8)
+    known[6, k] = known[k, 6] = True
+    dark[6, k] = dark[k, 6] = k % 2 == 0
+    known[n - 8, 8] = dark[n - 8, 8] = True
+    if version >= 2:
+        a = n - 7
+        r, c = np.mgrid[-2:3, -2:3]
+        known[a + r, a + c] = True
+        dark[a + r, a + c] = np.maximum(abs(r), abs(c)) != 1
+    dark.flags.writeable = known.flags.writeable = False
+    return dark, known
+
+
+@dataclass
+class ModuleGrid:
+    """A QR symbol's module grid fitted in a grey image.
+
+    ``homography`` maps image pixels to module coordinates: module (row r, column c)
+    covers [c, c + 1) x [r, r + 1), the symbol [0, n) x [0, n). ``function_error`` is
+    the fraction of its function-pattern modules read wrong through it (0: a perfect fit)."""
+    version: int
+    homography: np.ndarray
+    function_error: float
+
+    @property
+    def size(self) -> int:
+        """Modules per side (n)."""
+        return 17 + 4 * self.version
+
+    def to_image(self, uv: np.ndarray) -> np.ndarray:
+        """Image pixels (N x 2) of module coordinates ``uv`` (N x 2)."""
+        import cv2
+        inv = np.linalg.inv(self.homography)
+        return cv2.perspectiveTransform(np.asarray(uv, np.float64).reshape(-1, 1, 2),
+                                        inv).reshape(-1, 2)
+
+    def pixels_per_module(self) -> float:
+        """Mean side of a module in the image (px)."""
+        import cv2
+        n = self.size
+        q = self.to_image(np.float64([[0, 0], [n, 0], [n, n], [0, n]])).astype(np.float32)
+        return math.sqrt(abs(cv2.contourArea(q))) / n
+
+
+_templates = {}
+
+
+def _grid_template(version: int):
+    """The function-pattern template of ``version`` (cached): see :func:`_template`."""
+    if version not in _templates:
+        _templates[version] = _template(*qr_function_patterns(version))
+    return _templates[version]
+
+
+def _template(dark: np.ndarray, known: np.ndarray):
+    """The template of a symbol whose ``known`` modules are ``dark`` or light, at
+    _GRID_PPM px per module (light 1, dark 0, unknown 0.5, blurred by _GRID_BLUR
+    modules, inside its light border and a margin), its mask of known pixels, the two
+    at _GRID_FIT_PPM px per module (the mask boolean), and the template's x and y
+    gradients."""
+    import cv2
+    n, m = dark.shape[0], _GRID_MARGIN
+    img = np.full((n + 2 * m, n + 2 * m), 0.5, np.float32)
+    msk = np.zeros(img.shape, np.uint8)
+    img[m - 1:m + n + 1, m - 1:m + n + 1] = 1.0          # the light border
+    msk[m - 1:m + n + 1, m - 1:m + n + 1] = 1
+    img[m:m + n, m:m + n] = np.where(known, np.where(dark, 0.0, 1.0), 0.5)
+    msk[m:m + n, m:m + n] = known
+    one = np.ones((_GRID_PPM, _GRID_PPM), np.float32)
+    img = cv2.GaussianBlur(np.kron(img, one), (0, 0), _GRID_BLUR * _GRID_PPM)
+    msk = np.kron(msk, one.astype(np.uint8))
+    side = int(round(img.shape[0] * _GRID_FIT_PPM / _GRID_PPM))
+    small = cv2.resize(img, (side, side), interpolation=cv2.INTER_AREA)
+    small_mask = cv2.resize(msk, (side, side), interpolation=cv2.INTER_NEAREST) > 0
+    gy, gx = np.gradient(img)
+    return img, msk, small, small_mask, gx.astype(np.float32), gy.astype(np.float32)
+
+
+def _module_to_template(version: int) -> np.ndarray:
+    """3 x 3: module coordinates -> template pixels (pixel centres on integers)."""
+    s, m = float(_GRID_PPM), _GRID_MARGIN
+    return np.array([[s, 0, s * m - 0.5], [0, s, s * m - 0.5], [0, 0, 1]])
+
+
+def _centre_samples(g: np.ndarray, grid: ModuleGrid) -> np.ndarray:
+    """The grey level (bilinear) at every module's centre, n x n."""
+    import cv2
+    n = grid.size
+    r, c = np.mgrid[0:n, 0:n]
+    xy = grid.to_image(np.stack([c + 0.5, r + 0.5], -1).reshape(-1, 2))
+    return _sample(g, xy[:, 0], xy[:, 1], cv2.INTER_LINEAR).reshape(n, n)
+
+
+def _function_error(g: np.ndarray, grid: ModuleGrid) -> float:
+    """Fraction of the function-pattern modules that the centre samples read wrong."""
+    dark, known = qr_function_patterns(grid.version)
+    return float(np.mean(_centre_dark(g, grid, dark, known)[known] != dark[known]))
+
+
+def _unit_grey(grey: np.ndarray) -> np.ndarray:
+    """``grey`` as float32 stretched to 0 (its darkest) .. 1 (its lightest): the scale the
+    grid templates use."""
+    g = grey.astype(np.float32)
+    return (g - g.min()) / max(1.0, float(g.max() - g.min()))
+
+
+def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray, interpolation: int) -> np.ndarray:
+    """``img`` at the points (x, y) (pixels, any number of them: cv2.remap takes maps of
+    under 32767 columns, so they are folded into rows)."""
+    import cv2
+    n = x.size
+    if n == 0:      # cv2.remap asserts on an empty map (!_map1.empty()): nothing to sample
+        return np.zeros(0, img.dtype)
+    cols = 1024
+    rows = -(-n // cols)
+    mx = np.zeros(rows * cols, np.float32)
+    my = np.zeros(rows * cols, np.float32)
+    mx[:n], my[:n] = x.ravel(), y.ravel()
+    out = cv2.remap(img, mx.reshape(rows, cols), my.reshape(rows, cols), interpolation,
+                    borderMode=cv2.BORDER_REPLICATE)
+    return out.ravel()[:n]
+
+
+def _refine_homography(g: np.ndarray, h_ct: np.ndarray, template, damping: float = 1e-3,
+                       iterations: int = _GRID_ITERATIONS) -> Optional[np.ndarray]:
+    """``h_ct`` (3 x 3, image -> template pixels) refined so that the template's known
+    modules, scaled and offset in grey level, best match the image ``g`` (least
+    squares, Gauss-Newton with Levenberg damping); None when it degenerates.
+
+    The correction is a homography of normalised template coordinates (centre 0, half
+    side 1), so that its eight parameters have like scales."""
+    import cv2
+    img, msk, _, _, gx, gy = template
+    side = img.shape[0]
+    c, s = 0.5 * (side - 1), 0.5 * side
+    norm = np.array([[1 / s, 0, -c / s], [0, 1 / s, -c / s], [0, 0, 1]])
+    # the image pixels that start on the template's known area or near it
+    if not np.isfinite(h_ct).all() or abs(np.linalg.det(h_ct)) < 1e-12:
+        return None
+    inv = np.linalg.inv(h_ct)
+    box = cv2.perspectiveTransform(np.float64([[0, 0], [side, 0], [side, side], [0, side]])
+                                   .reshape(-1, 1, 2), inv).reshape(-1, 2)
+    x0, y0 = np.maximum(np.floor(box.min(0)).astype(int), 0)
+    x1 = min(int(np.ceil(box[:, 0].max())), g.shape[1] - 1)
+    y1 = min(int(np.ceil(box[:, 1].max())), g.shape[0] - 1)
+    if x1 - x0 < 4 or y1 - y0 < 4:
+        return None
+    ys, xs = np.mgrid[y0:y1 + 1, x0:x1 + 1]
+    pts = np.stack([xs.ravel(), ys.ravel()], -1).astype(np.float64)
+    xn = cv2.perspectiveTransform(pts.reshape(-1, 1, 2), norm @ h_ct).reshape(-1, 2)
+    y = g[ys, xs].ravel().astype(np.float64)
+    delta = np.eye(3)
+    gain = np.array([0.0, 1.0])              # grey = gain[0] + gain[1] * template
+    for _ in range(iterations):
+        xh = xn @ delta[:2, :2].T + delta[:2, 2]
+        den = xn @ delta[2, :2] + 1.0
+        u, v = xh[:, 0] / den, xh[:, 1] / den
+        mu, mv = s * u + c, s * v + c
+        inside = (mu >= 0) & (mu <= side - 1) & (mv >= 0) & (mv <= side - 1)
+        mu, mv = mu[inside], mv[inside]
+        known = _sample(msk, mu, mv, cv2.INTER_NEAREST) > 0
+        if known.sum() < 32:
+            return None
+        mu, mv = mu[known], mv[known]
+        t = _sample(img, mu, mv, cv2.INTER_LINEAR).astype(np.float64)
+        tu = s * _sample(gx, mu, mv, cv2.INTER_LINEAR)     # d template / d u
+        tv = s * _sample(gy, mu, mv, cv2.INTER_LINEAR)
+        sel = np.flatnonzero(inside)[known]
+        xa, ya, d, uu, vv = xn[sel, 0], xn[sel, 1], den[sel], u[sel], v[sel]
+        b = gain[1]
+        jac = np.stack([b * tu * xa / d, b * tu * ya / d, b * tu / d,
+                        b * tv * xa / d, b * tv * ya / d, b * tv / d,
+                        -b * (tu * uu + tv * vv) * xa / d, -b * (tu * uu + tv * vv) * ya / d,
+                        np.ones_like(t), t], axis=1)
+        r = gain[0] + b * t - y[sel]
+        jtj = jac.T @ jac
+        jtj[np.diag_indices(10)] *= 1.0 + damping
+        jtj[np.diag_indices(10)] += 1e-9
+        ok, step = cv2.solve(jtj, -jac.T @ r, flags=cv2.DECOMP_CHOLESKY)
+        if not ok:
+            return None
+        step = step.ravel()
+        delta = delta + np.array([[step[0], step[1], step[2]], [step[3], step[4], step[5]],
+                                  [step[6], step[7], 0.0]])
+        gain = gain + step[8:]
+        if not np.all(np.isfinite(delta)) or gain[1] <= 0:
+            return None
+        if np.abs(step[:8]).max() < _GRID_STEP_TOL:
+            break
+    return np.linalg.inv(norm) @ delta @ norm @ h_ct
+
+
+def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
+                    versions: Sequence[int] = GRID_VERSIONS) -> Optional[ModuleGrid]:
+    """The module grid of the QR symbol outlined by ``quad`` (4 x 2, clockwise from
+    top-left) in the grey image ``grey``, or None when no version fits.
+
+    ``paper``: the quad is the marker's light paper (the symbol plus a one-module
+    border) rather than the symbol's dark modules. The version and the orientation are
+    the ones whose function patterns correlate best with the image; the homography is
+    then refined on the known modules (:func:`_refine_homography`), trying the other
+    outline reading when the first leaves function-pattern modules wrong."""
+    import cv2
+    q = np.asarray(quad, np.float32).reshape(4, 2)
+    if not np.isfinite(q).all() or abs(cv2.contourArea(q)) < 64.0:
+        return None     # not a quadrilateral a symbol could be read in (8 x 8 px at least)
+    # a large symbol is fitted on a smaller copy (the fit needs ~3 px per module; the
+    # quad spans at least 23 modules, a version 1 symbol and its border)
+    f = min(1.0, _GRID_SHARP * 23 / max(1.0, math.sqrt(abs(cv2.contourArea(q)))))
+    if f < 0.75:
+        small_grey = cv2.resize(grey, None, fx=f, fy=f, interpolation=cv2.INTER_AREA)
+        fx, fy = small_grey.shape[1] / grey.shape[1], small_grey.shape[0] / grey.shape[0]
+        to_small = np.array([[fx, 0, 0.5 * fx - 0.5], [0, fy, 0.5 * fy - 0.5], [0, 0, 1]])
+        q_small = cv2.perspectiveTransform(q.reshape(-1, 1, 2), to_small).reshape(4, 2)
+        grid = fit_module_grid(small_grey, q_small, paper, versions)
+        if grid is not None:
+            grid.homography = grid.homography @ to_small
+        return grid
+    g = _unit_grey(grey)
+    k = _GRID_FIT_PPM / _GRID_PPM
+    shrink = np.array([[k, 0, 0.5 * k - 0.5], [0, k, 0.5 * k - 0.5], [0, 0, 1]])
+
+    def start(corners_img, v, span):
+        """crop -> template pixels, ``corners_img`` read as the outline ``span`` modules
+        out of the symbol of version ``v``."""
+        n = 17 + 4 * v
+        lo, hi = -span, n + span
+        corners = np.float32([[lo, lo, 1], [hi, lo, 1], [hi, hi, 1], [lo, hi, 1]])
+        corners = (corners @ _module_to_template(v).T)[:, :2].astype(np.float32)
+        return cv2.getPerspectiveTransform(corners_img, corners)
+
+    # the symbol's corner without a finder pattern is the one the quad may miss: the
+    # dark modules' hull need not reach it (then it is completed as a parallelogram)
+    outlines = []
+    for rot in range(4):
+        r = np.roll(q, rot, axis=0)
+        outlines.append(r)
+        if not paper:
+            outlines.append(np.float32([r[0], r[1], r[1] + r[3] - r[0], r[3]]))
+    # version and orientation: the best correlation on the known modules, the crop
+    # rectified onto the small template
+    given = 1 if paper else 0
+    best = None
+    for v in versions:
+        small, small_mask = _grid_template(v)[2:4]
+        t = small[small_mask] - small[small_mask].mean()
+        t /= np.linalg.norm(t)
+        for corners_img in outlines:
+            rect = cv2.warpPerspective(g, shrink @ start(corners_img, v, given), small.shape[::-1],
+                                       flags=cv2.INTER_LINEAR, borderValue=0.5)[small_mask]
+            rect = rect - rect.mean()
+            score = float(rect @ t) / max(1e-9, float(np.linalg.norm(rect)))   # correlation
+            if best is None or score > best[0]:
+                best = (score, v, corners_img)
+    if best is None:
+        return None
+    _, v, corners_img = best
+    template = _grid_template(v)
+    t_to_m = np.linalg.inv(_module_to_template(v))
+    found = None
+    for span in (given, 1 - given):     # the outline as given, then the other reading
+        h_ct = _refine_homography(g, start(corners_img, v, span), template)
+        if h_ct is None:
+            continue
+        grid = ModuleGrid(v, t_to_m @ h_ct, 1.0)
+        try:
+            grid.function_error = _function_error(g, grid)
+        except (np.linalg.LinAlgError, cv2.error):
+            continue
+        if found is None or grid.function_error < found.function_error:
+            found = grid
+        if found.function_error <= 0.02:
+            break
+    if found is None or found.function_error > _GRID_MAX_ERROR:
+        return None
+    return found
+
+
+def read_modules(grey: np.ndarray, grid: ModuleGrid, footprint: float = 1.5,
+                 subsamples: int = 3, prior: float = 0.05) -> np.ndarray:
+    """The symbol's modules (n x n bool, True = dark) read from ``grey`` through ``grid``.
+
+    Modules of more than a few pixels are read at their centre. Smaller ones are
+    estimated together: each pixel is modelled as the mean reflectance over its
+    footprint (``footprint`` px square, the renderer's texture filtering) of the modules
+    under it, and the unknown modules' reflectances are the regularised least-squares
+    solution (``prior`` pulls them to grey), so that a pixel straddling two modules
+    still tells them apart. The function patterns are returned as they must be."""
+    import cv2
+    dark_fp, known = qr_function_patterns(grid.version)
+    n = grid.size
+    g = _unit_grey(grey)
+    if grid.pixels_per_module() >= _GRID_SHARP:
+        return _centre_read(g, grid)
+    # the pixels over the paper (the symbol and its one-module light border)
+    outline = grid.to_image(np.float64([[-1, -1], [n + 1, -1], [n + 1, n + 1], [-1, n + 1]]))
+    x0, y0 = np.maximum(np.floor(outline.min(0)).astype(int), 0)
+    x1 = min(int(np.ceil(outline[:, 0].max())), g.shape[1] - 1)
+    y1 = min(int(np.ceil(outline[:, 1].max())), g.shape[0] - 1)
+    ys, xs = np.mgrid[y0:y1 + 1, x0:x1 + 1]
+    k2 = subsamples * subsamples
+    off = ((np.arange(subsamples) + 0.5) / subsamples - 0.5) * footprint
+    ox, oy = np.meshgrid(off, off)
+    sx = xs.reshape(-1, 1) + ox.reshape(1, -1)
+    sy = ys.reshape(-1, 1) + oy.reshape(1, -1)
+    uv = cv2.perspectiveTransform(np.stack([sx.ravel(), sy.ravel()], -1).reshape(-1, 1, 2),
+                                  grid.homography).reshape(-1, 2)
+    u = np.floor(uv[:, 0]).astype(int).reshape(sx.shape)
+    v = np.floor(uv[:, 1]).astype(int).reshape(sx.shape)
+    # only the pixels whose whole footprint is on the paper
+    whole = ((u >= -1) & (u <= n) & (v >= -1) & (v <= n)).all(axis=1)
+    u, v, y = u[whole], v[whole], g[ys, xs].ravel()[whole]
+    symbol = (u >= 0) & (u < n) & (v >= 0) & (v < n)
+    flat = np.where(symbol, v * n + u, n * n)              # n * n: the light border
+    fixed = np.append(known.ravel(), True)
+    reflectance = np.append(np.where(dark_fp, 0.0, 1.0).ravel(), 1.0)
+    unknown = np.full(n * n + 1, -1)
+    unknown[~fixed] = np.arange(int((~fixed).sum()))
+    nd = int((~fixed).sum())
+    col = unknown[flat]                                    # -1: a known module
+    predicted = np.where(col < 0, reflectance[flat], 0.0).sum(axis=1) / k2
+    pure = (col < 0).all(axis=1)                           # pixels over known modules only
+    if pure.sum() < 8:
+        return _centre_read(g, grid)
+    gain = np.linalg.lstsq(np.stack([np.ones(pure.sum()), predicted[pure]], 1), y[pure],
+                           rcond=None)[0]                  # grey = a + b reflectance
+    if gain[1] <= 1e-3:
+        return _centre_read(g, grid)
+    # normal equations of the weights matrix, from its subsample pairs (it is sparse)
+    rows = ~pure
+    c = col[rows]
+    pairs = (c[:, :, None] >= 0) & (c[:, None, :] >= 0)
+    ij = (c[:, :, None] * nd + c[:, None, :])[pairs]
+    lhs = np.bincount(ij, minlength=nd * nd).reshape(nd, nd) / float(k2 * k2)
+    resid = ((y - gain[0]) / gain[1] - predicted)[rows]
+    rhs = np.bincount(c[c >= 0], weights=np.repeat(resid, k2)[(c >= 0).ravel()],
+                      minlength=nd) / float(k2)
+    lhs[np.diag_indices(nd)] += prior
+    ok, solution = cv2.solve(lhs, (rhs + prior * 0.5).reshape(-1, 1), flags=cv2.DECOMP_CHOLESKY)
+    if not ok:
+        return _centre_read(g, grid)
+    reflectance[~fixed] = solution.ravel()
+    return np.where(known, dark_fp, reflectance[:-1].reshape(n, n) < 0.5)
+
+
+def _centre_read(g: np.ndarray, grid: ModuleGrid) -> np.ndarray:
+    """Modules read at their centres, thresholded halfway between the function
+    patterns' dark and light levels; the function patterns as they must be."""
+    dark_fp, known = qr_function_patterns(grid.version)
+    return np.where(known, dark_fp, _centre_dark(g, grid, dark_fp, known))
+
+
+def _centre_dark(g, grid, dark_fp, known) -> np.ndarray:
+    """n x n: True where the module's centre is darker than halfway between the function
+    patterns' dark and light levels."""
+    v = _centre_samples(g, grid)
+    return v < 0.5 * (v[known & dark_fp].mean() + v[known & ~dark_fp].mean())
+
+
+def refit_module_grid(grey: np.ndarray, grid: ModuleGrid, dark: np.ndarray) -> ModuleGrid:
+    """``grid`` refined on every module of the symbol read through it (``dark``, n x n),
+    not only its function patterns: twice the pixels for the fit, for a second reading
+    when the first did not decode. ``grid`` itself when the refinement degenerates."""
+    g = _unit_grey(grey)
+    to_t = _module_to_template(grid.version)
+    h_ct = _refine_homography(g, to_t @ grid.homography,
+                              _template(dark, np.ones_like(dark, dtype=bool)))
+    if h_ct is None:
+        return grid
+    out = ModuleGrid(grid.version, np.linalg.inv(to_t) @ h_ct, 1.0)
+    out.function_error = _function_error(g, out)
+    return out if out.function_error <= grid.function_error + 0.01 else grid
+
+
+def module_image(dark: np.ndarray, pixels_per_module: int = 6, quiet: int = 4) -> np.ndarray:
+    """A clean image (uint8, 0 dark, 255 light) of the module matrix ``dark`` with a
+    ``quiet``-module light zone around it, for zbar."""
+    n = dark.shape[0]
+    img = np.full((n + 2 * quiet, n + 2 * quiet), 255, np.uint8)
+    img[quiet:quiet + n, quiet:quiet + n] = np.where(dark, 0, 255)
+    return np.kron(img, np.ones((pixels_per_module, pixels_per_module), np.uint8))
