@@ -147,7 +147,8 @@ def empty_poses(world, n, rng):
     return out
 
 
-def main():
+def sim_part(argv=None):
+    """The simulator envelope: the report's world, frames rendered by the simulator."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--samples', type=int, default=6, help='frames per distance x angle cell')
     ap.add_argument('--empty', type=int, default=30, help='frames without a marker')
@@ -157,7 +158,7 @@ def main():
                     help='side (m) of every marker instead of the world file\'s (a what-if)')
     ap.add_argument('--marker-height', type=float, default=None,
                     help='height (m) of every marker\'s centre instead of the world file\'s')
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     import cv2
     cv2.setNumThreads(1)
     rng = np.random.default_rng(a.seed)
@@ -290,6 +291,21 @@ def main():
     print()
     print('In the node, cv_bridge + grey conversion of a 1280x720 rgb8 message adds %.1f ms.'
           % msg_ms)
+
+
+def main():
+    ap = argparse.ArgumentParser(description='QR detector benchmark: foreign frames with the '
+                                 'anchors, and the simulator envelope')
+    ap.add_argument('--part', choices=('foreign', 'sim', 'all'), default='all')
+    ap.add_argument('--quick', action='store_true', help='a small subset of each part')
+    a, rest = ap.parse_known_args()
+    if a.part in ('foreign', 'all'):
+        import bench_qr_foreign
+        bench_qr_foreign.main(rest + (['--quick'] if a.quick else []))
+        print()
+    if a.part in ('sim', 'all'):
+        sim_part([x for x in rest if not x.startswith('--zxing')]
+                 + (['--samples', '1', '--empty', '5'] if a.quick else []))
 
 
 if __name__ == '__main__':

@@ -23,15 +23,17 @@ from .stages import (
     marker_quad,
     rectify,
     zbar_decode,
+    zxing_decode,
 )
 
 __all__ = ['STAGES', 'DEFAULT_STAGES', 'QRDetector', 'QRParams', 'LatestFrame', 'parse_stages',
            'ImageFormatError', 'Symbol', 'REPORT_THRESHOLD']
 
-STAGES = ('binary', 'grid', 'rectified', 'grey', 'upscaled')
-# the node's default: the report's stage, then the module grid (bench/bench_qr.py: the
-# rectified and upscaled stages after it decode no frame more)
-DEFAULT_STAGES = ('binary', 'grid')
+STAGES = ('zxing', 'binary', 'grid', 'rectified', 'grey', 'upscaled')
+# the node's default: zxing-cpp on the whole frame, then on the regions it did not read
+# the report's stage and the module grid (bench/bench_qr.py: rectified, upscaled and grey
+# after them decode no frame more)
+DEFAULT_STAGES = ('zxing', 'binary', 'grid')
 
 
 def _symbols(decoded, stage, offset=(0, 0), to_region=None) -> List[Symbol]:
@@ -84,26 +86,57 @@ class QRDetector:
 
     def detect_grey(self, grey: np.ndarray) -> List[Symbol]:
         """Like :meth:`detect`, from the 8-bit grey image."""
+        found: List[Symbol] = []
+        stages = self.stages
+        if 'zxing' in stages:
+            found = self._guarded('zxing', lambda: [Symbol(t, c, 'zxing')
+                                                    for t, c in zxing_decode(grey)]) or []
+            stages = tuple(x for x in stages if x != 'zxing')
+            if not stages:
+                return found
         binary = binarize(grey, self.threshold)
         too_dark = np.count_nonzero(binary == 0) > self.max_dark_fraction * binary.size
         if self.roi and not too_dark:
-            return self._regions(grey, binary, self.stages)
-        for stage in self.stages:
-            if stage in _WHOLE_FRAME:
-                found = _symbols(zbar_decode(binary if stage == 'binary' else grey), stage)
-                if found:
-                    return found
-        if too_dark:    # no useful regions in a frame this dark
-            return []
-        return self._regions(grey, binary, [s for s in self.stages if s in _REGIONAL])
+            return found + self._regions(grey, binary, stages, found)
+        if not found:
+            for stage in stages:
+                if stage in _WHOLE_FRAME:
+                    got = self._guarded(stage, lambda: _symbols(
+                        zbar_decode(binary if stage == 'binary' else grey), stage))
+                    if got:
+                        return got
+        if too_dark or found:    # no useful regions in a frame this dark
+            return found
+        return self._regions(grey, binary, [s for s in stages if s in _REGIONAL])
 
-    def _regions(self, grey, binary, stages) -> List[Symbol]:
-        """Tries ``stages`` in order on each candidate region; keeps the first success."""
+    def _guarded(self, stage, fn):
+        """``fn()``, or None (counted, the reason kept) when it raises: one stage failing
+        on one frame never raises through the detector."""
+        try:
+            return fn()
+        except Exception as e:
+            self.stage_errors += 1
+            self.last_stage_error = '%s stage: %s: %s' % (stage, type(e).__name__, e)
+            return None
+
+    def _regions(self, grey, binary, stages, known=()) -> List[Symbol]:
+        """Tries ``stages`` in order on each candidate region (not on the ``known``
+        symbols' regions); keeps the first success. Only regions of a marker's size
+        (:data:`_REGION_SIDE_PX`) are tried, the module grid on at most
+        :data:`_GRID_REGIONS` of them (the ones with most dark cells): a cluttered
+        frame costs little more than a plain one."""
         found: List[Symbol] = []
         if not stages:
             return found
         h, w = binary.shape
+        centres = [k.centre for k in known]
+        grids = 0
         for x0, y0, x1, y1 in candidate_regions(binary, max_regions=self.max_regions):
+            if any(x0 <= cx <= x1 and y0 <= cy <= y1 for cx, cy in centres):
+                continue
+            side = max(x1 - x0, y1 - y0)
+            if not _REGION_SIDE_PX[0] <= side <= _REGION_SIDE_PX[1] and len(stages) > 1:
+                continue
             region = binary[y0:y1, x0:x1]
             # dark modules on the frame's edge: the symbol is cut (the camera is too
             # close); only the cheap report stage tries it
@@ -113,6 +146,10 @@ class QRDetector:
             for stage in stages:
                 if cut and stage in _REGIONAL:
                     continue
+                if stage == 'grid':
+                    if grids >= _GRID_REGIONS:
+                        continue
+                    grids += 1
                 try:
                     got = self._stage(stage, grey[y0:y1, x0:x1], region)
                 except Exception as e:   # one stage failing on one region: the next one tries
@@ -144,7 +181,8 @@ class QRDetector:
             decoded, back = zbar_decode(up), (lambda p: p / f)
         elif stage == 'grid':
             quad, paper = marker_outline(grey, self.threshold)
-            grid = None if quad is None else fit_module_grid(grey, quad, paper)
+            grid = None if quad is None else fit_module_grid(grey, quad, paper,
+                                                                 min_correlation=_GRID_MIN_CORRELATION)
             if grid is None:
                 return None
             ppm, quiet = 3, 4      # px per module, quiet-zone modules of the clean symbol
@@ -169,6 +207,12 @@ class QRDetector:
 _WHOLE_FRAME = ('binary', 'grey')      # stages that can scan a whole frame
 _REGIONAL = ('grid', 'rectified', 'upscaled')   # stages that need a region
 _UPSCALED_MAX = 400                     # px, longer side of an upscaled region
+_REGION_SIDE_PX = (16, 400)             # px, side of a region a marker can fill (4 m: ~40 px)
+_GRID_REGIONS = 2                       # regions a frame's module-grid stage tries, at most
+# function-pattern correlation below which the grid is not refined: on the foreign frames
+# (bench/qr_frames.py, seed 3) the regions the grid decoded scored 0.56-0.90 (41), the
+# regions of frames without a marker -0.03-0.48 (14)
+_GRID_MIN_CORRELATION = 0.5
 
 
 class LatestFrame:

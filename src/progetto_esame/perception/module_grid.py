@@ -26,6 +26,7 @@ _GRID_MAX_ERROR = 0.15         # function-pattern modules read wrong: above it, 
 _GRID_BLUR = 0.5               # template blur (Gaussian sigma, modules)
 _GRID_SHARP = 3.0              # px per module from which a module is read at its centre
 _GRID_ITERATIONS = 6           # Gauss-Newton steps of the grid fit, at most
+last_correlation = None        # the last fit's best function-pattern correlation (-1..1)
 _GRID_STEP_TOL = 1e-3          # ... until no parameter moves more than this (normalised)
 
 
@@ -247,7 +248,8 @@ def _refine_homography(g: np.ndarray, h_ct: np.ndarray, template, damping: float
 
 
 def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
-                    versions: Sequence[int] = GRID_VERSIONS) -> Optional[ModuleGrid]:
+                    versions: Sequence[int] = GRID_VERSIONS,
+                    min_correlation: float = -1.0) -> Optional[ModuleGrid]:
     """The module grid of the QR symbol outlined by ``quad`` (4 x 2, clockwise from
     top-left) in the grey image ``grey``, or None when no version fits.
 
@@ -268,7 +270,7 @@ def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
         fx, fy = small_grey.shape[1] / grey.shape[1], small_grey.shape[0] / grey.shape[0]
         to_small = np.array([[fx, 0, 0.5 * fx - 0.5], [0, fy, 0.5 * fy - 0.5], [0, 0, 1]])
         q_small = cv2.perspectiveTransform(q.reshape(-1, 1, 2), to_small).reshape(4, 2)
-        grid = fit_module_grid(small_grey, q_small, paper, versions)
+        grid = fit_module_grid(small_grey, q_small, paper, versions, min_correlation)
         if grid is not None:
             grid.homography = grid.homography @ to_small
         return grid
@@ -308,8 +310,10 @@ def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
             score = float(rect @ t) / max(1e-9, float(np.linalg.norm(rect)))   # correlation
             if best is None or score > best[0]:
                 best = (score, v, corners_img)
-    if best is None:
-        return None
+    global last_correlation
+    last_correlation = None if best is None else best[0]
+    if best is None or best[0] < min_correlation:
+        return None     # no symbol's function patterns there: not worth the refinement
     _, v, corners_img = best
     template = _grid_template(v)
     t_to_m = np.linalg.inv(_module_to_template(v))

@@ -12,7 +12,8 @@ import numpy as np
 
 __all__ = ['REPORT_THRESHOLD', 'SUPPORTED_ENCODINGS', 'ImageFormatError', 'Symbol',
            'bytes_per_pixel', 'grey_image', 'binarize', 'zbar_decode', 'candidate_regions',
-           'marker_quad', 'marker_outline', 'order_corners', 'rectify']
+           'marker_quad', 'marker_outline', 'order_corners', 'rectify', 'zxing_decode',
+           'zxing_available']
 
 REPORT_THRESHOLD = 50
 # the sensor_msgs encodings the detector takes, and their bytes per pixel
@@ -221,3 +222,32 @@ def rectify(crop: np.ndarray, quad: np.ndarray, side: Optional[int] = None):
     warped = cv2.warpPerspective(crop, h, (side + 2 * m, side + 2 * m), flags=cv2.INTER_LINEAR,
                                  borderMode=cv2.BORDER_CONSTANT, borderValue=light)
     return cv2.threshold(warped, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)[1], h
+
+
+def zxing_available() -> bool:
+    """True when the zxing-cpp Python module (PyPI ``zxing-cpp``) can be imported."""
+    try:
+        import zxingcpp  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def zxing_decode(grey: np.ndarray) -> List[Tuple[str, Tuple[Tuple[int, int], ...]]]:
+    """zxing-cpp's QR symbols in a grey image: (text, outline corners in pixels) for each
+    one it decoded (its local-average binarisation, downscaled and inverted tries
+    included; Reed-Solomon checked); [] when zxing-cpp is not installed."""
+    try:
+        import zxingcpp
+    except ImportError:
+        return []
+    out = []
+    for r in zxingcpp.read_barcodes(np.ascontiguousarray(grey),
+                                    formats=zxingcpp.BarcodeFormat.QRCode):
+        if not r.valid:
+            continue
+        p = r.position
+        corners = tuple((int(q.x), int(q.y)) for q in (p.top_left, p.top_right,
+                                                       p.bottom_right, p.bottom_left))
+        out.append((r.text, corners))
+    return out
