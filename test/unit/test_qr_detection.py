@@ -263,9 +263,12 @@ def test_a_dark_frame_is_scanned_whole():
     img[:, 640:] = 200
     paste(img, 'room 2 marker', 800, 300)
     assert np.count_nonzero(binarize(img) == 0) > 0.25 * img.size
-    found = QRDetector().detect(img, 'mono8')
+    found = QRDetector(stages=['binary', 'grid']).detect(img, 'mono8')
     assert [s.data for s in found] == ['room 2 marker']
     assert found[0].stage == 'binary'
+    # the default reads it with zxing-cpp, its first stage, on the whole frame anyway
+    assert [(s.data, s.stage) for s in QRDetector().detect(img, 'mono8')] == [('room 2 marker',
+                                                                              'zxing')]
 
 
 def test_threshold_is_a_parameter_and_changes_the_binary_image():

@@ -208,11 +208,12 @@ _WHOLE_FRAME = ('binary', 'grey')      # stages that can scan a whole frame
 _REGIONAL = ('grid', 'rectified', 'upscaled')   # stages that need a region
 _UPSCALED_MAX = 400                     # px, longer side of an upscaled region
 _REGION_SIDE_PX = (16, 400)             # px, side of a region a marker can fill (4 m: ~40 px)
-_GRID_REGIONS = 2                       # regions a frame's module-grid stage tries, at most
+_GRID_REGIONS = 1                       # regions a frame's module-grid stage tries, at most
 # function-pattern correlation below which the grid is not refined: on the foreign frames
 # (bench/qr_frames.py, seed 3) the regions the grid decoded scored 0.56-0.90 (41), the
-# regions of frames without a marker -0.03-0.48 (14)
-_GRID_MIN_CORRELATION = 0.5
+# regions of frames without a marker -0.03-0.48 (14); the unit tests' version 2 symbol at
+# 1.4 px a module decodes from 0.48. 0.45 keeps every decode measured.
+_GRID_MIN_CORRELATION = 0.45
 
 
 class LatestFrame:
