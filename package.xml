@@ -33,6 +33,9 @@
   <exec_depend>python3-pyzbar</exec_depend>
   <exec_depend>python3-qrcode</exec_depend>
   <!-- pybullet is not packaged by Debian: scripts/setup.sh installs it from PyPI -->
+  <!-- zxing-cpp 3.1.1 (the QR detector's first stage) comes from PyPI too (pip, by
+       scripts/setup.sh): Debian 12's python3-zxing-cpp 1.4 decodes fewer foreign frames
+       (35 % against 55 %) at twice the CPU (bench/bench_qr.py) -->
 
   <test_depend>rostest</test_depend>
   <test_depend>python3-pytest</test_depend>

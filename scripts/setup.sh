@@ -31,6 +31,7 @@ fi
 PIP_PACKAGES=(
   "pybullet==3.2.7 pybullet"      # the simulator
   "ruff==0.17.7 ruff"             # the linter make test runs first
+  "zxing-cpp==3.1.1 zxingcpp"     # the QR detector's first stage (Debian's 1.4 reads fewer)
 )
 for entry in "${PIP_PACKAGES[@]}"; do
   read -r spec module <<< "$entry"

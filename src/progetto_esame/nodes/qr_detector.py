@@ -38,7 +38,12 @@ from std_msgs.msg import String
 
 from progetto_esame.nodes.common import LockstepAnswer, read_params
 from progetto_esame.perception.detector import LatestFrame, QRDetector, QRParams
-from progetto_esame.perception.stages import ImageFormatError, bytes_per_pixel, grey_image
+from progetto_esame.perception.stages import (
+    ImageFormatError,
+    bytes_per_pixel,
+    grey_image,
+    zxing_available,
+)
 
 
 def grey_from_msg(msg, bridge):
@@ -79,6 +84,9 @@ class QRDetectorNode:
         self.pose_topic = p.pose_topic
         self.pose_timeout = p.pose_timeout
         self.stats_period = p.stats_period
+        if 'zxing' in p.stages and not zxing_available():
+            rospy.logwarn('opencv: stage zxing asked for but zxing-cpp is not installed '
+                          '(scripts/setup.sh installs it from PyPI): it decodes nothing')
         from cv_bridge import CvBridge
         self.bridge = CvBridge()
         self.seen = set()
