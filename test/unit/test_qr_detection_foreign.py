@@ -1,0 +1,63 @@
+"""Each stage of the QR detector on foreign frames (bench/qr_frames.py: textures the
+simulator never used, our own camera model, seeded degradations), and never a wrong read
+on frames without a marker whatever the background."""
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', '..', 'bench'))
+import qr_frames  # noqa: E402
+
+from progetto_esame.perception.detector import QRDetector  # noqa: E402
+from progetto_esame.perception.stages import zxing_available  # noqa: E402
+
+pytestmark = pytest.mark.skipif(not zxing_available(), reason='zxing-cpp not installed')
+TEXTURES = {t.name: t for t in qr_frames.textures()}
+
+
+def frame(condition, texture, distance, angle_deg, seed):
+    return qr_frames.marker_frame(np.random.default_rng(seed), TEXTURES[texture], condition,
+                                  distance, angle_deg)
+
+
+def read(stages, f, **kw):
+    return [s.data for s in QRDetector(stages=stages, **kw).detect_grey(f.grey)]
+
+
+@pytest.mark.parametrize('condition,texture', [('low contrast', 'qrcode v2-Q'),
+                                               ('inverted', 'QR_4')])
+def test_zxing_stage_reads_what_the_threshold_50_cannot(condition, texture):
+    """Dark grey ink on mid grey paper (no pixel <= 50) and a light-on-dark symbol: the
+    report's stage and the grid read nothing, zxing (and so the default) reads them."""
+    for seed in range(3):
+        f = frame(condition, texture, 2.0, 15 if condition == 'low contrast' else 0, seed)
+        assert read(['binary'], f, roi=False) == [] and read(['binary', 'grid'], f) == []
+        assert read(['zxing'], f) == [f.text]
+        assert read(list(QRDetector().stages), f) == [f.text]
+
+
+@pytest.mark.parametrize('texture,distance,angle,seed', [('QR_3', 3.5, 30, 2),
+                                                         ('QR_5', 3.5, 45, 1),
+                                                         ('QR_5', 3.5, 45, 2)])
+def test_grid_stage_reads_far_oblique_markers_zxing_misses(texture, distance, angle, seed):
+    f = frame('clean', texture, distance, angle, seed)
+    assert read(['zxing'], f) == []
+    assert read(['grid'], f) == [f.text]
+    found = QRDetector().detect_grey(f.grey)
+    assert [(s.data, s.stage) for s in found] == [(f.text, 'grid')]
+
+
+def test_clutter_does_not_hide_a_marker_from_the_default():
+    for seed in range(3):
+        f = frame('clutter', 'QR_6', 2.0, 15, seed)
+        assert read(list(QRDetector().stages), f) == [f.text]
+
+
+@pytest.mark.parametrize('background', qr_frames.EMPTY_BACKGROUNDS)
+def test_no_marker_no_symbol_whatever_the_background(background):
+    rng = np.random.default_rng(11)
+    det = QRDetector(stages=['zxing', 'binary', 'grid', 'rectified', 'upscaled', 'grey'])
+    for _ in range(3):
+        assert det.detect_grey(qr_frames.empty_frame(rng, background).grey) == []
