@@ -1,8 +1,9 @@
 # QR detector ("opencv" node) parameters (perception.detector.QRParams: the defaults are
 # these). bench/bench_qr.py measures every choice below.
 threshold: 50            # grey level of the report's binarisation (grey-scale, then binary)
-# Stages, in order: zxing on the whole frame, then on each region of dark pixels it did
-# not read the others until one decodes:
+# Stages, in order: zxing on the whole frame; when it reads nothing, the others on each
+# region of dark pixels until one decodes (the default [zxing, grid]: after zxing, binary
+# decodes no foreign frame more, bench/bench_qr.py):
 #   zxing      zxing-cpp (PyPI 3.1.1) on the grey frame: local-average binarisation,
 #              inverted symbols too; the widest-reaching decoder on foreign frames
 #   binary     the report's: zbar on the threshold-50 binary image
@@ -13,7 +14,7 @@ threshold: 50            # grey level of the report's binarisation (grey-scale, 
 #   upscaled   zbar on the grey region enlarged 2x
 #   grey       zbar on the raw grey region (its own binarisation)
 # [binary] alone is exactly the report's pipeline (with roi: false, the report's whole frame).
-stages: [zxing, binary, grid]
+stages: [zxing, grid]
 roi: true                # scan regions of interest, false = whole frames as the report
 pose_topic: /my_robot/odom   # read once per new marker, for the log line; empty = do not ask
 pose_timeout: 0.5        # wall s to wait for that pose

@@ -33,7 +33,7 @@ STAGES = ('zxing', 'binary', 'grid', 'rectified', 'grey', 'upscaled')
 # the node's default: zxing-cpp on the whole frame, then on the regions it did not read
 # the report's stage and the module grid (bench/bench_qr.py: rectified, upscaled and grey
 # after them decode no frame more)
-DEFAULT_STAGES = ('zxing', 'binary', 'grid')
+DEFAULT_STAGES = ('zxing', 'grid')
 
 
 def _symbols(decoded, stage, offset=(0, 0), to_region=None) -> List[Symbol]:
@@ -92,7 +92,7 @@ class QRDetector:
             found = self._guarded('zxing', lambda: [Symbol(t, c, 'zxing')
                                                     for t, c in zxing_decode(grey)]) or []
             stages = tuple(x for x in stages if x != 'zxing')
-            if not stages:
+            if found or not stages:     # zxing reads every symbol it finds in the frame
                 return found
         binary = binarize(grey, self.threshold)
         too_dark = np.count_nonzero(binary == 0) > self.max_dark_fraction * binary.size
@@ -181,9 +181,9 @@ class QRDetector:
             decoded, back = zbar_decode(up), (lambda p: p / f)
         elif stage == 'grid':
             quad, paper = marker_outline(grey, self.threshold)
-            grid = None if quad is None else fit_module_grid(grey, quad, paper,
-                                                                 min_correlation=_GRID_MIN_CORRELATION)
-            if grid is None:
+            grid = None if quad is None else fit_module_grid(
+                grey, quad, paper, min_correlation=_GRID_MIN_CORRELATION)
+            if grid is None or grid.function_error > _GRID_READ_MAX_ERROR:
                 return None
             ppm, quiet = 3, 4      # px per module, quiet-zone modules of the clean symbol
             dark = read_modules(grey, grid)
@@ -214,6 +214,10 @@ _GRID_REGIONS = 1                       # regions a frame's module-grid stage tr
 # regions of frames without a marker -0.03-0.48 (14); the unit tests' version 2 symbol at
 # 1.4 px a module decodes from 0.48. 0.45 keeps every decode measured.
 _GRID_MIN_CORRELATION = 0.45
+# function-pattern modules read wrong above which the grid's modules are not read: the
+# grids that decoded had 0-0.041 (foreign frames, seeds 1 and 3, 20 decodes) and 0.094
+# (the unit test's QR_5 at 3.5 m, 45 deg), many that did not 0.07-0.115
+_GRID_READ_MAX_ERROR = 0.1
 
 
 class LatestFrame:
