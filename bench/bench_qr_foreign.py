@@ -19,8 +19,9 @@ sys.path.insert(0, os.path.join(HERE, '..', 'src'))
 sys.path.insert(0, HERE)
 
 
-def _methods(zxingcpp):
-    """(name, function grey -> list of texts) of every method measured."""
+def _methods(zxingcpp, before=''):
+    """(name, function grey -> list of texts) of every method measured; ``before``: the
+    path of an earlier qr_detection.py whose default detector is measured too."""
     import cv2
     from pyzbar import pyzbar
 
@@ -53,9 +54,18 @@ def _methods(zxingcpp):
         det = QRDetector(**kw)
         return lambda g: [s.data for s in det.detect_grey(g)]
 
-    out += [('report: threshold 50, zbar, whole frame', ours(stages=['binary'], roi=False)),
-            ('project before (binary + grid on ROI)', ours(stages=['binary', 'grid'])),
-            ('detector (default stages)', ours())]
+    out.append(('report: threshold 50, zbar, whole frame', ours(stages=['binary'], roi=False)))
+    if before:
+        import importlib.util
+        spec = importlib.util.spec_from_file_location('qr_detection_before', before)
+        old = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(old)
+        old_det = old.QRDetector()
+        out.append(('before: %s default' % os.path.basename(before),
+                    lambda g: [s.data for s in old_det.detect_grey(g)]))
+    out += [('binary + grid on ROI, no zxing', ours(stages=['binary', 'grid'])),
+            ('zxing + binary', ours(stages=['zxing', 'binary'])),
+            ('detector (default: %s)' % ', '.join(QRDetector().stages), ours())]
     return out
 
 
@@ -85,6 +95,7 @@ def main(argv=None):
     ap.add_argument('--quick', action='store_true', help='12 frames a condition, 5 a background')
     ap.add_argument('--zxing-path', default='', help='a folder holding another zxingcpp')
     ap.add_argument('--only', default='', help='measure only the methods containing this')
+    ap.add_argument('--before', default='', help='an earlier qr_detection.py to measure too')
     a = ap.parse_args(argv)
     import cv2
     cv2.setNumThreads(1)
@@ -93,7 +104,7 @@ def main(argv=None):
     n_c, n_b = (12, 5) if a.quick else (a.per_condition, a.per_background)
     t0 = time.monotonic()
     frames = qr_frames.frames(n_c, n_b, a.seed)
-    methods = [m for m in _methods(zx) if a.only in m[0]]
+    methods = [m for m in _methods(zx, a.before) if a.only in m[0]]
     ok = defaultdict(lambda: defaultdict(int))
     total = defaultdict(int)
     wrong = defaultdict(int)
@@ -111,13 +122,18 @@ def main(argv=None):
         for c in classes:
             total[c] += 1
         for name, fn in methods:
-            t = time.process_time()
-            try:
-                got = fn(f.grey)
-            except Exception as e:          # an anchor raising counts as nothing read
-                got = []
-                wrong_examples[name].append('raised %s' % e)
-            dt = 1e3 * (time.process_time() - t)
+            costs = []
+            for _ in range(2):              # the lower of two runs (a loaded machine)
+                t = time.process_time()
+                try:
+                    got = fn(f.grey)
+                except Exception as e:      # an anchor raising counts as nothing read
+                    got = []
+                    wrong_examples[name].append('raised %s' % e)
+                costs.append(1e3 * (time.process_time() - t))
+                if costs[0] > 100.0:        # wechat_qrcode: once is enough
+                    break
+            dt = min(costs)
             if f.text is None:
                 ms_empty[name][f.condition].append(dt)
                 ms_empty[name]['all'].append(dt)

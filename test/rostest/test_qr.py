@@ -19,7 +19,7 @@ import rospy
 import rostest
 from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import Image
-from std_msgs.msg import String
+from std_msgs.msg import String, Time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_clock, wait_for, wait_sim  # noqa: E402
@@ -44,6 +44,7 @@ class TestQRDetector(unittest.TestCase):
         cls.logs = Recorder('/rosout', Log)
         cls.qr = Recorder('/opencv/qr_data', String)
         cls.qr_no_pose = Recorder('/opencv_no_pose/qr_data', String)
+        cls.lockstep = Recorder('/opencv/lockstep', Time)
         # a stand-in for the odometry node: the detector reads one message of it when it
         # first sees a marker
         cls.odom = rospy.Publisher('/my_robot/odom', odom_msg, queue_size=1)
@@ -81,6 +82,11 @@ class TestQRDetector(unittest.TestCase):
         got = [m.data for _, m in self.qr.snapshot()]
         self.assertEqual(set(got), {'id2'})
         self.assertGreaterEqual(len(got), 3)      # it goes on decoding, frame after frame
+        # every image answered on ~lockstep: sim stamps, increasing, the newest recent
+        stamps = [m.data.to_sec() for _, m in self.lockstep.snapshot()]
+        self.assertGreaterEqual(len(stamps), 3, 'no ~lockstep answers')
+        self.assertEqual(stamps, sorted(set(stamps)))
+        self.assertGreater(stamps[-1], t_first - 2.0)
 
     def test_2_first_sighting_is_logged_once_with_the_pose(self):
         want = "marker 'id2' found (first sighting"
