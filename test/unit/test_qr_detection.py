@@ -549,3 +549,13 @@ def test_node_parameters_follow_the_policy():
                       ({'stats_period': float('nan')}, 'stats_period')):
         with pytest.raises(ParamError, match=name):
             fill_params(QRParams, lambda k, bad=bad: bad.get(k, MISSING))
+
+
+def test_histogram_percentile_is_numpys_inverted_cdf():
+    from progetto_esame.perception.stages import percentile_u8
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        a = rng.integers(0, 256, (int(rng.integers(1, 200)), int(rng.integers(1, 200))),
+                         dtype=np.uint8)
+        for q in (2.0, 50.0, 98.0):
+            assert percentile_u8(a, q) == np.percentile(a, q, method='inverted_cdf')

@@ -181,8 +181,10 @@ class QRDetector:
             decoded, back = zbar_decode(up), (lambda p: p / f)
         elif stage == 'grid':
             quad, paper = marker_outline(grey, self.threshold)
+            large = max(grey.shape) > _GRID_LARGE_SIDE_PX
             grid = None if quad is None else fit_module_grid(
-                grey, quad, paper, min_correlation=_GRID_MIN_CORRELATION)
+                grey, quad, paper,
+                min_correlation=_GRID_MIN_CORRELATION_LARGE if large else _GRID_MIN_CORRELATION)
             if grid is None or grid.function_error > _GRID_READ_MAX_ERROR:
                 return None
             ppm, quiet = 3, 4      # px per module, quiet-zone modules of the clean symbol
@@ -214,6 +216,11 @@ _GRID_REGIONS = 1                       # regions a frame's module-grid stage tr
 # regions of frames without a marker -0.03-0.48 (14); the unit tests' version 2 symbol at
 # 1.4 px a module decodes from 0.48. 0.45 keeps every decode measured.
 _GRID_MIN_CORRELATION = 0.45
+# ... and for a region of more than _GRID_LARGE_SIDE_PX (a marker nearer than ~1.5 m,
+# sharp): the simulator's 1 m, 45 deg frames decode at 0.91, the unit tests' 5 px a
+# module symbols at 0.89-0.90; clutter's large regions are not refined
+_GRID_LARGE_SIDE_PX = 150
+_GRID_MIN_CORRELATION_LARGE = 0.8
 # function-pattern modules read wrong above which the grid's modules are not read: the
 # grids that decoded had 0-0.041 (foreign frames, seeds 1 and 3, 20 decodes) and 0.094
 # (the unit test's QR_5 at 3.5 m, 45 deg), many that did not 0.07-0.115

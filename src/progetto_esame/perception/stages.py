@@ -12,7 +12,7 @@ import numpy as np
 
 __all__ = ['REPORT_THRESHOLD', 'SUPPORTED_ENCODINGS', 'ImageFormatError', 'Symbol',
            'bytes_per_pixel', 'grey_image', 'binarize', 'zbar_decode', 'candidate_regions',
-           'marker_quad', 'marker_outline', 'order_corners', 'rectify', 'zxing_decode',
+           'marker_quad', 'marker_outline', 'percentile_u8', 'order_corners', 'rectify', 'zxing_decode',
            'zxing_available']
 
 REPORT_THRESHOLD = 50
@@ -156,6 +156,13 @@ def order_corners(q: np.ndarray) -> np.ndarray:
     return np.roll(q, -int(np.argmin(q.sum(axis=1))), axis=0)
 
 
+def percentile_u8(img: np.ndarray, q: float) -> float:
+    """The ``q``-th percentile (0-100) of a uint8 image's grey levels, from its histogram
+    (a tenth of np.percentile's sort on a marker-sized crop); the lower level on a tie."""
+    hist = np.bincount(np.asarray(img, np.uint8).ravel(), minlength=256)
+    return float(np.searchsorted(np.cumsum(hist), q / 100.0 * img.size))
+
+
 def marker_quad(crop: np.ndarray, threshold: int = REPORT_THRESHOLD) -> Optional[np.ndarray]:
     """The four corners (4 x 2 float32, crop pixels, ordered clockwise from top-left) of
     the printed marker in a grey crop, or None.
@@ -175,7 +182,7 @@ def marker_outline(crop: np.ndarray, threshold: int):
     import cv2
     border = np.concatenate([crop[0], crop[-1], crop[:, 0], crop[:, -1]])
     background = float(np.median(border))
-    bright = float(np.percentile(crop, 98))
+    bright = percentile_u8(crop, 98.0)
     dark = crop <= threshold
     if not dark.any():
         return None, False
