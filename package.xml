@@ -40,6 +40,9 @@
   <!-- graphics for the camera's EGL renderer (Mesa llvmpipe) -->
   <exec_depend>libegl1</exec_depend>
   <exec_depend>libgl1-mesa-dri</exec_depend>
+  <!-- zxing-cpp 3.1.1 (the QR detector's first stage) comes from PyPI too (pip, by
+       scripts/setup.sh): Debian 12's python3-zxing-cpp 1.4 decodes fewer foreign frames
+       (35 % against 55 %) at twice the CPU (bench/bench_qr.py) -->
 
   <test_depend>rostest</test_depend>
   <test_depend>python3-pytest</test_depend>

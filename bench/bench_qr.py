@@ -24,23 +24,17 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'src'))
 from progetto_esame.common.world import load_world  # noqa: E402
-from progetto_esame.perception.qr_detection import (  # noqa: E402
-    CAMERA_HFOV,
-    CAMERA_PITCH,
-    CAMERA_Z,
-    DEFAULT_STAGES,
-    QRDetector,
+from progetto_esame.perception.detector import DEFAULT_STAGES, QRDetector  # noqa: E402
+from progetto_esame.perception.stages import (  # noqa: E402
     binarize,
     candidate_regions,
     grey_image,
-    markers_in_view,
     rectify,
-    robot_fits,
-    viewing_pose,
     zbar_decode,
 )
 from progetto_esame.sim.markers import qr_modules  # noqa: E402
 from progetto_esame.sim.simulation import SimConfig, Simulation  # noqa: E402
+from progetto_esame.sim.viewing import camera_mount, markers_in_view, robot_fits, viewing_pose  # noqa: E402,E501
 
 DISTANCES = (0.4, 0.5, 0.7, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)
 ANGLES = (0, 15, 30, 45, 60)
@@ -153,7 +147,8 @@ def empty_poses(world, n, rng):
     return out
 
 
-def main():
+def sim_part(argv=None):
+    """The simulator envelope: the report's world, frames rendered by the simulator."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--samples', type=int, default=6, help='frames per distance x angle cell')
     ap.add_argument('--empty', type=int, default=30, help='frames without a marker')
@@ -163,7 +158,7 @@ def main():
                     help='side (m) of every marker instead of the world file\'s (a what-if)')
     ap.add_argument('--marker-height', type=float, default=None,
                     help='height (m) of every marker\'s centre instead of the world file\'s')
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     import cv2
     cv2.setNumThreads(1)
     rng = np.random.default_rng(a.seed)
@@ -231,6 +226,8 @@ def main():
     print()
     m = world.markers[0]
     modules = qr_modules(m.id).shape[0]
+    cam = camera_mount()
+    CAMERA_HFOV, CAMERA_PITCH, CAMERA_Z = cam.hfov, cam.pitch, cam.z
     fx = 640.0 / math.tan(CAMERA_HFOV / 2)
     tan_v = math.tan(CAMERA_HFOV / 2) * 720 / 1280.0
     per_module = fx * m.size / modules            # pixels per module at 1 m, head-on
@@ -294,6 +291,21 @@ def main():
     print()
     print('In the node, cv_bridge + grey conversion of a 1280x720 rgb8 message adds %.1f ms.'
           % msg_ms)
+
+
+def main():
+    ap = argparse.ArgumentParser(description='QR detector benchmark: foreign frames with the '
+                                 'anchors, and the simulator envelope')
+    ap.add_argument('--part', choices=('foreign', 'sim', 'all'), default='all')
+    ap.add_argument('--quick', action='store_true', help='a small subset of each part')
+    a, rest = ap.parse_known_args()
+    if a.part in ('foreign', 'all'):
+        import bench_qr_foreign
+        bench_qr_foreign.main(rest + (['--quick'] if a.quick else []))
+        print()
+    if a.part in ('sim', 'all'):
+        sim_part([x for x in rest if not x.startswith('--zxing')]
+                 + (['--samples', '1', '--empty', '5'] if a.quick else []))
 
 
 if __name__ == '__main__':
