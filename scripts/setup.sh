@@ -9,7 +9,7 @@ DEB_PACKAGES=(
   python3-rospy python3-rostest python3-rosbag python3-tf2-ros python3-tf2-geometry-msgs
   python3-std-msgs python3-geometry-msgs python3-nav-msgs python3-sensor-msgs
   python3-visualization-msgs python3-cv-bridge ros-robot-state-publisher
-  python3-opencv python3-pyzbar python3-qrcode python3-numpy python3-yaml
+  python3-opencv python3-pyzbar python3-qrcode python3-numpy python3-scipy python3-yaml
   python3-matplotlib python3-pytest python3-pip
   libegl1 libgl1-mesa-dri rviz xvfb imagemagick
 )

@@ -11,7 +11,7 @@ from planner_sim import KinematicRobot, make_scan  # noqa: E402
 
 from progetto_esame.common.world import parse_world  # noqa: E402
 from progetto_esame.planning.exploration import ExploreParams, Explorer, Spin  # noqa: E402
-from progetto_esame.planning.potential_field import Navigator, NavParams  # noqa: E402
+from progetto_esame.planning.navigator import Navigator, NavParams  # noqa: E402
 
 
 def box_world(xmin, ymin, xmax, ymax, extra=()):

@@ -77,7 +77,8 @@ from progetto_esame.msg import odom_msg, planner_msg
 from progetto_esame.nodes.common import world_from_param
 from progetto_esame.planning.exploration import ExploreParams
 from progetto_esame.planning.mission import GotoMission, Mission, MissionParams
-from progetto_esame.planning.potential_field import FieldParams, NavParams, Scan
+from progetto_esame.planning.navigator import NavParams
+from progetto_esame.planning.potential_field import FieldParams, Scan
 
 
 def _read_params(cls, obj=None, skip=()):

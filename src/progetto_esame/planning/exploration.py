@@ -21,7 +21,8 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..common.geometry import wrap_angle
-from .potential_field import MAIN_DIRECTIONS, Command, Navigator, Scan, clearances
+from .navigator import Navigator
+from .potential_field import MAIN_DIRECTIONS, Command, Scan, clearances
 
 __all__ = ['ExploreParams', 'Explorer', 'Spin']
 

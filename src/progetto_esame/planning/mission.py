@@ -26,7 +26,8 @@ import numpy as np
 
 from ..common.world import distance_to_solids
 from .exploration import ExploreParams, Explorer
-from .potential_field import Command, Navigator, NavParams, Scan
+from .navigator import Navigator, NavParams
+from .potential_field import Command, Scan
 
 __all__ = ['Area', 'MissionParams', 'Mission', 'GotoMission', 'validate_goal',
            'route_through_doors']

@@ -24,15 +24,14 @@ Pure numpy, no ROS: the planner node feeds it odometry poses and laser scans.
 * :class:`StuckDetector` (the local-minimum criterion: no progress towards the goal
   over a time window), :func:`clearances` (free distance along the four main
   directions heading, left, back, right, from the scan), :func:`choose_escape_goal`
-  (a random goal along a free main direction) and :class:`Navigator`, which ties them
-  together: drive to a goal, detect a local minimum, escape through random goals for
-  at most 60 s, resume the goal.
+  (a random goal along a free main direction); the state machine that ties them
+  together with the global planner is :class:`progetto_esame.planning.navigator.Navigator`.
 
 Angles in radians, distances in metres, forces in m/s^2 (unit mass: the control node
 takes the force as the desired acceleration).
 """
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -41,8 +40,7 @@ from ..common.geometry import wrap_angle
 
 __all__ = ['FieldParams', 'Scan', 'Obstacle', 'Command', 'attractive_force',
            'detect_obstacles', 'obstacle_points', 'repulsive_force', 'total_force',
-           'StuckDetector', 'clearances', 'choose_escape_goal', 'NavParams', 'Navigator',
-           'MAIN_DIRECTIONS']
+           'StuckDetector', 'clearances', 'choose_escape_goal', 'MAIN_DIRECTIONS']
 
 #: the four main directions of the report, as angles from the robot's heading (rad)
 MAIN_DIRECTIONS = {'heading': 0.0, 'left': math.pi / 2, 'back': math.pi, 'right': -math.pi / 2}
@@ -319,186 +317,3 @@ def choose_escape_goal(pose: Sequence[float], free: Dict[str, float], rng: np.ra
         xmin, ymin, xmax, ymax = bounds
         gx, gy = min(max(gx, xmin), xmax), min(max(gy, ymin), ymax)
     return gx, gy, name
-
-
-@dataclass
-class NavParams:
-    """How the :class:`Navigator` drives to a goal and escapes local minima."""
-    field: FieldParams = field(default_factory=FieldParams)
-    goal_tolerance: float = 0.15         # m: goal reached
-    near_goal_radius: float = 0.6        # m: a stuck robot this close to its goal has arrived
-    near_goal_window: float = 5.0        # s: ... when it got no 5 cm closer in this time
-    stuck_window: float = 20.0           # s of sim time without progress = local minimum
-    stuck_progress: float = 0.2          # m of progress needed in that window
-    escape_time: float = 60.0            # s: the longest drive to one random goal
-    escape_goals: int = 2                # random goals in one escape, one after the other
-    escape_min_clearance: float = 1.5    # m: a main direction is free beyond this
-    escape_min_distance: float = 1.0     # m: random goal distance range
-    escape_max_distance: float = 2.5
-    escape_margin: float = 0.5           # m kept from the obstacle along the chosen direction
-    escape_far_fraction: float = 1.0     # distance drawn in [f, 1] x the room along the direction
-    escape_tolerance: float = 0.25       # m: an escape goal counts as reached
-    escape_stuck_window: float = 20.0    # s: an escape goal without progress is abandoned (a
-                                         # half turn on the spot alone takes 11 s)
-    max_escapes: int = 6                 # escapes for one goal before it is declared unreachable
-    corridor_half_width: float = 0.25    # m: robot radius 0.165 + margin, for clearances
-    align_angle: float = 1.75            # rad: a new target further off the heading than this
-                                         # is first faced by turning on the spot
-    align_done: float = 0.3              # rad: ... until it is this close to the heading
-    spin_acc: float = 1.0                # rad/s^2: theta_acc of the turns on the spot
-
-
-class Navigator:
-    """Drives to one goal with the potential field; escapes local minima through random goals.
-
-    :meth:`step` returns a :class:`Command` and the navigator's ``status``:
-    ``'moving'``, ``'escaping'``, ``'reached'``, ``'failed'`` (stuck with escapes
-    disabled or exhausted), or ``'idle'`` (no goal).
-
-    A target (goal or escape goal) behind the robot is first faced by turning on the
-    spot (``theta_acc``): asking the control to accelerate straight backwards leaves
-    it no good side to turn to."""
-
-    def __init__(self, params: NavParams = None, rng: np.random.Generator = None,
-                 bounds: Optional[Sequence[float]] = None):
-        self.p = params or NavParams()
-        self.rng = rng if rng is not None else np.random.default_rng(0)
-        self.bounds = bounds
-        self.goal = None
-        self.status = 'idle'
-        self.allow_escape = True
-        self.escapes = 0
-        self.escape_goal = None          # (x, y, direction) while escaping
-        self._escape_until = 0.0
-        self._escape_left = 0
-        self._stuck = StuckDetector(self.p.stuck_window, self.p.stuck_progress)
-        self._escape_stuck = StuckDetector(self.p.escape_stuck_window, 0.1)
-        self._near_goal = StuckDetector(self.p.near_goal_window, 0.05)
-        self._align_sign = 0.0           # != 0 while turning on the spot towards the target
-        self.force = np.zeros(2)
-        self.repulsive = np.zeros(2)
-        self.obstacles: List[Obstacle] = []
-        self.log: List[str] = []         # what happened, for the node to log
-
-    def set_goal(self, goal: Optional[Sequence[float]], t: float = 0.0,
-                 allow_escape: bool = True) -> None:
-        """A new goal (world x, y), or None to stop; resets the escape bookkeeping."""
-        self.goal = None if goal is None else (float(goal[0]), float(goal[1]))
-        self.status = 'idle' if goal is None else 'moving'
-        self.allow_escape = allow_escape
-        self.escapes = 0
-        self.escape_goal = None
-        self._stuck.t_best = None
-        self._near_goal.t_best = None
-        self._align_sign = None          # decided at the first step, from the pose
-
-    @property
-    def target(self) -> Optional[Tuple[float, float]]:
-        """Where the field pulls now: the escape goal while escaping, else the goal."""
-        if self.escape_goal is not None:
-            return self.escape_goal[:2]
-        return self.goal
-
-    def _start_escape(self, t: float, pose, scan: Scan, first: bool) -> bool:
-        free = clearances(scan, self.p.corridor_half_width)
-        exclude = ()
-        if self.escape_goal is not None:
-            # do not go straight back where the last escape goal came from
-            exclude = ('back',)
-        g = choose_escape_goal(pose, free, self.rng, self.goal, self.p.escape_min_clearance,
-                               self.p.escape_min_distance, self.p.escape_max_distance,
-                               self.p.escape_margin, self.bounds, exclude,
-                               self.p.escape_far_fraction)
-        if g is None:
-            best = max(free, key=free.get)
-            d = max(0.3, 0.5 * free[best])
-            a = pose[2] + MAIN_DIRECTIONS[best]
-            g = (pose[0] + d * math.cos(a), pose[1] + d * math.sin(a), best)
-        self.escape_goal = g
-        self._align_sign = None
-        self._escape_until = t + self.p.escape_time
-        if first:
-            self.escapes += 1
-            self._escape_left = self.p.escape_goals
-        self._escape_left -= 1
-        self._escape_stuck.reset(t, math.hypot(g[0] - pose[0], g[1] - pose[1]))
-        self.status = 'escaping'
-        self.log.append('local minimum near (%.2f, %.2f): escape %d, random goal (%.2f, %.2f) '
-                        'to the %s (clearances %s)' % (
-                            pose[0], pose[1], self.escapes, g[0], g[1], g[2],
-                            ', '.join('%s %.1f' % kv for kv in free.items())))
-        return True
-
-    def _end_escape(self, t: float, pose) -> None:
-        self.escape_goal = None
-        self._align_sign = None
-        self.status = 'moving'
-        d = math.hypot(self.goal[0] - pose[0], self.goal[1] - pose[1])
-        self._stuck.reset(t, d)
-
-    def step(self, t: float, pose: Sequence[float], scan: Scan) -> Command:
-        """One planning step at sim time ``t`` (s) from robot ``pose`` (x, y, yaw)."""
-        if self.goal is None:
-            self.force = np.zeros(2)
-            return Command(stay_still=True)
-        if self.status in ('reached', 'failed'):
-            self.force = np.zeros(2)
-            return Command(stay_still=True)
-        x, y = pose[0], pose[1]
-        d_goal = math.hypot(self.goal[0] - x, self.goal[1] - y)
-        if d_goal <= self.p.goal_tolerance:
-            self.status = 'reached'
-            self.escape_goal = None
-            self.force = np.zeros(2)
-            return Command(stay_still=True)
-        if self.escape_goal is not None:
-            eg = self.escape_goal
-            d_esc = math.hypot(eg[0] - x, eg[1] - y)
-            done = (d_esc <= self.p.escape_tolerance or t >= self._escape_until
-                    or self._escape_stuck.update(t, d_esc))
-            if done:
-                if self._escape_left > 0:
-                    self._start_escape(t, pose, scan, first=False)
-                else:
-                    self._end_escape(t, pose)
-        elif self._align_sign:
-            pass                         # turning on the spot: no progress expected
-        elif self._stuck.update(t, d_goal) or (
-                d_goal <= self.p.near_goal_radius and self._near_goal.update(t, d_goal)):
-            if d_goal <= self.p.near_goal_radius:
-                self.log.append('held %.2f m from goal (%.2f, %.2f) by obstacles: taken as '
-                                'reached' % (d_goal, self.goal[0], self.goal[1]))
-                self.status = 'reached'
-                self.force = np.zeros(2)
-                return Command(stay_still=True)
-            if not self.allow_escape or self.escapes >= self.p.max_escapes:
-                self.status = 'failed'
-                self.log.append('goal (%.2f, %.2f) not reached: stuck %.2f m from it after %d '
-                                'escapes' % (self.goal[0], self.goal[1], d_goal, self.escapes))
-                self.force = np.zeros(2)
-                return Command(stay_still=True)
-            self._start_escape(t, pose, scan, first=True)
-        cmd = self._align(t, pose)
-        if cmd is not None:
-            return cmd
-        f, f_r, obs = total_force(pose, self.target, scan, self.p.field)
-        self.force, self.repulsive, self.obstacles = f, f_r, obs
-        return Command(acc_x=float(f[0]), acc_y=float(f[1]))
-
-    def _align(self, t: float, pose) -> Optional[Command]:
-        """Turn-on-the-spot command while the new target is still behind, else None."""
-        tx, ty = self.target
-        err = wrap_angle(math.atan2(ty - pose[1], tx - pose[0]) - pose[2])
-        if self._align_sign is None:     # a new target: face it first if it is behind
-            self._align_sign = math.copysign(1.0, err) if abs(err) > self.p.align_angle else 0.0
-        if self._align_sign and abs(err) > self.p.align_done:
-            self.force = np.zeros(2)
-            return Command(theta_acc=self._align_sign * self.p.spin_acc)
-        if self._align_sign:
-            self._align_sign = 0.0
-            # the turn took time: progress is measured from now on
-            self._stuck.reset(t, math.hypot(self.goal[0] - pose[0], self.goal[1] - pose[1]))
-            if self.escape_goal is not None:
-                eg = self.escape_goal
-                self._escape_stuck.reset(t, math.hypot(eg[0] - pose[0], eg[1] - pose[1]))
-        return None
