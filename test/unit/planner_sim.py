@@ -152,3 +152,81 @@ def visible_markers(world, pose, max_distance=2.5, half_fov=0.6, max_obliquity=1
         if hit >= d - 0.08:
             seen.append(m.id)
     return seen
+
+
+class RayMap:
+    """A stand-in for the SLAM map: an occupancy grid built only from the laser's rays
+    at the true pose (what the laser saw, nothing of the world file), as
+    nav_msgs/OccupancyGrid values (-1 unknown, 0 free, 100 occupied).
+
+    Cells a ray passes through count as misses, the cell of its return as a hit; a
+    cell is occupied when its hits are at least a quarter of its misses. No-return
+    rays clear up to ``range_max`` (the SLAM node does the same)."""
+
+    def __init__(self, bounds, resolution=0.05):
+        self.resolution = float(resolution)
+        self.origin = (float(bounds[0]), float(bounds[1]), 0.0)
+        self.shape = (int(math.ceil((bounds[3] - bounds[1]) / resolution)),
+                      int(math.ceil((bounds[2] - bounds[0]) / resolution)))
+        self.hits = np.zeros(self.shape, np.int32)
+        self.misses = np.zeros(self.shape, np.int32)
+
+    def _cells(self, x, y):
+        r = np.floor((y - self.origin[1]) / self.resolution).astype(int)
+        c = np.floor((x - self.origin[0]) / self.resolution).astype(int)
+        ok = (r >= 0) & (r < self.shape[0]) & (c >= 0) & (c < self.shape[1])
+        return r[ok], c[ok]
+
+    def integrate(self, pose, scan):
+        """Adds one sweep ``scan`` taken at robot ``pose``."""
+        lx, ly, yaw = scan.laser_pose(pose)
+        ang = yaw + scan.angles
+        r = scan.ranges
+        hit = np.isfinite(r)
+        reach = np.where(hit, r, scan.range_max)
+        step = self.resolution * 0.5
+        s = np.arange(step, scan.range_max, step)
+        along = s[None, :] < (reach[:, None] - self.resolution * 0.7)
+        px = lx + np.cos(ang)[:, None] * s[None, :]
+        py = ly + np.sin(ang)[:, None] * s[None, :]
+        fr, fc = self._cells(px[along], py[along])
+        free = np.zeros(self.shape, bool)
+        free[fr, fc] = True
+        self.misses += free
+        hr, hc = self._cells(lx + r[hit] * np.cos(ang[hit]), ly + r[hit] * np.sin(ang[hit]))
+        occ = np.zeros(self.shape, bool)
+        occ[hr, hc] = True
+        self.hits += occ
+
+    def data(self):
+        """The grid as OccupancyGrid values (rows = y)."""
+        out = np.full(self.shape, -1, np.int8)
+        seen = (self.hits + self.misses) > 0
+        out[seen] = 0
+        out[(self.hits > 0) & (4 * self.hits >= self.misses)] = 100
+        return out
+
+
+def run_mission(world, mission, pose=None, t_max=1500.0, dt=0.025, map_period=1.0,
+                mission_world=None, markers=True, robot=None):
+    """Runs ``mission`` (a Mission or GotoMission) on a KinematicRobot in ``world``
+    until it is finished or ``t_max`` s: the map is a :class:`RayMap` of what the laser
+    saw, given every ``map_period`` s (the SLAM node's map_update_interval), markers
+    come from :func:`visible_markers`. Returns (robot, raymap)."""
+    robot = robot or KinematicRobot(world, pose if pose is not None else world.start, dt)
+    raymap = RayMap((mission_world or world).bounds)
+    next_map = 0.0
+    while robot.t < t_max and not mission.finished:
+        scan = robot.scan()
+        if robot.t >= next_map:
+            raymap.integrate(robot.pose, scan)
+            mission.set_map(raymap.data(), raymap.resolution, raymap.origin, robot.t)
+            next_map = robot.t + map_period
+        elif int(robot.t / dt) % 8 == 0:
+            raymap.integrate(robot.pose, scan)       # the SLAM node integrates ~5 Hz
+        cmd = mission.step(robot.t, tuple(robot.pose), scan)
+        if markers:
+            for mk in visible_markers(world, robot.pose):
+                mission.on_marker(robot.t, mk, robot.pose)
+        robot.apply(cmd)
+    return robot, raymap

@@ -13,6 +13,13 @@ looks around from points 1 m apart), or when the robot is boxed in (``max_turns`
 turns in a row without a free direction), or after ``time_budget`` seconds of sim time
 in the area. Forward steps whose end would leave the room's bounds (less
 ``room_margin``) count as blocked, so the routine explores the room it was sent to.
+
+When the routine ends without the room's marker, :class:`FrontierExplorer` goes on on
+the SLAM map, as explore_lite does: it drives (with the navigator, on the global
+path) to the nearest reachable frontier inside the room's bounds, spins 360 deg there
+for the camera, and picks the next one, until no reachable frontier is left in the
+room (or ``frontier_budget`` s are used). A frontier reached, or given up, is not
+chosen again (``frontier_exclude_radius``).
 """
 import math
 from dataclasses import dataclass
@@ -21,10 +28,11 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..common.geometry import wrap_angle
+from .global_planner import find_frontiers
 from .navigator import Navigator
 from .potential_field import MAIN_DIRECTIONS, Command, Scan, clearances
 
-__all__ = ['ExploreParams', 'Explorer', 'Spin']
+__all__ = ['ExploreParams', 'Explorer', 'FrontierExplorer', 'Spin']
 
 
 @dataclass
@@ -41,6 +49,11 @@ class ExploreParams:
     time_budget: float = 480.0        # s of sim time in one area
     room_margin: float = 0.4          # m kept inside the room's bounds by the steps
     corridor_half_width: float = 0.25  # m: robot radius 0.165 + margin
+    frontier_min_size: int = 3        # planning cells (0.1 m): smaller frontiers are noise
+    frontier_timeout: float = 120.0   # s: the longest drive to one frontier
+    frontier_budget: float = 600.0    # s of sim time for a room's frontiers
+    frontier_exclude_radius: float = 0.6  # m: a frontier near one visited is not chosen again
+    frontier_spin: bool = True        # spin 360 deg at each frontier (the camera looks around)
 
 
 class Spin:
@@ -173,7 +186,7 @@ class Explorer:
             self.turns_in_a_row = 0
             goal = (pose[0] + self.p.step * math.cos(pose[2]),
                     pose[1] + self.p.step * math.sin(pose[2]))
-            self.nav.set_goal(goal, t, allow_escape=False)
+            self.nav.set_goal(goal, t, allow_escape=False, plan=False)
             self._t_step = t
             self.state = 'forward'
             return Command(stay_still=True)
@@ -192,3 +205,81 @@ class Explorer:
             self.name, pose[0], pose[1], side))
         self._start_spin(angle, 'turn')
         return Command(stay_still=True)
+
+
+class FrontierExplorer:
+    """Frontier exploration of one room on the SLAM map (state ``state``, ends ``'done'``).
+
+    Needs a navigator with a map (:meth:`Navigator.set_map`). ``cycles`` carries the
+    report's routine's count on, for the mission's summary."""
+
+    def __init__(self, navigator: Navigator, params: ExploreParams = None,
+                 bounds: Optional[Sequence[float]] = None, name: str = 'area', cycles: int = 0):
+        self.nav = navigator
+        self.p = params or ExploreParams()
+        self.bounds = bounds
+        self.name = name
+        self.cycles = cycles
+        self.state = 'pick'
+        self.reason = ''
+        self.visited = []                # frontier points reached or given up
+        self.events = []
+        self.t_start = None
+        self._t_goal = 0.0
+        self._spin = None
+
+    @property
+    def done(self) -> bool:
+        return self.state == 'done'
+
+    def _finish(self, t: float, reason: str) -> Command:
+        self.state = 'done'
+        self.reason = reason
+        self.events.append('%s frontiers done (%s): %d visited in %.0f s' % (
+            self.name, reason, len(self.visited), t - self.t_start))
+        self.nav.set_goal(None)
+        return Command(stay_still=True)
+
+    def step(self, t: float, pose: Sequence[float], scan: Scan) -> Command:
+        """One step at sim time ``t`` from ``pose`` (x, y, yaw)."""
+        if self.state == 'done':
+            return Command(stay_still=True)
+        if self.t_start is None:
+            self.t_start = t
+        if t - self.t_start > self.p.frontier_budget:
+            return self._finish(t, 'frontier budget of %.0f s used' % self.p.frontier_budget)
+        if self.state == 'pick':
+            cm = self.nav.planner.costmap if self.nav.planner is not None else None
+            if cm is None:
+                return self._finish(t, 'no map')
+            fr = find_frontiers(cm, pose, self.bounds, self.p.frontier_min_size, self.visited,
+                                self.p.frontier_exclude_radius)
+            if not fr:
+                return self._finish(t, 'no reachable frontier left')
+            f = fr[0]
+            self.events.append('%s: frontier at (%.2f, %.2f), %d cells, path cost %.1f m' % (
+                self.name, f.point[0], f.point[1], f.size, f.cost))
+            self.nav.set_goal(f.point, t)
+            self._t_goal = t
+            self.state = 'drive'
+            return Command(stay_still=True)
+        if self.state == 'drive':
+            cmd = self.nav.step(t, pose, scan)
+            st = self.nav.status
+            if st in ('reached', 'failed') or t - self._t_goal > self.p.frontier_timeout:
+                self.visited.append(self.nav.goal)
+                self.nav.set_goal(None)
+                if st == 'reached' and self.p.frontier_spin:
+                    self._spin = Spin(2.0 * math.pi, self.p.spin_acc, self.p.turn_tolerance,
+                                      self.p.spin_timeout)
+                    self.state = 'spin'
+                else:
+                    self.state = 'pick'
+                return Command(stay_still=True)
+            return cmd
+        if self.state == 'spin':
+            cmd = self._spin.step(t, pose[2])
+            if self._spin.done:
+                self.state = 'pick'
+            return cmd
+        raise RuntimeError('unknown frontier state %r' % self.state)

@@ -6,17 +6,24 @@ report's run): it drives to each room's reference point with the potential field
 recorded with where the robot was; the wanted one ends the exploration at once,
 another one found in a room (exploring it, or inside it on the way to its reference
 point) ends that room (the report: "otherwise adds the marker to the list and proceeds
-to the next room"). Rooms are left and entered through their doors when the world
-file gives them (:func:`route_through_doors`). When it is found, or every room is explored, the
-robot drives back to its start and the mission is finished (the node then saves the map).
+to the next room"). When the report's routine ends without the room's marker, the
+room's frontiers are explored (:class:`FrontierExplorer`) until none is reachable.
+When it is found, or every room is explored, the robot drives back to its start and
+the mission is finished (the node then saves the map).
+
+What the mission knows of the world: the rooms it is given (name, reference point,
+bounds), the mission's bounds, the start; and, through :meth:`Mission.set_map`, the
+SLAM map. No wall, obstacle or door of the world file enters a decision: the
+navigator plans on the map (progetto_esame.planning.navigator).
 
 A user may send the robot to another area at any time (:meth:`Mission.request_area`,
 the node's ``rosparam set /x_f`` ``/y_f``): that area is driven to and explored next,
 then the interrupted room is started again and the mission goes on. A new request
 while still driving to the user's area moves that area (setting /x_f, then /y_f,
-gives one area, not two). Goals that are
-not finite numbers, lie outside the world or inside a known wall or obstacle are
-refused with the reason (:func:`validate_goal`).
+gives one area, not two). Goals that are not finite numbers, lie outside the
+mission's bounds, or on an occupied or inflated cell of the map are refused with the
+reason; on an unknown cell they are accepted and planned optimistically
+(:func:`validate_goal`).
 """
 import math
 from dataclasses import dataclass, field
@@ -24,13 +31,12 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..common.world import distance_to_solids
-from .exploration import ExploreParams, Explorer
+from .exploration import ExploreParams, Explorer, FrontierExplorer
+from .global_planner import CostMap
 from .navigator import Navigator, NavParams
 from .potential_field import Command, Scan
 
-__all__ = ['Area', 'MissionParams', 'Mission', 'GotoMission', 'validate_goal',
-           'route_through_doors']
+__all__ = ['Area', 'MissionParams', 'Mission', 'GotoMission', 'validate_goal']
 
 
 @dataclass
@@ -48,62 +54,38 @@ class MissionParams:
     """What the mission does: rooms in order, the marker wanted, how hard to try."""
     rooms: List[str] = field(default_factory=lambda: ['room3', 'room2', 'room1'])
     wanted_marker: str = 'id1'
-    goal_clearance: float = 0.25      # m: goals closer than this to a known solid are refused
     home_attempts: int = 3            # drives home (each with its escapes) before giving up
     # the report: a marker that is not the wanted one is added to the list and the
     # robot proceeds to the next room (False: explore the room to its end anyway)
     next_room_on_marker: bool = True
-    # leave a room and enter the next one through their doors (the world file's
-    # rooms[].doors): pulled straight at a goal behind a wall the field holds the
-    # robot in a corner; measured on the kinematic robot, room 3 -> room 2 takes
-    # 120 s through the door and 730 s (4 escapes) straight
-    use_doors: bool = True
-    via_tolerance: float = 0.4        # m: a door counts as passed this close
+    frontiers: bool = True            # after the report's routine, the room's frontiers
 
 
-def validate_goal(world, x, y, clearance: float = 0.25) -> Tuple[bool, str]:
-    """Checks a requested destination: (True, '') or (False, the reason)."""
+def validate_goal(costmap: Optional[CostMap], bounds: Optional[Sequence[float]], x, y
+                  ) -> Tuple[bool, str]:
+    """Checks a requested destination against the mission's ``bounds`` (xmin, ymin, xmax,
+    ymax) and the map's :class:`CostMap` (None before the first map): (True, '') or
+    (False, the reason). Unknown cells are accepted (planned optimistically)."""
+    if isinstance(x, bool) or isinstance(y, bool):
+        return False, 'not numbers: x_f=%r, y_f=%r' % (x, y)
     try:
         fx, fy = float(x), float(y)
     except (TypeError, ValueError):
         return False, 'not numbers: x_f=%r, y_f=%r' % (x, y)
-    if isinstance(x, bool) or isinstance(y, bool):
-        return False, 'not numbers: x_f=%r, y_f=%r' % (x, y)
     if not (math.isfinite(fx) and math.isfinite(fy)):
         return False, 'not finite: x_f=%r, y_f=%r' % (x, y)
-    if not world.inside(fx, fy):
-        return False, '(%.2f, %.2f) is outside the world %s, bounds %s' % (
-            fx, fy, world.name, list(world.bounds))
-    d = distance_to_solids(world, fx, fy)
-    if d < clearance:
-        return False, '(%.2f, %.2f) is %s a wall or obstacle' % (
-            fx, fy, 'inside' if d == 0.0 else '%.2f m from' % d)
+    if bounds is not None and not (bounds[0] <= fx <= bounds[2] and bounds[1] <= fy <= bounds[3]):
+        return False, '(%.2f, %.2f) is outside the mission bounds %s' % (fx, fy, list(bounds))
+    if costmap is not None:
+        state = costmap.state_at(fx, fy)
+        if state == 'occupied':
+            return False, '(%.2f, %.2f) is on an occupied cell of the map' % (fx, fy)
+        if state == 'inflated':
+            return False, ('(%.2f, %.2f) is %.2f m from an obstacle of the map, closer than the '
+                           'robot radius + margin %.2f m' % (
+                               fx, fy, costmap.clearance[costmap.cell(fx, fy)],
+                               costmap.p.robot_radius + costmap.p.margin))
     return True, ''
-
-
-def route_through_doors(world, start: Sequence[float], goal: Sequence[float],
-                        tolerance: float = 0.4) -> List[Tuple[float, float]]:
-    """The doors to drive through from ``start`` to ``goal`` (x, y): out of the room
-    the robot is in, into the goal's room, each the one on the shortest way; none in
-    the same room or where the rooms have no doors. Doors closer than ``tolerance``
-    (m) to the start or the goal are left out."""
-    sx, sy, gx, gy = float(start[0]), float(start[1]), float(goal[0]), float(goal[1])
-    here, there = world.room_at(sx, sy), world.room_at(gx, gy)
-    vias: List[Tuple[float, float]] = []
-    pos = (sx, sy)
-
-    def best(doors, frm):
-        return min(doors, key=lambda d: math.hypot(d[0] - frm[0], d[1] - frm[1])
-                   + math.hypot(gx - d[0], gy - d[1]))
-    if here is not None and here is not there and here.doors:
-        pos = best(here.doors, pos)
-        vias.append(tuple(pos))
-    if there is not None and there is not here and there.doors:
-        d = tuple(best(there.doors, pos))
-        if d not in vias:
-            vias.append(d)
-    return [v for v in vias if math.hypot(v[0] - sx, v[1] - sy) > tolerance
-            and math.hypot(v[0] - gx, v[1] - gy) > tolerance]
 
 
 class Mission:
@@ -142,8 +124,7 @@ class Mission:
         self._user_areas = 0
         self._visit = None
         self._pose = None                # the last pose given to step
-        self._vias: List[Tuple[float, float]] = []   # doors still to go through
-        self._final: Optional[Tuple[float, float]] = None
+        self.bounds = tuple(world.bounds)   # the mission's bounds (the world file's ``bounds``)
 
     # ------------------------------------------------------------ queries
     @property
@@ -161,7 +142,17 @@ class Mission:
         """Where the potential field pulls right now (an escape or a 1 m step goal too)."""
         return self.nav.target
 
+    @property
+    def costmap(self) -> Optional[CostMap]:
+        """The planning grid of the latest map (None before the first one)."""
+        return self.nav.planner.costmap if self.nav.planner is not None else None
+
     # ------------------------------------------------------------ inputs
+    def set_map(self, data: np.ndarray, resolution: float, origin: Sequence[float],
+                t: float = 0.0) -> None:
+        """The latest SLAM map (values as nav_msgs/OccupancyGrid, map frame)."""
+        self.nav.set_map(data, resolution, origin, t)
+
     def on_marker(self, t: float, text: str, pose: Optional[Sequence[float]]) -> None:
         """A decoded QR symbol ``text`` seen at sim time ``t`` from robot ``pose``."""
         text = str(text).strip()
@@ -199,7 +190,7 @@ class Mission:
 
     def request_area(self, t: float, x, y) -> Tuple[bool, str]:
         """A user's new destination: explored next, then the mission goes on."""
-        ok, why = validate_goal(self.world, x, y, self.p.goal_clearance)
+        ok, why = validate_goal(self.costmap, self.bounds, x, y)
         if not ok:
             return False, why
         if self.finished:
@@ -254,41 +245,13 @@ class Mission:
         self._drive_to(t, self.area.x, self.area.y)
 
     def _drive_to(self, t: float, x: float, y: float) -> None:
-        """Sets the navigator's goal to (x, y), through the doors on the way."""
-        self._final = (float(x), float(y))
-        self._vias = []
-        if self.p.use_doors and self._pose is not None:
-            self._vias = route_through_doors(self.world, self._pose, self._final,
-                                             self.p.via_tolerance)
-        if self._vias:
-            self.events.append('through the door%s at %s' % (
-                's' if len(self._vias) > 1 else '',
-                ', '.join('(%.2f, %.2f)' % v for v in self._vias)))
-        self.nav.set_goal(self._vias[0] if self._vias else self._final, t)
-
-    def _pass_doors(self, t: float, pose, force: bool = False) -> bool:
-        """Moves on from a door the robot is at (or, ``force``, the navigator is done
-        with); True when the goal changed."""
-        if not self._vias:
-            return False
-        v = self._vias[0]
-        if not force and math.hypot(v[0] - pose[0], v[1] - pose[1]) > self.p.via_tolerance:
-            return False
-        if self.nav.status == 'failed':
-            self.events.append('door (%.2f, %.2f) not reached: going on' % v)
-        self._vias.pop(0)
-        self.nav.set_goal(self._vias[0] if self._vias else self._final, t)
-        return True
+        """Sets the navigator's goal to (x, y) (it plans the way on the map)."""
+        self.nav.set_goal((float(x), float(y)), t)
 
     def _nav_step(self, t: float, pose, scan) -> Command:
-        """The navigator's step towards the current door or destination."""
-        self._pass_doors(t, pose)
+        """The navigator's step towards the destination."""
         cmd = self.nav.step(t, pose, scan)
         self._drain_nav()
-        if self._vias and self.nav.status in ('reached', 'failed'):
-            self._pass_doors(t, pose, force=True)
-            cmd = self.nav.step(t, pose, scan)
-            self._drain_nav()
         return cmd
 
     def _end_visit(self, t: float, result: str) -> None:
@@ -344,6 +307,14 @@ class Mission:
             self.events.extend(self.explorer.events)
             self.explorer.events = []
             if self.explorer.done:
+                if (self.p.frontiers and not isinstance(self.explorer, FrontierExplorer)
+                        and self.nav.has_map and self.area.bounds is not None):
+                    self.events.append('%s: routine over (%s) without its marker: exploring its '
+                                       'frontiers' % (self.area.name, self.explorer.reason))
+                    self.explorer = FrontierExplorer(self.nav, self.explore_params,
+                                                     self.area.bounds, self.area.name,
+                                                     cycles=self.explorer.cycles)
+                    return Command(stay_still=True)
                 self._end_visit(t, 'explored (%s)' % self.explorer.reason)
                 self._next_area(t)
                 return Command(stay_still=True)
@@ -400,12 +371,11 @@ class GotoMission:
     escapes) and for the planner's integration tests. Never finishes by itself."""
 
     def __init__(self, world, goal: Optional[Sequence[float]] = None,
-                 nav_params: NavParams = None, rng: np.random.Generator = None,
-                 goal_clearance: float = 0.25):
+                 nav_params: NavParams = None, rng: np.random.Generator = None):
         self.world = world
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.nav = Navigator(nav_params or NavParams(), self.rng, bounds=world.bounds)
-        self.goal_clearance = goal_clearance
+        self.bounds = tuple(world.bounds)
         self.events: List[str] = []
         self.markers: List[dict] = []
         self.reached: List[dict] = []
@@ -425,9 +395,15 @@ class GotoMission:
     def goal(self):
         return self.nav.target
 
+    def set_map(self, data: np.ndarray, resolution: float, origin: Sequence[float],
+                t: float = 0.0) -> None:
+        """The latest SLAM map (values as nav_msgs/OccupancyGrid, map frame)."""
+        self.nav.set_map(data, resolution, origin, t)
+
     def request_area(self, t: float, x, y) -> Tuple[bool, str]:
         """A new destination, checked as :func:`validate_goal` does."""
-        ok, why = validate_goal(self.world, x, y, self.goal_clearance)
+        ok, why = validate_goal(self.nav.planner.costmap if self.nav.planner else None,
+                                self.bounds, x, y)
         if not ok:
             return False, why
         self._pending = (float(x), float(y))

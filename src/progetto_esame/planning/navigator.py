@@ -28,8 +28,17 @@ import numpy as np
 
 from ..common.geometry import wrap_angle
 from .global_planner import GlobalPlanner, PlannerParams, lookahead_point, path_clearance, path_length
-from .potential_field import (MAIN_DIRECTIONS, Command, FieldParams, Obstacle, Scan, StuckDetector,
-                              choose_escape_goal, clearances, total_force)
+from .potential_field import (
+    MAIN_DIRECTIONS,
+    Command,
+    FieldParams,
+    Obstacle,
+    Scan,
+    StuckDetector,
+    choose_escape_goal,
+    clearances,
+    total_force,
+)
 
 __all__ = ['NavParams', 'Navigator']
 
