@@ -1,4 +1,5 @@
 """The mission sequencer: rooms in order, markers, user areas, return home (no ROS)."""
+import dataclasses
 import math
 import os
 import sys
@@ -7,33 +8,52 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from planner_sim import KinematicRobot, visible_markers  # noqa: E402
+from planner_sim import KinematicRobot, RayMap, run_mission, visible_markers  # noqa: E402
 
-from progetto_esame.common.world import distance_to_solids, load_world, parse_world  # noqa: E402
+from progetto_esame.common.world import distance_to_solids, load_world, parse_world, rasterize  # noqa: E402
 from progetto_esame.planning import mission as mission_mod  # noqa: E402
 from progetto_esame.planning.exploration import ExploreParams  # noqa: E402
-from progetto_esame.planning.mission import Mission, MissionParams, route_through_doors, validate_goal  # noqa: E402
+from progetto_esame.planning.global_planner import CostMap  # noqa: E402
+from progetto_esame.planning.mission import Mission, MissionParams, validate_goal  # noqa: E402
 from progetto_esame.planning.potential_field import Command  # noqa: E402
 
 WORLD = load_world()
 
 
 # ------------------------------------------------------------------ goal validation
+def true_costmap(world=WORLD, res=0.05):
+    """The planning grid of a perfect map of ``world`` (what a finished SLAM map would be);
+    cells beyond x = 12 are left unknown."""
+    b = world.bounds
+    shape = (int(round((b[3] - b[1]) / res)), int(round((b[2] - b[0]) / res)))
+    occ = rasterize(world, res, (b[0], b[1]), shape)
+    data = np.where(occ, 100, 0).astype(np.int8)
+    data[:, int((12.0 - b[0]) / res):] = -1
+    return CostMap(data, res, (b[0], b[1]))
+
+
 @pytest.mark.parametrize('x, y, why', [
     ('abc', 3.0, 'not numbers'), (None, 3.0, 'not numbers'), (True, 3.0, 'not numbers'),
     ([1], 3.0, 'not numbers'), (float('nan'), 3.0, 'not finite'),
-    (1.0, float('inf'), 'not finite'), (20.0, 3.0, 'outside the world'),
-    (-1.0, 5.0, 'outside the world'), (0.0, 5.5, 'a wall or obstacle'),
-    (5.5, 4.3, 'inside a wall or obstacle'), (7.0, 3.05, 'a wall or obstacle')])
+    (1.0, float('inf'), 'not finite'), (20.0, 3.0, 'outside the mission bounds'),
+    (-1.0, 5.0, 'outside the mission bounds'), (0.0, 5.5, 'occupied'),
+    (5.5, 4.3, 'occupied'), (7.0, 3.1, 'closer than the robot radius + margin'),
+    (3.0, 5.2, 'closer than the robot radius + margin')])
 def test_bad_goals_are_refused_with_the_reason(x, y, why):
-    ok, reason = validate_goal(WORLD, x, y)
+    ok, reason = validate_goal(true_costmap(), WORLD.bounds, x, y)
     assert not ok
     assert why in reason
 
 
 def test_good_goals_are_accepted():
+    cm = true_costmap()
     for x, y in ((3.0, 8.0), ('3.5', '8'), (11, 6), (5.5, 1.5)):
-        assert validate_goal(WORLD, x, y) == (True, '')
+        assert validate_goal(cm, WORLD.bounds, x, y) == (True, '')
+    # unknown (beyond x = 12 here, a wall included): accepted, planned optimistically
+    assert cm.state_at(14.0, 5.0) == 'unknown'
+    assert validate_goal(cm, WORLD.bounds, 14.0, 5.0) == (True, '')
+    # no map yet: only the bounds and the numbers are checked
+    assert validate_goal(None, WORLD.bounds, 5.5, 4.3) == (True, '')
 
 
 def test_distance_to_solids():
@@ -52,6 +72,11 @@ class StubNav:
         self.goals = []
 
     target = property(lambda self: self.goal)
+    planner = None
+    has_map = False
+
+    def set_map(self, *a):
+        pass
 
     def set_goal(self, goal, t=0.0, allow_escape=True):
         self.goal = goal
@@ -90,9 +115,8 @@ def stubbed(monkeypatch):
     StubExplorer.made = []
     monkeypatch.setattr(mission_mod, 'Explorer', StubExplorer)
 
-    def make(rooms=('room3', 'room2', 'room1'), wanted='id1', nav=None, use_doors=False):
-        m = Mission(WORLD, MissionParams(rooms=list(rooms), wanted_marker=wanted,
-                                         use_doors=use_doors))
+    def make(rooms=('room3', 'room2', 'room1'), wanted='id1', nav=None):
+        m = Mission(WORLD, MissionParams(rooms=list(rooms), wanted_marker=wanted))
         m.nav = nav or StubNav()
         return m
     return make
@@ -229,7 +253,7 @@ def test_second_request_before_arrival_moves_the_user_area(stubbed):
 def test_bad_user_area_keeps_the_current_goal(stubbed):
     m = stubbed()
     m.step(0.0, (5.5, 1.5, 0.0), None)
-    for x, y in (('abc', 1.0), (float('nan'), 2.0), (50.0, 2.0), (5.5, 4.3)):
+    for x, y in (('abc', 1.0), (float('nan'), 2.0), (50.0, 2.0), (5.5, 20.0)):
         ok, why = m.request_area(1.0, x, y)
         assert not ok and why
         assert m.destination == (11.0, 6.0) and m.phase == 'goto'
@@ -272,44 +296,6 @@ def test_home_unreachable_gives_up_after_the_attempts(stubbed):
     assert not r['home_reached'] and r['outcome'] == 'not_found'
 
 
-# ------------------------------------------------------------------ doors
-def test_route_leaves_and_enters_rooms_through_their_doors():
-    # room 3 -> room 2: out through room 3's door; room 2's door is its reference point
-    assert route_through_doors(WORLD, (11.7, 5.9), (7.0, 11.0)) == [(10.0, 5.5)]
-    # room 1 -> the start: out of room 1, into the start room
-    assert route_through_doors(WORLD, (3.0, 8.0), (5.5, 1.5)) == [(4.0, 8.0), (6.0, 3.0)]
-    # corridor -> room 3: in through its door
-    assert route_through_doors(WORLD, (8.5, 8.0), (12.0, 8.0)) == [(10.0, 5.5)]
-    # same room, corridor to corridor, a robot already in the doorway: no door
-    assert route_through_doors(WORLD, (11.0, 6.0), (13.0, 9.0)) == []
-    assert route_through_doors(WORLD, (8.5, 8.0), (6.0, 6.0)) == []
-    assert route_through_doors(WORLD, (10.2, 5.6), (7.0, 11.0)) == []
-
-
-def test_a_world_without_doors_routes_straight():
-    assert route_through_doors(small_world(), (1.5, 2.0), (5.0, 2.0)) == []
-
-
-def test_mission_drives_through_the_doors_first(stubbed):
-    m = stubbed(rooms=['room2'], use_doors=True)
-    pose = (11.7, 5.9, 2.0)                              # inside room 3
-    m.step(0.0, pose, None)
-    assert m.nav.goals == [(10.0, 5.5)] and m.destination == (7.0, 11.0)
-    assert any('through the door' in e for e in m.events)
-    # near the door (within via_tolerance) the goal moves on to room 2
-    m.step(0.1, (10.2, 5.6, 2.0), None)
-    assert m.nav.goals[-1] == (7.0, 11.0)
-    run_until(m, lambda: m.phase == 'explore', pose=(7.0, 11.0, 1.5), t0=0.2)
-    assert StubExplorer.made == ['room2']
-
-
-def test_a_door_the_navigator_gives_up_is_skipped(stubbed):
-    m = stubbed(rooms=['room2'], nav=StubNav(fail=[(10.0, 5.5)]), use_doors=True)
-    run_until(m, lambda: m.phase == 'explore', pose=(11.7, 5.9, 2.0))
-    assert m.nav.goals[:2] == [(10.0, 5.5), (7.0, 11.0)]
-    assert any('not reached: going on' in e for e in m.events)
-
-
 def test_interrupted_outcome_is_reported(stubbed):
     m = stubbed()
     m.step(0.0, (5.5, 1.5, 0.0), None)
@@ -347,16 +333,44 @@ def test_mission_runs_on_the_kinematic_robot():
     assert robot.contacts == 0
 
 
-def test_mission_from_room_3_to_room_2_through_the_door_on_the_kinematic_robot():
-    """Pulled straight from inside room 3 at room 2 the field holds the robot in room
-    3's north-west corner (four escapes, 730 s); through the door it takes ~120 s."""
+def test_mission_from_room_3_to_room_2_on_the_map_on_the_kinematic_robot():
+    """Pulled straight from inside room 3 at room 2 the field held the robot in room 3's
+    north-west corner (four escapes, 730 s, measured before the global planner); on the
+    map's path it leaves through the doorway with no local minimum, no door given."""
     m = Mission(WORLD, MissionParams(rooms=['room2'], wanted_marker='id2'),
                 rng=np.random.default_rng(0))
     robot = KinematicRobot(WORLD, (11.7, 5.9, 2.0))
+    raymap = RayMap(WORLD.bounds)
     while robot.t < 400 and m.phase != 'explore':
-        robot.apply(m.step(robot.t, tuple(robot.pose), robot.scan()))
+        scan = robot.scan()
+        if int(round(robot.t / robot.dt)) % 40 == 0:
+            raymap.integrate(robot.pose, scan)
+            m.set_map(raymap.data(), raymap.resolution, raymap.origin, robot.t)
+        robot.apply(m.step(robot.t, tuple(robot.pose), scan))
     assert m.phase == 'explore' and m.area.name == 'room2', m.events
     assert robot.t < 200.0
     assert not any('local minimum' in e for e in m.events), m.events
-    assert any('through the door at (10.00, 5.50)' in e for e in m.events)
     assert robot.contacts == 0
+
+
+def stripped(world):
+    """``world`` with every wall, obstacle and door taken out: only what the mission is
+    given (bounds, start, rooms' names, reference points and bounds, markers)."""
+    rooms = [dataclasses.replace(r, doors=()) for r in world.rooms]
+    return dataclasses.replace(world, walls=[], obstacles=[], rooms=rooms)
+
+
+def test_the_mission_uses_no_wall_obstacle_or_door_of_the_world_file():
+    """The same mission given the true world file and one with its walls, obstacles and
+    doors stripped drives the same: same events, same path (the robot, the laser and the
+    map see the true world in both)."""
+    runs = []
+    for given in (WORLD, stripped(WORLD)):
+        assert given is WORLD or (not given.walls and not given.obstacles)
+        m = Mission(given, MissionParams(rooms=['room3', 'room2'], wanted_marker='id2'),
+                    rng=np.random.default_rng(3))
+        robot, _ = run_mission(WORLD, m, t_max=300.0)
+        runs.append((list(m.events), np.array(robot.path)))
+    assert runs[0][0] == runs[1][0]
+    assert np.array_equal(runs[0][1], runs[1][1])
+    assert len(runs[0][1]) > 1000
