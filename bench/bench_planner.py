@@ -21,8 +21,10 @@ sys.path.insert(0, os.path.join(HERE, '..', 'src'))
 sys.path.insert(0, os.path.join(HERE, '..', 'test', 'unit'))
 from planner_sim import drive, make_scan  # noqa: E402
 
-from progetto_esame.common.world import load_world  # noqa: E402
-from progetto_esame.common.world import distance_to_solids  # noqa: E402
+from progetto_esame.common.world import (
+    distance_to_solids,  # noqa: E402
+    load_world,  # noqa: E402
+)
 from progetto_esame.planning.navigator import Navigator, NavParams  # noqa: E402
 from progetto_esame.planning.potential_field import (  # noqa: E402
     clearances,

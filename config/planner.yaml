@@ -52,4 +52,23 @@ max_turns: 4
 time_budget: 480.0         # s of sim time
 room_margin: 0.4           # m: the steps stay this far inside the room's bounds
 
+# global planner on the SLAM map (planning/global_planner.py): Dijkstra on the grid
+# pooled to plan_resolution, occupied cells inflated by the URDF's radius + margin
+# (robot_radius is read from the URDF), unknown cells passable at unknown_cost
+plan_resolution: 0.1       # m
+margin: 0.08               # m: lethal closer than 0.165 + 0.08 m to an occupied cell
+clearance_soft: 0.7        # m: cells closer than this to obstacles cost more (paths keep to the middle)
+clearance_weight: 4.0
+unknown_cost: 2.0
+lookahead: 0.8             # m along the path: the potential field's attractive goal
+eta_min: 0.3               # m: eta_0 shrinks to the path's clearance ahead, not below this
+max_replans: 2             # stuck: replans with the path's next stretch blocked, then escapes
+blocked_radius: 0.25       # m
+blocked_time: 90.0         # s
+# frontier exploration after the routine (planning/exploration.FrontierExplorer)
+frontier_min_size: 3       # cells of 0.1 m
+frontier_timeout: 120.0    # s per frontier
+frontier_budget: 600.0     # s per room
+frontier_spin: true        # 360 deg spin at each frontier, for the camera
+
 seed: 0                    # random choices (escape goals, left/right): same seed, same run

@@ -1,8 +1,10 @@
 <launch>
-  <!-- The planner node: potential field, exploration routine, mission, map saving.
-       Needs odometry (control.launch), the laser (sim.launch), and for the mission the
-       QR node (/opencv/qr_data) and the SLAM (/map).
-       mode:=goto only drives to /x_f, /y_f (goal:="[x, y]" to start with). -->
+  <!-- The planner node: global planner on the SLAM map + the report's potential field,
+       exploration routine + frontiers, mission, map saving. Needs odometry
+       (control.launch), the laser (sim.launch), the SLAM (/map and tf map -> odom; it
+       drives on odometry alone until they come) and for the mission the QR node.
+       mode:=goto only drives to /x_f, /y_f (goal:="[x, y]" to start with).
+       Topics are relative in the node, remapped here to the report's names. -->
   <arg name="world" default="$(find progetto_esame)/config/world.yaml"/>
   <arg name="mode" default="mission" doc="mission (rooms, markers, home, map) or goto"/>
   <arg name="goal" default="" doc="goto mode: first destination, e.g. [3.0, 2.0]"/>
@@ -13,6 +15,11 @@
   <arg name="required" default="false" doc="end the launch when the planner exits"/>
 
   <node pkg="progetto_esame" type="planner" name="planner" output="screen" required="$(arg required)">
+    <remap from="odom" to="/my_robot/odom"/>
+    <remap from="scan" to="/my_robot/laser/scan"/>
+    <remap from="qr_data" to="/opencv/qr_data"/>
+    <remap from="map" to="/map"/>
+    <remap from="cmd_planner" to="/my_robot/cmd_planner"/>
     <rosparam command="load" file="$(find progetto_esame)/config/planner.yaml"/>
     <rosparam command="load" file="$(find progetto_esame)/config/mission.yaml"/>
     <param name="world" value="$(arg world)"/>

@@ -10,6 +10,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from planner_sim import ANGLE_INC, ANGLE_MIN, KinematicRobot, drive, make_scan  # noqa: E402
 
 from progetto_esame.common.world import load_world, parse_world  # noqa: E402
+from progetto_esame.planning.navigator import Navigator, NavParams  # noqa: E402
 from progetto_esame.planning.potential_field import (  # noqa: E402
     Command,
     FieldParams,
@@ -24,7 +25,6 @@ from progetto_esame.planning.potential_field import (  # noqa: E402
     repulsive_force,
     total_force,
 )
-from progetto_esame.planning.navigator import Navigator, NavParams  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 U_TRAP = os.path.join(HERE, '..', 'rostest', 'u_trap_world.yaml')

@@ -1,7 +1,9 @@
 """planner: the report's Planner node: potential field, exploration, mission, map saving.
 
 On every laser scan it runs the mission (progetto_esame.planning.mission) with the latest
-odometry pose and publishes the potential field's force on ``my_robot/cmd_planner``
+odometry pose taken into the map frame (``map -> odom`` of the SLAM node's tf; the
+odometry alone while there is none), feeds it every ``map``, and publishes the
+potential field's force on ``cmd_planner``
 as the desired acceleration (or ``theta_acc`` for the spins, ``stay_still`` to stop).
 The destination is kept in the global params ``/x_f``, ``/y_f``: the node writes them
 for every destination, and a user's ``rosparam set /x_f X; rosparam set /y_f Y``
@@ -17,7 +19,9 @@ result is published and logged, and the node exits.
 values) and to each new destination, with no exploration; it never exits by itself.
 
 :ROS Publishers:
-    ``my_robot/cmd_planner`` (progetto_esame/planner_msg): at the laser rate
+    ``cmd_planner`` (progetto_esame/planner_msg): one per laser scan
+    ``~lockstep`` (std_msgs/Time): the stamp of each scan answered, after its command
+    ``~path`` (nav_msgs/Path): the global path being followed, frame ``~frame_id``
     ``~force`` (visualization_msgs/Marker): the force as an arrow (1 m per
     ``1 / ~force_arrow_scale`` m/s^2) at the robot, frame ``~frame_id``, stamped with
     the scan it answers, one per driving command (the simulator's lockstep waits for
@@ -30,11 +34,16 @@ values) and to each new destination, with no exploration; it never exits by itse
     (found / not_found / interrupted), rooms visited in order, markers found with the
     robot's position when first seen, map path, sim times; also set as param ``~result``
 :ROS Subscribers:
-    ``my_robot/odom`` (progetto_esame/odom_msg): world-frame pose
-    ``my_robot/laser/scan`` (sensor_msgs/LaserScan)
-    ``opencv/qr_data`` (std_msgs/String): decoded QR symbols
-    ``map`` (nav_msgs/OccupancyGrid): kept to be saved at the end
+    ``odom`` (progetto_esame/odom_msg): odom-frame pose
+    ``scan`` (sensor_msgs/LaserScan)
+    ``qr_data`` (std_msgs/String): decoded QR symbols
+    ``map`` (nav_msgs/OccupancyGrid): planned on, and saved at the end
+    tf ``~map_frame -> ~odom_frame`` (map, odom)
 :ROS Parameters:
+    all in :class:`progetto_esame.planning.config.PlannerNodeParams` (one dataclass,
+    validated: a bad value is fatal with its name and range); the global planner's
+    ``~plan_resolution``, ``~margin``, ``~unknown_cost``, ``~lookahead``, ``~eta_min``,
+    ``~max_replans``, the frontiers' ``~frontier_*``, and
     ``~world`` (world yaml, default the package's config/world.yaml), ``~urdf``
     (laser mount), ``~mode`` (mission | goto), ``~goal`` ([x, y], goto mode), ``~seed``;
     field: ``~k_a`` (20), ``~attractive_switch`` (1 m), ``~k_r`` (4), ``~eta_0`` (1.2 m),
@@ -52,7 +61,6 @@ values) and to each new destination, with no exploration; it never exits by itse
     node: ``~frame_id`` (odom), ``~odom_timeout`` (1 s), ``~param_poll`` (0.1 s),
     ``~param_settle`` (0.7 s), ``~force_arrow_scale`` (0.05), ``~exit_when_done`` (true).
 """
-import dataclasses
 import json
 import math
 import os
@@ -63,53 +71,23 @@ import traceback
 
 import numpy as np
 import rospy
-from geometry_msgs.msg import Point
-from nav_msgs.msg import OccupancyGrid
+import tf2_ros
+from geometry_msgs.msg import Point, PoseStamped
+from nav_msgs.msg import OccupancyGrid, Path
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker
 
-from progetto_esame.common.geometry import yaw_from_quaternion
+from progetto_esame.common.geometry import compose, yaw_from_quaternion
 from progetto_esame.common.map_io import MapData, save_map_with_fallback
 from progetto_esame.common.paths import package_path
 from progetto_esame.common.robot_model import load_robot_model
 from progetto_esame.msg import odom_msg, planner_msg
-from progetto_esame.nodes.common import world_from_param
-from progetto_esame.planning.exploration import ExploreParams
-from progetto_esame.planning.mission import GotoMission, Mission, MissionParams
-from progetto_esame.planning.navigator import NavParams
-from progetto_esame.planning.potential_field import FieldParams, Scan
-
-
-def _read_params(cls, obj=None, skip=()):
-    """A dataclass instance with each numeric or boolean field read from ``~<field>``
-    (default the field's); a value of the wrong type is logged and the default kept."""
-    obj = obj if obj is not None else cls()
-    for f in dataclasses.fields(cls):
-        if f.name in skip:
-            continue
-        default = getattr(obj, f.name)
-        if f.type in (bool, 'bool'):
-            v = rospy.get_param('~' + f.name, default)
-            if isinstance(v, bool):
-                setattr(obj, f.name, v)
-            else:
-                rospy.logerr('planner: ~%s = %r is not true/false: using %r', f.name, v, default)
-            continue
-        if f.type not in (int, float, 'int', 'float'):
-            continue
-        v = rospy.get_param('~' + f.name, default)
-        try:
-            if isinstance(v, bool):
-                raise ValueError
-            v = int(v) if f.type in (int, 'int') else float(v)
-            if not math.isfinite(v):
-                raise ValueError
-        except (TypeError, ValueError):
-            rospy.logerr('planner: ~%s = %r is not a finite number: using %r', f.name, v, default)
-            v = default
-        setattr(obj, f.name, v)
-    return obj
+from progetto_esame.nodes.common import LockstepAnswer, read_params, world_from_param
+from progetto_esame.planning.config import PlannerNodeParams
+from progetto_esame.planning.goal_input import GoalInput
+from progetto_esame.planning.mission import GotoMission, Mission
+from progetto_esame.planning.potential_field import Scan
 
 
 def package_maps_folder():
@@ -136,29 +114,18 @@ class PlannerNode:
         try:
             model = load_robot_model(gp('~urdf', None))
             self.laser_xy = model.mount('laser')[:2]
+            radius = model.base_radius
         except Exception as e:                          # noqa: BLE001 (any URDF problem)
-            rospy.logwarn('planner: laser mount not read from the URDF (%s): using x 0.1 m', e)
-            self.laser_xy = (0.1, 0.0)
-        field = _read_params(FieldParams)
-        nav = _read_params(NavParams, skip=('field',))
-        nav.field = field
-        explore = _read_params(ExploreParams)
-        seed = gp('~seed', 0)
-        try:
-            seed = int(seed)
-        except (TypeError, ValueError):
-            rospy.logerr('planner: ~seed = %r is not an integer: using 0', seed)
-            seed = 0
-        self.rng = np.random.default_rng(seed)
-        self.mode = str(gp('~mode', 'mission'))
-        self.frame_id = str(gp('~frame_id', 'odom'))
-        self.odom_timeout = float(gp('~odom_timeout', 1.0))
-        self.param_poll = float(gp('~param_poll', 0.1))
-        self.param_settle = float(gp('~param_settle', 0.7))
-        self.arrow_scale = float(gp('~force_arrow_scale', 0.05))
-        self.exit_when_done = bool(gp('~exit_when_done', True))
-        self.map_folder = str(gp('~map_folder', '') or package_maps_folder())
-        self.map_name = str(gp('~map_name', 'map'))
+            rospy.logfatal('planner: robot model not read from the URDF: %s', e)
+            raise SystemExit(1)
+        p = read_params(PlannerNodeParams, 'planner')
+        p.robot_radius = float(radius)                  # the URDF's, never a copied constant
+        self.p = p
+        nav, explore, mp = p.parts()
+        self.rng = np.random.default_rng(p.seed)
+        self.mode = p.mode
+        self.frame_id = p.frame_id
+        self.map_folder = p.map_folder or package_maps_folder()
         if self.mode == 'goto':
             goal = gp('~goal', None)
             if goal is not None:
@@ -166,54 +133,58 @@ class PlannerNode:
                 if not ok:
                     rospy.logerr('planner: ~goal = %r is not [x, y]: ignored', goal)
                     goal = None
-            self.mission = GotoMission(self.world, None, nav, self.rng,
-                                       float(gp('~goal_clearance', 0.25)))
+            self.mission = GotoMission(self.world, None, nav, self.rng)
             if goal is not None:
                 ok, why = self.mission.request_area(0.0, goal[0], goal[1])
                 if not ok:
                     rospy.logerr('planner: ~goal refused: %s', why)
             desc = 'goto mode'
-        elif self.mode == 'mission':
-            mp = _read_params(MissionParams)
-            rooms = gp('~rooms', mp.rooms)
-            if isinstance(rooms, str):
-                rooms = [r.strip() for r in rooms.replace(',', ' ').split()]
-            if not isinstance(rooms, (list, tuple)):
-                rospy.logerr('planner: ~rooms = %r is not a list of room names: using %s',
-                             rooms, mp.rooms)
-                rooms = mp.rooms
-            mp.rooms = [str(r) for r in rooms]
-            mp.wanted_marker = str(gp('~wanted_marker', mp.wanted_marker))
+        else:
             self.mission = Mission(self.world, mp, nav, explore, self.rng)
             desc = 'rooms %s, wanted marker %r' % (mp.rooms, mp.wanted_marker)
-        else:
-            rospy.logfatal('planner: ~mode must be mission or goto, got %r', self.mode)
-            raise SystemExit(1)
         rospy.loginfo('planner: world %s (%s), %s, k_a %g, k_r %g, eta_0 %g, gamma %g, '
-                      'split > %d rays, seed %d, map folder %s', self.world.name, world_path,
-                      desc, field.k_a, field.k_r, field.eta_0, field.gamma, field.max_run,
-                      seed, self.map_folder)
+                      'split > %d rays, robot radius %.3f m + margin %.3f m, seed %d, map '
+                      'folder %s', self.world.name, world_path, desc, p.k_a, p.k_r, p.eta_0,
+                      p.gamma, p.max_run, p.robot_radius, p.margin, p.seed, self.map_folder)
 
         self.lock = threading.RLock()
-        self.pose = None
+        self.pose = None                # odometry pose (odom frame)
         self.t_pose = None
         self.grid = None
         self.done = False               # result given (mission over or interrupted)
+        self.goal_input = GoalInput(p.param_settle)
         self._written = None            # (x_f, y_f) this node wrote last
         self._status = None
-        self._n = 0
-        self.pub_cmd = rospy.Publisher('my_robot/cmd_planner', planner_msg, queue_size=5)
+        self._t_goals = None
+        self._t_path = None
+        self.tf_buffer = tf2_ros.Buffer(cache_time=rospy.Duration(10.0))
+        self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
+        self.lockstep = LockstepAnswer()
+        self.pub_cmd = rospy.Publisher('cmd_planner', planner_msg, queue_size=5)
         self.pub_force = rospy.Publisher('~force', Marker, queue_size=5)
         self.pub_goal = rospy.Publisher('~goal', Marker, queue_size=5)
+        self.pub_path = rospy.Publisher('~path', Path, queue_size=2)
         self.pub_status = rospy.Publisher('~status', String, queue_size=5, latch=True)
         self.pub_result = rospy.Publisher('~result', String, queue_size=1, latch=True)
-        rospy.Subscriber('my_robot/odom', odom_msg, self._on_odom, queue_size=5, tcp_nodelay=True)
-        rospy.Subscriber('my_robot/laser/scan', LaserScan, self._on_scan, queue_size=3)
-        rospy.Subscriber('opencv/qr_data', String, self._on_qr, queue_size=50)
+        rospy.Subscriber('odom', odom_msg, self._on_odom, queue_size=5, tcp_nodelay=True)
+        rospy.Subscriber('scan', LaserScan, self._on_scan, queue_size=3)
+        rospy.Subscriber('qr_data', String, self._on_qr, queue_size=50)
         rospy.Subscriber('map', OccupancyGrid, self._on_map, queue_size=1)
         rospy.on_shutdown(self._on_shutdown)
         self._poller = threading.Thread(target=self._poll_params, daemon=True)
         self._poller.start()
+
+    def map_pose(self, pose):
+        """The odometry pose in the map frame: composed with the latest map -> odom of the
+        SLAM node; the odometry alone while there is none (no map yet)."""
+        try:
+            tr = self.tf_buffer.lookup_transform(self.p.map_frame, self.p.odom_frame, rospy.Time(0))
+        except (tf2_ros.LookupException, tf2_ros.ConnectivityException,
+                tf2_ros.ExtrapolationException):
+            return pose
+        q = tr.transform.rotation
+        m_o = (tr.transform.translation.x, tr.transform.translation.y, yaw_from_quaternion(q))
+        return tuple(compose(m_o, pose))
 
     # ------------------------------------------------------------- callbacks
     def _on_odom(self, msg):
@@ -235,8 +206,17 @@ class PlannerNode:
                        float(info.resolution),
                        (info.origin.position.x, info.origin.position.y,
                         yaw_from_quaternion(info.origin.orientation)))
+        if abs(grid.origin[2]) > 1e-6:
+            rospy.logwarn_throttle(10.0, 'planner: /map origin yaw %.3f rad != 0: not planned on',
+                                   grid.origin[2])
+            with self.lock:
+                self.grid = grid
+            return
         with self.lock:
             self.grid = grid
+            if not self.done:
+                self.mission.set_map(grid.data, grid.resolution, grid.origin[:2],
+                                     msg.header.stamp.to_sec())
 
     def _on_qr(self, msg):
         with self.lock:
@@ -246,6 +226,12 @@ class PlannerNode:
             self._log_events()
 
     def _on_scan(self, msg):
+        try:
+            self._answer_scan(msg)
+        finally:
+            self.lockstep.answer(msg.header.stamp)      # after the command for this scan
+
+    def _answer_scan(self, msg):
         t = msg.header.stamp.to_sec()
         n = len(msg.ranges)
         if n < 3 or not (math.isfinite(msg.angle_increment) and msg.angle_increment != 0.0
@@ -256,17 +242,17 @@ class PlannerNode:
             return
         with self.lock:
             if self.pose is None:
-                rospy.loginfo_throttle(10.0, 'planner: waiting for my_robot/odom')
+                rospy.loginfo_throttle(10.0, 'planner: waiting for odom')
                 self._publish(planner_msg(stay_still=True))
                 return
-            if abs(t - self.t_pose) > self.odom_timeout:
+            if abs(t - self.t_pose) > self.p.odom_timeout:
                 rospy.logwarn_throttle(2.0, 'planner: odometry is %.2f s old at the scan: '
                                        'stopping', t - self.t_pose)
                 self._publish(planner_msg(stay_still=True))
                 return
             scan = Scan(np.asarray(msg.ranges, dtype=float), msg.angle_min, msg.angle_increment,
                         msg.range_max, self.laser_xy[0], self.laser_xy[1])
-            pose = self.pose
+            pose = self.map_pose(self.pose)
             if self.done:
                 self._publish(planner_msg(stay_still=True))
                 return
@@ -280,10 +266,11 @@ class PlannerNode:
             self._log_events()
             self._publish(planner_msg(acc_x=cmd.acc_x, acc_y=cmd.acc_y,
                                       theta_acc=cmd.theta_acc, stay_still=cmd.stay_still))
-            self._n += 1
             self._publish_force(msg.header.stamp, pose)
-            if self._n % 4 == 0:
+            if self._t_goals is None or t - self._t_goals >= self.p.goal_period or t < self._t_goals:
+                self._t_goals = t
                 self._publish_goals(msg.header.stamp)
+                self._publish_path(msg.header.stamp)
             self._write_destination()
             self._publish_status()
             finished = self.mission.finished and not self.done
@@ -307,12 +294,26 @@ class PlannerNode:
         m = Marker()
         m.header.stamp, m.header.frame_id = stamp, self.frame_id
         m.ns, m.id, m.type, m.action = 'planner_force', 0, Marker.ARROW, Marker.ADD
+        k = self.p.force_arrow_scale
         m.points = [Point(pose[0], pose[1], 0.2),
-                    Point(pose[0] + self.arrow_scale * f[0], pose[1] + self.arrow_scale * f[1], 0.2)]
+                    Point(pose[0] + k * f[0], pose[1] + k * f[1], 0.2)]
         m.scale.x, m.scale.y, m.scale.z = 0.03, 0.06, 0.08
         m.color.r, m.color.g, m.color.b, m.color.a = 1.0, 0.3, 0.0, 1.0
         m.pose.orientation.w = 1.0
         self.pub_force.publish(m)
+
+    def _publish_path(self, stamp):
+        path = self.mission.nav.path
+        m = Path()
+        m.header.stamp, m.header.frame_id = stamp, self.frame_id
+        if path is not None:
+            for x, y in path:
+                ps = PoseStamped()
+                ps.header = m.header
+                ps.pose.position.x, ps.pose.position.y = float(x), float(y)
+                ps.pose.orientation.w = 1.0
+                m.poses.append(ps)
+        self.pub_path.publish(m)
 
     def _publish_goals(self, stamp):
         for i, (g, rgb) in enumerate(((self.mission.goal, (0.1, 0.9, 0.2)),
@@ -345,29 +346,21 @@ class PlannerNode:
         self._written = (float(d[0]), float(d[1]))
         rospy.set_param('/x_f', self._written[0])
         rospy.set_param('/y_f', self._written[1])
+        self.goal_input.wrote(self._written)
 
     # ------------------------------------------------------------- /x_f, /y_f
     def _poll_params(self):
-        """Wall-clock loop: a user's new /x_f, /y_f becomes the next area."""
-        seen, since = None, 0.0
+        """Wall-clock loop: a user's new /x_f, /y_f becomes the next area (GoalInput decides when)."""
         while not rospy.is_shutdown() and not self.done:
-            time.sleep(self.param_poll)
-            if self._written is None:                   # the mission has not started yet
-                continue
+            time.sleep(self.p.param_poll)               # wall-clock polling, not a synchronisation
             try:
                 # cached: the master pushes changes, so polling costs it nothing
-                now = (rospy.get_param_cached('/x_f', None), rospy.get_param_cached('/y_f', None))
+                now = self.goal_input.update(rospy.get_param_cached('/x_f', None),
+                                             rospy.get_param_cached('/y_f', None))
             except Exception:                           # noqa: BLE001 (master gone)
                 continue
-            if now == self._written:
-                seen = None
+            if now is None:
                 continue
-            if now != seen:                             # changed: wait until it stands still
-                seen, since = now, time.monotonic()
-                continue
-            if time.monotonic() - since < self.param_settle:
-                continue
-            seen = None
             with self.lock:
                 if self.done:
                     break
@@ -376,8 +369,8 @@ class PlannerNode:
                 if ok:
                     rospy.loginfo('planner: new destination from /x_f, /y_f: (%s, %s)', *now)
                     self._write_destination()
-                    if self._written != (float(now[0]), float(now[1])):
-                        self._written = (float(now[0]), float(now[1]))
+                    self.goal_input.wrote((float(now[0]), float(now[1])))
+                    self._written = (float(now[0]), float(now[1]))
                 else:
                     d = self.mission.destination
                     rospy.logerr('planner: refused /x_f = %r, /y_f = %r: %s; keeping the '
@@ -401,7 +394,7 @@ class PlannerNode:
         except Exception:                               # noqa: BLE001 (master already gone)
             pass
         path, errors = save_map_with_fallback(
-            [folder, ros_home(), tempfile.gettempdir()], self.map_name, grid)
+            [folder, ros_home(), tempfile.gettempdir()], self.p.map_name, grid)
         for e in errors:
             rospy.logerr('planner: %s', e)
         if path is None:
@@ -437,8 +430,10 @@ class PlannerNode:
         rospy.loginfo('planner: outcome %s; rooms %s; markers %s', r['outcome'],
                       [v['name'] for v in r.get('rooms_visited', [])],
                       [m['id'] for m in r.get('markers', [])])
-        if self.exit_when_done:
-            time.sleep(2.0)                             # let latched subscribers get the result
+        if self.p.exit_when_done:
+            # the result is latched and in the ~result param; give the subscribers that are
+            # connected a moment to get it (they hold the connection, not the sim clock)
+            time.sleep(2.0)
             rospy.signal_shutdown('mission finished')
 
     def _on_shutdown(self):
