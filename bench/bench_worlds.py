@@ -1,0 +1,107 @@
+#!/usr/bin/env python3
+"""The mission on the test worlds (test/worlds/*.yaml) x seeds: a table of how it went.
+
+Default: the kinematic robot of test/unit/planner_sim.py (a unicycle with the control
+node's limits, exact laser ray casts, a map built only from what the laser saw at the
+true pose, markers seen by a camera model within 2.5 m): fast, and the same planner
+code as the node. Columns: found (the wanted marker) / home (back within 0.5 m) /
+contacts (steps closer than the robot radius to a solid) / sim time / the map's
+precision and recall (evaluation.scoring.map_agreement) / replans and escapes / the
+issue's time target (path length at 0.06 m/s + 60 s per room) x 1.5.
+
+    bench/bench_worlds.py [--worlds doorway_080,u_trap] [--seeds 3] [--t-max 1800]
+
+CPU time per run is printed too (resource.getrusage).
+"""
+import argparse
+import glob
+import math
+import os
+import resource
+import sys
+
+import numpy as np
+import yaml
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, '..', 'src'))
+sys.path.insert(0, os.path.join(HERE, '..', 'test', 'unit'))
+from planner_sim import KinematicRobot, run_mission  # noqa: E402
+
+from progetto_esame.common.world import load_world  # noqa: E402
+from progetto_esame.evaluation.scoring import map_agreement  # noqa: E402
+from progetto_esame.planning.mission import Mission, MissionParams  # noqa: E402
+
+WORLDS = os.path.join(HERE, '..', 'test', 'worlds')
+
+
+def cpu():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def run(path, seed, t_max):
+    """One mission on the world file ``path``; a dict of the table's columns."""
+    world = load_world(path)
+    with open(path) as f:
+        spec = yaml.safe_load(f).get('mission') or {}
+    rooms = spec.get('rooms') or [r.name for r in world.rooms]
+    wanted = spec.get('wanted_marker', 'id1')
+    m = Mission(world, MissionParams(rooms=list(rooms), wanted_marker=wanted),
+                rng=np.random.default_rng(seed))
+    c0 = cpu()
+    robot = KinematicRobot(world, world.start, noise=0.01, seed=seed)
+    robot, raymap = run_mission(world, m, t_max=t_max, robot=robot)
+    r = m.result()
+    path_xy = np.array(robot.path)[:, :2]
+    length = float(np.hypot(*np.diff(path_xy, axis=0).T).sum())
+    agree = map_agreement(raymap.data(), raymap.resolution, raymap.origin[:2], world)
+    home = math.hypot(robot.pose[0] - world.start[0], robot.pose[1] - world.start[1]) < 0.5
+    exists = any(mk.id == wanted for mk in world.markers)
+    return {
+        'world': world.name, 'seed': seed, 'found': r['found'], 'exists': exists,
+        'home': bool(r['home_reached'] and home), 'contacts': robot.contacts,
+        'min_clear': robot.min_clearance, 'sim_time': robot.t, 'finished': m.finished,
+        'precision': agree.precision, 'recall': agree.recall,
+        'replans': sum('replan' in e for e in m.events),
+        'escapes': sum('escape' in e and 'random goal' in e for e in m.events),
+        'target': 1.5 * (length / 0.06 + 60.0 * len(rooms)), 'cpu': cpu() - c0,
+        'events': m.events}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--worlds', default='', help='comma-separated names (default: all)')
+    ap.add_argument('--seeds', type=int, default=3)
+    ap.add_argument('--t-max', type=float, default=1800.0, help='s of sim time per run')
+    ap.add_argument('--events', action='store_true', help='print each run\'s mission log')
+    a = ap.parse_args(argv)
+    paths = sorted(glob.glob(os.path.join(WORLDS, '*.yaml')))
+    if a.worlds:
+        want = set(a.worlds.split(','))
+        paths = [p for p in paths if os.path.splitext(os.path.basename(p))[0] in want]
+    print('%-24s %4s %5s %4s %8s %9s %8s %8s %9s %7s %7s %9s %7s' % (
+        'world', 'seed', 'found', 'home', 'contacts', 'min_clr_m', 'sim_s', 'target_s',
+        'precision', 'recall', 'replans', 'escapes', 'cpu_s'))
+    ok = 0
+    rows = []
+    for p in paths:
+        for seed in range(a.seeds):
+            r = run(p, seed, a.t_max)
+            rows.append(r)
+            good = (r['found'] or not r['exists']) and r['home'] and r['contacts'] == 0
+            ok += good
+            print('%-24s %4d %5s %4s %8d %9.3f %8.1f %8.1f %9.3f %7.3f %7d %9d %7.1f' % (
+                r['world'], seed, 'yes' if r['found'] else 'no', 'yes' if r['home'] else 'no',
+                r['contacts'], r['min_clear'], r['sim_time'], r['target'], r['precision'],
+                r['recall'], r['replans'], r['escapes'], r['cpu']), flush=True)
+            if a.events or not good:
+                for e in r['events']:
+                    print('    ' + e)
+    print('success (found or absent, home, 0 contacts): %d / %d' % (ok, len(rows)))
+    print('within the time target: %d / %d' % (sum(r['sim_time'] <= r['target'] for r in rows),
+                                               len(rows)))
+
+
+if __name__ == '__main__':
+    main()

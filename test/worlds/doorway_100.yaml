@@ -1,0 +1,31 @@
+# Two rooms 4 x 5 m joined by one doorway 1.0 m wide (between the wall ends) at y = 2.5; the robot starts in the west room's corner, so the straight pull to the east room's reference point meets the wall.
+# Written by test/worlds/generate.py (edit that, run it again).
+name: doorway_100
+bounds: [-0.5, -0.5, 8.5, 5.5]
+start: {x: 1.2, y: 4.0, yaw: 0.0}
+wall_thickness: 0.1
+wall_height: 1.0
+walls:
+- segment: [0, 0, 8, 0]
+- segment: [0, 5, 8, 5]
+- segment: [0, 0, 0, 5]
+- segment: [8, 0, 8, 5]
+- segment: [4.0, 0, 4.0, 2.0]
+- segment: [4.0, 3.0, 4.0, 5]
+obstacles: []
+rooms:
+- name: west
+  reference: [2.0, 2.5]
+  bounds: [0, 0, 4, 5]
+- name: east
+  reference: [6.0, 2.5]
+  bounds: [4, 0, 8, 5]
+markers:
+- id: id1
+  position: [7.95, 1.2]
+  height: 0.3
+  size: 0.16
+  facing: 3.1415927
+mission:
+  rooms: [east]
+  wanted_marker: id1
