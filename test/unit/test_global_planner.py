@@ -168,3 +168,15 @@ def test_frontiers_nearest_reachable_first_and_inside_the_bounds():
 def test_no_frontier_in_a_fully_known_room():
     cm = CostMap(room(), RES, (0.0, 0.0))
     assert find_frontiers(cm, (3.0, 3.0)) == []
+
+
+def test_a_goal_inside_an_obstacle_ends_the_path_at_the_nearest_free_place():
+    d = room()
+    d[int(2.6 / RES):int(3.4 / RES), int(5.5 / RES):int(6.5 / RES)] = 100   # a 1 x 0.8 m table
+    gp = planner(d)
+    gp.set_goal((6.0, 3.0))                            # its middle
+    p = gp.path(2.0, 3.0)
+    assert p is not None
+    end = p[-1]
+    assert gp.reach_point == (end[0], end[1]) and gp.costmap.state_at(*end) == 'free'
+    assert math.hypot(end[0] - 6.0, end[1] - 3.0) < 1.0

@@ -291,7 +291,19 @@ class GlobalPlanner:
             cells.append(i)
         cells = np.array(cells)
         pts = cm.centre(cells // w, cells % w)
-        return np.vstack([pts, [self.goal]])
+        return np.vstack([pts, [self.reach_point]])
+
+    @property
+    def reach_point(self) -> Optional[Tuple[float, float]]:
+        """Where the path ends: the goal, or, when the goal lies on an occupied or
+        inflated cell (a reference point inside furniture), the nearest passable cell's
+        centre (within 1 m); None without a plan."""
+        if self._goal_cell is None or self.goal is None:
+            return None
+        if self.costmap.cell(*self.goal) == self._goal_cell:
+            return self.goal
+        c = self.costmap.centre(self._goal_cell[0], self._goal_cell[1])
+        return float(c[0]), float(c[1])
 
 
 def path_length(path: np.ndarray) -> float:

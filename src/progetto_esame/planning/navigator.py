@@ -104,6 +104,7 @@ class Navigator:
         self.lookahead: Optional[Tuple[float, float]] = None
         self.eta_0 = self.p.field.eta_0  # the range of influence in use (shrinks in doorways)
         self._plan = True
+        self._substitute = None
         self._escape_until = 0.0
         self._escape_left = 0
         self._stuck = StuckDetector(self.p.stuck_window, self.p.stuck_progress)
@@ -140,6 +141,7 @@ class Navigator:
         self.path = None
         self.lookahead = None
         self._plan = bool(plan)
+        self._substitute = None
         if self.planner is not None:
             self.planner.set_goal(self.goal if plan else None)
         self._stuck.t_best = None
@@ -244,13 +246,22 @@ class Navigator:
             self.force = np.zeros(2)
             return Command(stay_still=True)
         x, y = pose[0], pose[1]
-        d_goal = math.hypot(self.goal[0] - x, self.goal[1] - y)
+        self._update_path(pose)
+        gx, gy = self.goal
+        if self.path is not None and (self.path[-1][0], self.path[-1][1]) != self.goal:
+            # the goal is on an obstacle of the map: its nearest free place stands for it
+            gx, gy = float(self.path[-1][0]), float(self.path[-1][1])
+            if self._substitute != (gx, gy):
+                self._substitute = (gx, gy)
+                self.log.append('goal (%.2f, %.2f) lies on an obstacle of the map: going to the '
+                                'nearest free place (%.2f, %.2f)' % (self.goal[0], self.goal[1],
+                                                                     gx, gy))
+        d_goal = math.hypot(gx - x, gy - y)
         if d_goal <= self.p.goal_tolerance:
             self.status = 'reached'
             self.escape_goal = None
             self.force = np.zeros(2)
             return Command(stay_still=True)
-        self._update_path(pose)
         progress = self._progress_distance(pose)
         if self.escape_goal is not None:
             eg = self.escape_goal
