@@ -6,9 +6,15 @@ import numpy as np
 import pytest
 
 from progetto_esame.common.robot_model import load_robot_model
-from progetto_esame.planning.global_planner import (CostMap, GlobalPlanner, PlannerParams,
-                                                    find_frontiers, lookahead_point,
-                                                    path_clearance, path_length)
+from progetto_esame.planning.global_planner import (
+    CostMap,
+    GlobalPlanner,
+    PlannerParams,
+    find_frontiers,
+    lookahead_point,
+    path_clearance,
+    path_length,
+)
 
 RES = 0.05
 
