@@ -61,7 +61,7 @@ class MissionTest(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node('test_mission')
         gp = rospy.get_param
-        cls.world = load_world()
+        cls.world = load_world(gp('~world', None))
         cls.timeout = float(gp('~timeout', 1500.0))
         cls.gt = Recorder('/my_robot/ground_truth', Odometry, queue_size=100)
         cls.contacts = Recorder('/my_robot/collisions', UInt32)
