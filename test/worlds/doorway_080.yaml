@@ -1,4 +1,4 @@
-# Two rooms 4 x 5 m joined by one doorway 0.8 m wide (between the wall ends) at y = 2.5; the robot starts in the west room's corner, so the straight pull to the east room's reference point meets the wall.
+# Two rooms 4 x 5 m joined by one doorway 0.8 m wide (between the wall ends) at y = 2.5; the robot starts in the west room's corner, so the straight pull to the east room's reference point meets the wall. The marker, on the east room's north wall, is too far and too oblique to be read from the doorway.
 # Written by test/worlds/generate.py (edit that, run it again).
 name: doorway_080
 bounds: [-0.5, -0.5, 8.5, 5.5]
@@ -22,10 +22,10 @@ rooms:
   bounds: [4, 0, 8, 5]
 markers:
 - id: id1
-  position: [7.95, 1.2]
+  position: [7.6, 4.95]
   height: 0.3
   size: 0.16
-  facing: 3.1415927
+  facing: -1.5707963
 mission:
   rooms: [east]
   wanted_marker: id1

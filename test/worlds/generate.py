@@ -71,11 +71,12 @@ for width in (0.8, 0.9, 1.0, 1.2):
         'doorway_%03d' % round(width * 100),
         'Two rooms 4 x 5 m joined by one doorway %.1f m wide (between the wall ends) at '
         'y = 2.5; the robot starts in the west room\'s corner, so the straight pull to '
-        'the east room\'s reference point meets the wall.' % width,
+        'the east room\'s reference point meets the wall. The marker, on the east '
+        'room\'s north wall, is too far and too oblique to be read from the doorway.' % width,
         8.0, 5.0, (1.2, 4.0, 0.0),
         outer(8, 5) + wall_x(4.0, 0, 5, [(2.5, width)]),
         [room('west', (2.0, 2.5), (0, 0, 4, 5)), room('east', (6.0, 2.5), (4, 0, 8, 5))],
-        [marker('id1', 7.95, 1.2, PI)],
+        [marker('id1', 7.6, 4.95, -PI / 2)],
         mission={'rooms': ['east'], 'wanted_marker': 'id1'}))
 
 # --- a long corridor (14 m x 1.6 m) with three rooms off it, 1 m doorways
