@@ -21,7 +21,8 @@ values) and to each new destination, with no exploration; it never exits by itse
 :ROS Publishers:
     ``cmd_planner`` (progetto_esame/planner_msg): one per laser scan
     ``~lockstep`` (std_msgs/Time): the stamp of each scan answered, after its command
-    ``~path`` (nav_msgs/Path): the global path being followed, frame ``~frame_id``
+    ``~path`` (nav_msgs/Path): the global path being followed (markers and path are in
+    the frame of the pose in use: ``~map_frame``, or ``~odom_frame`` before the SLAM's tf)
     ``~force`` (visualization_msgs/Marker): the force as an arrow (1 m per
     ``1 / ~force_arrow_scale`` m/s^2) at the robot, frame ``~frame_id``, stamped with
     the scan it answers, one per driving command (the simulator's lockstep waits for
@@ -124,7 +125,7 @@ class PlannerNode:
         nav, explore, mp = p.parts()
         self.rng = np.random.default_rng(p.seed)
         self.mode = p.mode
-        self.frame_id = p.frame_id
+        self.frame_id = p.odom_frame    # the frame of the pose in use (map once tf has it)
         self.map_folder = p.map_folder or package_maps_folder()
         if self.mode == 'goto':
             goal = gp('~goal', None)
@@ -181,9 +182,11 @@ class PlannerNode:
             tr = self.tf_buffer.lookup_transform(self.p.map_frame, self.p.odom_frame, rospy.Time(0))
         except (tf2_ros.LookupException, tf2_ros.ConnectivityException,
                 tf2_ros.ExtrapolationException):
+            self.frame_id = self.p.odom_frame
             return pose
         q = tr.transform.rotation
         m_o = (tr.transform.translation.x, tr.transform.translation.y, yaw_from_quaternion(q))
+        self.frame_id = self.p.map_frame
         return tuple(compose(m_o, pose))
 
     # ------------------------------------------------------------- callbacks

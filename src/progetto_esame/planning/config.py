@@ -27,7 +27,6 @@ NODE_FIELDS = [
     ('seed', int, 0),
     ('map_frame', str, 'map'),
     ('odom_frame', str, 'odom'),
-    ('frame_id', str, 'map'),            # frame of the ~force / ~goal / ~path markers
     ('odom_timeout', float, 1.0),        # s: older odometry at a scan stops the robot
     ('param_poll', float, 0.1),          # s (wall) between looks at /x_f, /y_f
     ('param_settle', float, 0.7),        # s (wall) a new /x_f, /y_f must stand still
