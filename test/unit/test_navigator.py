@@ -70,3 +70,25 @@ def test_u_trap_no_escape_needed_on_the_map():
     nav, robot, _ = drive_on_map(world, (7.7, 3.0), 400.0)
     assert nav.status == 'reached', nav.log
     assert robot.contacts == 0
+
+
+def test_a_path_made_longer_by_the_map_is_not_a_local_minimum():
+    """The map reveals a wall across the straight path: the replanned path is longer, and
+    the stuck window starts again from it instead of taking the longer way as no progress."""
+    from progetto_esame.planning.potential_field import Scan
+    res = 0.05
+    open_map = np.zeros((100, 160), np.int8)            # 8 x 5 m, all free
+    walled = open_map.copy()
+    walled[0:80, 78:82] = 100                            # a wall at x = 4 m, open above y = 4 m
+    nav = Navigator(NavParams(stuck_window=20.0), np.random.default_rng(0))
+    scan = Scan(np.full(360, np.inf), -3.14, 6.28 / 359, 4.0, 0.1, 0.0)
+    nav.set_map(open_map, res, (0.0, 0.0), 0.0)
+    nav.set_goal((7.0, 1.0), 0.0)
+    pose = (1.0, 1.0, 0.0)
+    nav.step(0.0, pose, scan)
+    assert nav._progress_distance(pose) == pytest.approx(6.0, abs=0.3)
+    nav.set_map(walled, res, (0.0, 0.0), 15.0)
+    for t in np.arange(15.0, 30.0, 0.5):                 # not moving: 15 s after the replan
+        nav.step(float(t), pose, scan)
+    assert nav._progress_distance(pose) > 8.0            # around the wall's end
+    assert nav.replans == 0 and nav.status == 'moving', nav.log

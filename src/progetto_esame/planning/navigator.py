@@ -105,6 +105,7 @@ class Navigator:
         self.eta_0 = self.p.field.eta_0  # the range of influence in use (shrinks in doorways)
         self._plan = True
         self._substitute = None
+        self._replanned = False
         self._escape_until = 0.0
         self._escape_left = 0
         self._stuck = StuckDetector(self.p.stuck_window, self.p.stuck_progress)
@@ -126,7 +127,10 @@ class Navigator:
         """A new SLAM map (rows = y, int8 -1 / 0..100, m per cell, origin x, y of cell 0, 0)."""
         if self.planner is None:
             return
-        self.planner.set_map(data, resolution, origin, t, self.path)
+        if self.planner.set_map(data, resolution, origin, t, self.path):
+            # the map changed the way (a wall seen across the old path): a longer path
+            # is not a lack of progress, so the stuck window starts again from it
+            self._replanned = True
 
     def set_goal(self, goal: Optional[Sequence[float]], t: float = 0.0,
                  allow_escape: bool = True, plan: bool = True) -> None:
@@ -263,6 +267,10 @@ class Navigator:
             self.force = np.zeros(2)
             return Command(stay_still=True)
         progress = self._progress_distance(pose)
+        if self._replanned:
+            self._replanned = False
+            if self._stuck.t_best is not None and progress > self._stuck.best:
+                self._stuck.reset(t, progress)
         if self.escape_goal is not None:
             eg = self.escape_goal
             d_esc = math.hypot(eg[0] - x, eg[1] - y)
