@@ -123,13 +123,13 @@ W.append(world(
 # --- a marker hidden behind a crate: the routine's spins do not see it
 W.append(world(
     'hidden_marker', 'The marker on the east wall is behind a crate (higher than the '
-    'marker) as seen from the reference point and from most of the room: only '
-    'exploring the room\'s corners finds it.',
+    'marker) as seen from the reference point and from most of the room, and a shelf '
+    'hides it from the west: it can be read only from the room\'s south-east part.',
     10.0, 6.0, (1.5, 3.0, 0.0),
     outer(10, 6) + wall_x(4.0, 0, 6, [(3.0, 1.0)]),
     [room('start_room', (1.5, 3.0), (0, 0, 4, 6)), room('store', (6.0, 4.5), (4, 0, 10, 6))],
-    [marker('id1', 9.95, 1.0, PI)],
-    [{'name': 'crate', 'type': 'box', 'centre': [9.2, 1.3], 'size': [0.4, 1.6, 0.6]},
+    [marker('id1', 9.95, 0.8, PI)],
+    [{'name': 'crate', 'type': 'box', 'centre': [9.2, 1.7], 'size': [0.4, 1.0, 0.6]},
      {'name': 'shelf', 'type': 'box', 'centre': [7.0, 1.6], 'size': [0.4, 2.4, 1.2]}],
     mission={'rooms': ['store'], 'wanted_marker': 'id1'}))
 

@@ -1,4 +1,4 @@
-# The marker on the east wall is behind a crate (higher than the marker) as seen from the reference point and from most of the room: only exploring the room's corners finds it.
+# The marker on the east wall is behind a crate (higher than the marker) as seen from the reference point and from most of the room, and a shelf hides it from the west: it can be read only from the room's south-east part.
 # Written by test/worlds/generate.py (edit that, run it again).
 name: hidden_marker
 bounds: [-0.5, -0.5, 10.5, 6.5]
@@ -15,8 +15,8 @@ walls:
 obstacles:
 - name: crate
   type: box
-  centre: [9.2, 1.3]
-  size: [0.4, 1.6, 0.6]
+  centre: [9.2, 1.7]
+  size: [0.4, 1.0, 0.6]
 - name: shelf
   type: box
   centre: [7.0, 1.6]
@@ -30,7 +30,7 @@ rooms:
   bounds: [4, 0, 10, 6]
 markers:
 - id: id1
-  position: [9.95, 1.0]
+  position: [9.95, 0.8]
   height: 0.3
   size: 0.16
   facing: 3.1415927

@@ -18,7 +18,10 @@ When the routine ends without the room's marker, :class:`FrontierExplorer` goes 
 the SLAM map, as explore_lite does: it drives (with the navigator, on the global
 path) to the nearest reachable frontier inside the room's bounds, spins 360 deg there
 for the camera, and picks the next one, until no reachable frontier is left in the
-room (or ``frontier_budget`` s are used). A frontier reached, or given up, is not
+room; then, with ``view_goals``, it drives to look at the room's surfaces the camera
+has not looked at yet (progetto_esame.planning.coverage: the laser maps 4 m all round,
+the camera reads a marker only in front and nearer), until none is left (or
+``frontier_budget`` s are used). A frontier or viewpoint reached, or given up, is not
 chosen again (``frontier_exclude_radius``).
 """
 import math
@@ -28,6 +31,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..common.geometry import wrap_angle
+from .coverage import ViewCoverage, view_goal
 from .global_planner import find_frontiers
 from .navigator import Navigator
 from .potential_field import MAIN_DIRECTIONS, Command, Scan, clearances
@@ -54,6 +58,10 @@ class ExploreParams:
     frontier_budget: float = 600.0    # s of sim time for a room's frontiers
     frontier_exclude_radius: float = 0.6  # m: a frontier near one visited is not chosen again
     frontier_spin: bool = True        # spin 360 deg at each frontier (the camera looks around)
+    # after the laser's frontiers, the surfaces the camera has not looked at (coverage.py)
+    view_goals: bool = True
+    view_range: float = 2.5           # m: a surface nearer than this in the camera's view is seen
+    camera_half_fov: float = 0.6      # rad: half the field of view counted as looked at
 
 
 class Spin:
@@ -214,8 +222,10 @@ class FrontierExplorer:
     report's routine's count on, for the mission's summary."""
 
     def __init__(self, navigator: Navigator, params: ExploreParams = None,
-                 bounds: Optional[Sequence[float]] = None, name: str = 'area', cycles: int = 0):
+                 bounds: Optional[Sequence[float]] = None, name: str = 'area', cycles: int = 0,
+                 coverage: Optional[ViewCoverage] = None):
         self.nav = navigator
+        self.coverage = coverage
         self.p = params or ExploreParams()
         self.bounds = bounds
         self.name = name
@@ -254,12 +264,23 @@ class FrontierExplorer:
                 return self._finish(t, 'no map')
             fr = find_frontiers(cm, pose, self.bounds, self.p.frontier_min_size, self.visited,
                                 self.p.frontier_exclude_radius)
-            if not fr:
-                return self._finish(t, 'no reachable frontier left')
-            f = fr[0]
-            self.events.append('%s: frontier at (%.2f, %.2f), %d cells, path cost %.1f m' % (
-                self.name, f.point[0], f.point[1], f.size, f.cost))
-            self.nav.set_goal(f.point, t)
+            if fr:
+                goal = fr[0].point
+                self.events.append('%s: frontier at (%.2f, %.2f), %d cells, path cost %.1f m' % (
+                    self.name, goal[0], goal[1], fr[0].size, fr[0].cost))
+            else:
+                vg = None
+                if self.p.view_goals and self.coverage is not None and self.bounds is not None:
+                    vg = view_goal(cm, self.coverage, pose, self.bounds, self.visited,
+                                   self.p.frontier_exclude_radius)
+                if vg is None:
+                    return self._finish(t, 'no reachable frontier or unseen surface left')
+                goal = vg.point
+                self.events.append('%s: to look at (%.2f, %.2f) (%d surface cells the camera has '
+                                   'not seen) from (%.2f, %.2f), path cost %.1f m' % (
+                                       self.name, vg.target[0], vg.target[1], vg.cells,
+                                       goal[0], goal[1], vg.cost))
+            self.nav.set_goal(goal, t)
             self._t_goal = t
             self.state = 'drive'
             return Command(stay_still=True)

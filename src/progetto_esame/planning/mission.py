@@ -31,6 +31,7 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from .coverage import ViewCoverage
 from .exploration import ExploreParams, Explorer, FrontierExplorer
 from .global_planner import CostMap
 from .navigator import Navigator, NavParams
@@ -125,6 +126,8 @@ class Mission:
         self._visit = None
         self._pose = None                # the last pose given to step
         self.bounds = tuple(world.bounds)   # the mission's bounds (the world file's ``bounds``)
+        ep = self.explore_params
+        self.coverage = ViewCoverage(0.1, ep.view_range, ep.camera_half_fov)
 
     # ------------------------------------------------------------ queries
     @property
@@ -271,6 +274,8 @@ class Mission:
     def step(self, t: float, pose: Sequence[float], scan: Scan) -> Command:
         """One planning step at sim time ``t`` (s) from robot ``pose`` (x, y, yaw)."""
         self._pose = (float(pose[0]), float(pose[1]))
+        if scan is not None:
+            self.coverage.mark(pose, scan)
         if self.t_start is None:
             self.t_start = t
             # home is where the robot starts (the world's start pose unless it was
@@ -313,7 +318,8 @@ class Mission:
                                        'frontiers' % (self.area.name, self.explorer.reason))
                     self.explorer = FrontierExplorer(self.nav, self.explore_params,
                                                      self.area.bounds, self.area.name,
-                                                     cycles=self.explorer.cycles)
+                                                     cycles=self.explorer.cycles,
+                                                     coverage=self.coverage)
                     return Command(stay_still=True)
                 self._end_visit(t, 'explored (%s)' % self.explorer.reason)
                 self._next_area(t)

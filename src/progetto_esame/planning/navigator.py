@@ -199,7 +199,9 @@ class Navigator:
         if self.escape_goal is not None:
             # do not go straight back where the last escape goal came from
             exclude = ('back',)
-        g = choose_escape_goal(pose, free, self.rng, self.target, self.p.escape_min_clearance,
+        # away from the goal is left out: the path's point when there is one, else the goal
+        toward = self.lookahead if self.lookahead is not None else self.goal
+        g = choose_escape_goal(pose, free, self.rng, toward, self.p.escape_min_clearance,
                                self.p.escape_min_distance, self.p.escape_max_distance,
                                self.p.escape_margin, self.bounds, exclude,
                                self.p.escape_far_fraction)
