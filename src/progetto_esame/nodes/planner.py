@@ -434,10 +434,20 @@ class PlannerNode:
                       [v['name'] for v in r.get('rooms_visited', [])],
                       [m['id'] for m in r.get('markers', [])])
         if self.p.exit_when_done:
-            # the result is latched and in the ~result param; give the subscribers that are
-            # connected a moment to get it (they hold the connection, not the sim clock)
-            time.sleep(2.0)
+            # the result is latched and in the ~result param: wait until every subscriber
+            # connected to ~result has been sent it (at most 5 s wall), then exit
+            deadline = time.monotonic() + 5.0
+            while not self._result_delivered() and time.monotonic() < deadline:
+                time.sleep(0.05)                        # polling a condition, not a fixed wait
             rospy.signal_shutdown('mission finished')
+
+    def _result_delivered(self) -> bool:
+        """True when every live connection of ~result has been sent a message."""
+        try:
+            conns = self.pub_result.impl.get_stats()[2]
+        except Exception:                               # noqa: BLE001 (rospy internals moved)
+            return True
+        return all(n >= 1 for _, _, n, alive in conns if alive)
 
     def _on_shutdown(self):
         if not self.done:
