@@ -70,5 +70,10 @@ frontier_min_size: 3       # cells of 0.1 m
 frontier_timeout: 120.0    # s per frontier
 frontier_budget: 600.0     # s per room
 frontier_spin: true        # 360 deg spin at each frontier, for the camera
+# then the room's surfaces the camera has not looked at (planning/coverage.py): the
+# laser maps 4 m all round, the camera reads a marker only in front and nearer
+view_goals: true
+view_range: 2.5            # m: a surface this near in the camera's view counts as looked at
+camera_half_fov: 0.6       # rad (the camera's HFOV is 1.39 rad)
 
 seed: 0                    # random choices (escape goals, left/right): same seed, same run
