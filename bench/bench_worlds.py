@@ -40,8 +40,10 @@ def cpu():
     return r.ru_utime + r.ru_stime
 
 
-def run(path, seed, t_max):
-    """One mission on the world file ``path``; a dict of the table's columns."""
+def run(path, seed, t_max, figure=None):
+    """One mission on the world file ``path``; a dict of the table's columns. With
+    ``figure`` (a .png path) the final map, the first global path planned on a map from
+    the start, and the robot's path are drawn."""
     world = load_world(path)
     with open(path) as f:
         spec = yaml.safe_load(f).get('mission') or {}
@@ -51,7 +53,14 @@ def run(path, seed, t_max):
                 rng=np.random.default_rng(seed))
     c0 = cpu()
     robot = KinematicRobot(world, world.start, noise=0.01, seed=seed)
-    robot, raymap = run_mission(world, m, t_max=t_max, robot=robot)
+    paths = []
+
+    def keep_path(rb, mission):
+        if not paths and rb.t > 1.0 and mission.nav.path is not None:
+            paths.append(np.array(mission.nav.path))
+    robot, raymap = run_mission(world, m, t_max=t_max, robot=robot, on_step=keep_path)
+    if figure:
+        draw(figure, world, raymap, paths[0] if paths else None, np.array(robot.path))
     r = m.result()
     path_xy = np.array(robot.path)[:, :2]
     length = float(np.hypot(*np.diff(path_xy, axis=0).T).sum())
@@ -69,12 +78,41 @@ def run(path, seed, t_max):
         'events': m.events}
 
 
+def draw(png, world, raymap, plan, robot_path):
+    """The map (grey: unknown, black: occupied), a global path (blue), the robot's path (red)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    d = raymap.data().astype(float)
+    img = np.where(d < 0, 0.75, np.where(d >= 65, 0.0, 1.0))
+    h, w = d.shape
+    ox, oy, _ = raymap.origin
+    fig, ax = plt.subplots(figsize=(7, 7 * h / w + 0.6))
+    ax.imshow(img, cmap='gray', vmin=0, vmax=1, origin='lower',
+              extent=(ox, ox + w * raymap.resolution, oy, oy + h * raymap.resolution))
+    if plan is not None:
+        ax.plot(plan[:, 0], plan[:, 1], '-', color='tab:blue', lw=2, label='first global path')
+    ax.plot(robot_path[:, 0], robot_path[:, 1], '-', color='tab:red', lw=1, label='robot')
+    for r in world.rooms:
+        ax.plot(*r.reference, 'x', color='tab:green')
+    for mk in world.markers:
+        ax.plot(mk.x, mk.y, 's', color='tab:orange', ms=5)
+    ax.set_title('%s: map of what the laser saw, global path, robot path' % world.name)
+    ax.set_xlabel('x (m)')
+    ax.set_ylabel('y (m)')
+    ax.legend(loc='upper left', fontsize=8)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--worlds', default='', help='comma-separated names (default: all)')
     ap.add_argument('--seeds', type=int, default=3)
     ap.add_argument('--t-max', type=float, default=1800.0, help='s of sim time per run')
     ap.add_argument('--events', action='store_true', help='print each run\'s mission log')
+    ap.add_argument('--figure', default='', help='draw the first run into this .png')
     a = ap.parse_args(argv)
     paths = sorted(glob.glob(os.path.join(WORLDS, '*.yaml')))
     if a.worlds:
@@ -87,7 +125,7 @@ def main(argv=None):
     rows = []
     for p in paths:
         for seed in range(a.seeds):
-            r = run(p, seed, a.t_max)
+            r = run(p, seed, a.t_max, a.figure if not rows else None)
             rows.append(r)
             good = (r['found'] or not r['exists']) and r['home'] and r['contacts'] == 0
             ok += good

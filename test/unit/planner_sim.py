@@ -208,11 +208,12 @@ class RayMap:
 
 
 def run_mission(world, mission, pose=None, t_max=1500.0, dt=0.025, map_period=1.0,
-                mission_world=None, markers=True, robot=None):
+                mission_world=None, markers=True, robot=None, on_step=None):
     """Runs ``mission`` (a Mission or GotoMission) on a KinematicRobot in ``world``
     until it is finished or ``t_max`` s: the map is a :class:`RayMap` of what the laser
     saw, given every ``map_period`` s (the SLAM node's map_update_interval), markers
-    come from :func:`visible_markers`. Returns (robot, raymap)."""
+    come from :func:`visible_markers`; ``on_step(robot, mission)`` is called after each
+    step. Returns (robot, raymap)."""
     robot = robot or KinematicRobot(world, pose if pose is not None else world.start, dt)
     raymap = RayMap((mission_world or world).bounds)
     next_map = 0.0
@@ -229,4 +230,6 @@ def run_mission(world, mission, pose=None, t_max=1500.0, dt=0.025, map_period=1.
             for mk in visible_markers(world, robot.pose):
                 mission.on_marker(robot.t, mk, robot.pose)
         robot.apply(cmd)
+        if on_step is not None:
+            on_step(robot, mission)
     return robot, raymap
