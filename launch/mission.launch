@@ -8,6 +8,7 @@
        rosparam set /x_f 3.0; rosparam set /y_f 8.0                   # explore there next
   -->
   <arg name="world" default="$(find progetto_esame)/config/world.yaml"/>
+  <arg name="planner_world" default="$(arg world)" doc="the world file the planner reads its rooms from (its walls, obstacles and doors are never used: a stripped copy drives the same mission)"/>
   <arg name="wanted_marker" default="id1" doc="the QR text that ends the exploration"/>
   <arg name="rooms" default="[room3, room2, room1]" doc="rooms to explore, in order"/>
   <arg name="map_folder" default="" doc="where map.pgm + map.yaml go; empty: the package's maps/"/>
@@ -55,7 +56,7 @@
   <include file="$(find progetto_esame)/launch/qr.launch"/>
 
   <include file="$(find progetto_esame)/launch/planner.launch">
-    <arg name="world" value="$(arg world)"/>
+    <arg name="world" value="$(arg planner_world)"/>
     <arg name="rooms" value="$(arg rooms)"/>
     <arg name="wanted_marker" value="$(arg wanted_marker)"/>
     <arg name="map_folder" value="$(arg map_folder)"/>

@@ -171,14 +171,27 @@ W.append(world(
     mission={'rooms': ['meeting'], 'wanted_marker': 'id1'}))
 
 
+#: worlds also written without walls and obstacles (stripped/): what the planner may be
+#: given (rooms, bounds, start, markers), for the test that it never uses the rest
+STRIPPED = ('doorway_080',)
+
+
+def write(path, comment, data):
+    with open(path, 'w') as f:
+        f.write('# %s\n# Written by test/worlds/generate.py (edit that, run it again).\n'
+                % comment)
+        yaml.safe_dump(data, f, sort_keys=False, default_flow_style=None, width=100)
+    print(path)
+
+
 def main():
+    os.makedirs(os.path.join(HERE, 'stripped'), exist_ok=True)
     for name, comment, data in W:
-        path = os.path.join(HERE, name + '.yaml')
-        with open(path, 'w') as f:
-            f.write('# %s\n# Written by test/worlds/generate.py (edit that, run it again).\n'
-                    % comment)
-            yaml.safe_dump(data, f, sort_keys=False, default_flow_style=None, width=100)
-        print(path)
+        write(os.path.join(HERE, name + '.yaml'), comment, data)
+        if name in STRIPPED:
+            write(os.path.join(HERE, 'stripped', name + '.yaml'),
+                  '%s without its walls and obstacles (for the planner only).' % name,
+                  dict(data, walls=[], obstacles=[]))
 
 
 if __name__ == '__main__':
