@@ -133,21 +133,3 @@ def test_set_pose_teleports(sim):
     sim.step(10)
     (x, y, yaw), _ = sim.true_pose()
     assert (x, y, yaw) == pytest.approx((1.0, 3.0, 1.0), abs=2e-3)
-
-
-def test_sync_topics_param_takes_names_and_per_topic_lags():
-    from progetto_esame.nodes.sim_bridge import parse_sync_topics
-    assert parse_sync_topics([], 0.02) == []
-    assert parse_sync_topics(['my_robot/odom', {'topic': 'planner/force', 'max_lag': 0.05},
-                              {'topic': 'a'}], 0.02) == \
-        [('my_robot/odom', 0.02), ('planner/force', 0.05), ('a', 0.02)]
-
-
-@pytest.mark.parametrize('bad', ['my_robot/odom', [3], [''], [{'max_lag': 0.1}],
-                                 [{'topic': 'a', 'max_lag': 'x'}], [{'topic': 'a', 'max_lag': 0}],
-                                 [{'topic': 'a', 'max_lag': float('nan')}],
-                                 [{'topic': 'a', 'lag': 0.1}], [{'topic': 'a', 'max_lag': True}]])
-def test_sync_topics_param_refuses_what_it_cannot_use(bad):
-    from progetto_esame.nodes.sim_bridge import parse_sync_topics
-    with pytest.raises(ValueError, match='sync_topics'):
-        parse_sync_topics(bad, 0.02)

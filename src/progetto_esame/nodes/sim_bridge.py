@@ -34,14 +34,18 @@ sleeps (never rospy.Rate: that would wait on the /clock this node publishes).
     ``~camera_width ~camera_height ~camera_hfov ~renderer ~camera_process
     ~camera_latency``, laser
     ``~laser_noise_stddev``, wheels ``~wheel_max_torque ~max_wheel_speed``, slip
-    noise ``~wheel_slip_stddev ~wheel_slip_bias_stddev ~seed``; lockstep
-    ``~sync_topics`` (stamped topics the bridge may not run ahead of, e.g. the
-    odometry: each a name, held to ``~sync_max_lag`` s of sim time, or
-    ``{topic: NAME, max_lag: S}``; a topic silent for ``~sync_timeout`` wall seconds,
-    or not heard yet, is not waited for; empty: free running).
+    noise ``~wheel_slip_stddev ~wheel_slip_bias_stddev ~seed``; frames ``~world_frame
+    ~map_frame ~laser_frame ~camera_frame ~base_frame``; lockstep (see
+    progetto_esame.sim.lockstep and docs/interfaces.md) ``~sync_topics`` (the nodes'
+    ``~lockstep`` answers the bridge waits for: each ``{topic, input: joint_states |
+    scan | image | step, period, max_lag, kind}``, or a plain header-stamped topic
+    held to ``~sync_max_lag`` s behind), ``~sync_timeout`` (wall s without an answer:
+    the node is reported gone and not waited for), ``~startup_timeout`` and
+    ``~startup_subscribers`` ({topic: count}: at t = 0 the bridge waits, at most that
+    long, for the answer publishers and for its inputs' subscribers).
+    All parameters: progetto_esame.sim.params.SimBridgeParams.
 """
 import math
-import struct
 import threading
 import time
 import warnings
@@ -54,25 +58,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState, LaserScan
 from std_msgs.msg import Float64, UInt32
 
-from progetto_esame.nodes.common import world_from_param
+from progetto_esame.common.rates import RateLimiter
+from progetto_esame.common.world import WorldFileError, default_world_path, load_world
+from progetto_esame.nodes.common import read_params
 from progetto_esame.sim.camera_worker import CameraWorker
-from progetto_esame.sim.simulation import SimConfig, Simulation, default_urdf_path
-
-
-class _Every:
-    """Fires at a fixed period of simulated time, with no drift (period 0 = never)."""
-
-    def __init__(self, rate_hz):
-        self.period = 1.0 / rate_hz if rate_hz and rate_hz > 0 else None
-        self.next = 0.0
-
-    def due(self, t):
-        if self.period is None or t + 1e-9 < self.next:
-            return False
-        self.next += self.period
-        if self.next <= t:              # skip missed ticks after a long pause
-            self.next = t + self.period
-        return True
+from progetto_esame.sim.lockstep import Lockstep, Pacer, stamp_from_raw
+from progetto_esame.sim.params import SimBridgeParams
+from progetto_esame.sim.simulation import Simulation, default_urdf_path
 
 
 def _sync_publisher(topic, msg_type):
@@ -86,96 +78,53 @@ def _sync_publisher(topic, msg_type):
         return rospy.Publisher(topic, msg_type, queue_size=None)
 
 
-class _SyncTopic:
-    """Header stamp of the latest message on a topic, read from the raw bytes (no
-    deserialisation: any message whose first field is a std_msgs/Header)."""
-
-    def __init__(self, topic, max_lag):
-        self.topic = topic
-        self.max_lag = max_lag     # sim seconds the bridge may run ahead of it
-        self.waits = 0             # simulation steps held for it
-        self.stamp = None          # sim seconds
-        self.wall = None           # wall time it arrived
-        self.sub = rospy.Subscriber(topic, rospy.AnyMsg, self._cb, queue_size=1)
-
-    def _cb(self, msg):
-        buf = msg._buff
-        if len(buf) >= 12:
-            secs, nsecs = struct.unpack_from('<II', buf, 4)
-            self.stamp = secs + nsecs * 1e-9
-            self.wall = time.monotonic()
-
-
-def parse_sync_topics(entries, default_lag):
-    """The ~sync_topics param as ``[(topic, max_lag_s)]``: each entry a name (held to
-    ``default_lag`` s) or ``{topic: NAME, max_lag: S}``; ValueError says what is wrong."""
-    if not isinstance(entries, (list, tuple)):
-        raise ValueError('~sync_topics must be a list, got %r' % (entries,))
-    out = []
-    for e in entries:
-        if isinstance(e, str) and e:
-            topic, lag = e, default_lag
-        elif isinstance(e, dict) and isinstance(e.get('topic'), str) and e['topic'] \
-                and set(e) <= {'topic', 'max_lag'}:
-            topic, lag = e['topic'], e.get('max_lag', default_lag)
-        else:
-            raise ValueError('~sync_topics entry %r is neither a topic name nor '
-                             '{topic: NAME, max_lag: S}' % (e,))
-        if isinstance(lag, bool) or not isinstance(lag, (int, float)) \
-                or not (math.isfinite(lag) and lag > 0.0):
-            raise ValueError('~sync_topics %s: max_lag %r is not a positive number of '
-                             'seconds' % (topic, lag))
-        out.append((topic, float(lag)))
-    return out
-
-
 class SimBridge:
     """Owns the :class:`Simulation`, publishes its sensors and applies wheel commands."""
 
     def __init__(self):
-        gp = rospy.get_param
-        self.world, world_path = world_from_param('sim_bridge')
+        prm = read_params(SimBridgeParams, 'sim_bridge')
+        self.prm = prm
+        world_path = prm.world or default_world_path()
+        try:
+            self.world = load_world(world_path)
+        except WorldFileError as e:
+            rospy.logfatal('sim_bridge: %s', e)
+            raise SystemExit(1)
         x0, y0, yaw0 = self.world.start
-        start = (float(gp('~x0', x0)), float(gp('~y0', y0)), float(gp('~yaw0', yaw0)))
+        start = tuple(d if v is None else v for v, d in
+                      zip((prm.x0, prm.y0, prm.yaw0), (x0, y0, yaw0)))
         if not self.world.inside(start[0], start[1]):
             rospy.logfatal('sim_bridge: start pose (%.2f, %.2f) is outside world %s',
                            start[0], start[1], world_path)
             raise SystemExit(1)
-        cfg = SimConfig()
-        for name in ('dt', 'laser_noise_stddev', 'camera_hfov', 'wheel_max_torque',
-                     'wheel_slip_stddev', 'wheel_slip_bias_stddev'):
-            setattr(cfg, name, float(gp('~' + name, getattr(cfg, name))))
-        for name in ('camera_width', 'camera_height', 'seed'):
-            setattr(cfg, name, int(gp('~' + name, getattr(cfg, name))))
-        cfg.renderer = str(gp('~renderer', cfg.renderer))
+        cfg = prm.sim_config()
         self.cfg = cfg
-        self.rtf_target = float(gp('~real_time_factor', 1.0))
-        self.max_wheel_speed = float(gp('~max_wheel_speed', 30.0))
-        self.gui = bool(gp('~gui', False))
-        self.sim = Simulation(self.world, gp('~urdf', default_urdf_path()), cfg,
+        self.rtf_target = prm.real_time_factor
+        self.max_wheel_speed = prm.max_wheel_speed
+        self.gui = prm.gui
+        self.sim = Simulation(self.world, prm.urdf or default_urdf_path(), cfg,
                               gui=self.gui, start_pose=start)
         # the camera renders in a child process, in parallel with the physics; a frame
-        # is published when ready, at most ~camera_latency (sim s) after it was taken
+        # is published ~camera_latency (sim s) after it was taken, waiting for the
+        # renderer if needed: the same sim instant on any machine
         self.camera_worker = None
         self._cam_stamp = None
-        self._cam_t = 0.0
-        self.camera_latency = float(gp('~camera_latency', 0.1))
-        if bool(gp('~camera_process', True)) and not self.gui:
+        self._cam_ns = 0
+        self.camera_latency_ns = int(round(prm.camera_latency * 1e9))
+        if prm.camera_process and not self.gui:
             try:
                 self.camera_worker = CameraWorker(self.world, cfg)
             except (RuntimeError, OSError) as e:
                 rospy.logwarn('sim_bridge: no camera process (%s): rendering in this one', e)
         self.sim.p.setPhysicsEngineParameter(
-            numSolverIterations=int(gp('~solver_iterations', 50)), physicsClientId=self.sim.cid)
+            numSolverIterations=prm.solver_iterations, physicsClientId=self.sim.cid)
         self.dt_ns = int(round(cfg.dt * 1e9))
-        self.timers = {k: _Every(float(gp('~%s_rate' % k, d))) for k, d in (
-            ('clock', 100.0), ('joint_states', 1000.0), ('joint_states_display', 20.0),
-            ('laser', 40.0), ('camera', 30.0), ('ground_truth', 100.0))}
+        self.timers = {k: RateLimiter.from_hz(getattr(prm, k + '_rate')) for k in (
+            'clock', 'joint_states', 'joint_states_display', 'laser', 'camera', 'ground_truth')}
         rospy.loginfo('sim_bridge: world %s (%s), start (%.2f, %.2f, %.2f), renderer %s, '
                       'rates %s, real_time_factor %s', self.world.name, world_path,
                       start[0], start[1], start[2], self.sim.renderer_name,
-                      {k: (1.0 / v.period if v.period else 0) for k, v in self.timers.items()},
-                      self.rtf_target or 'max')
+                      {k: v.rate_hz for k, v in self.timers.items()}, self.rtf_target or 'max')
 
         self.pub_clock = _sync_publisher('/clock', Clock)
         self.pub_js = _sync_publisher('my_robot/joint_states', JointState)
@@ -197,24 +146,37 @@ class SimBridge:
                          self._on_command, callback_args=0, queue_size=10)
         rospy.Subscriber('my_robot/joint_right_controller/command', Float64,
                          self._on_command, callback_args=1, queue_size=10)
-        if bool(gp('~publish_world_frame', True)):
+        if prm.publish_world_frame:
             # the mission anchors map (and odom at start) to the world frame
             self._static = tf2_ros.StaticTransformBroadcaster()
             t = TransformStamped()
-            t.header.frame_id, t.child_frame_id = 'world', 'map'
+            t.header.frame_id, t.child_frame_id = prm.world_frame, prm.map_frame
             t.transform.rotation.w = 1.0
             self._static.sendTransform(t)
         # lockstep: do not run ahead of the nodes that close the control loop
-        self.sync_max_lag = float(gp('~sync_max_lag', 0.02))
-        try:
-            self.sync = [_SyncTopic(topic, lag) for topic, lag in
-                         parse_sync_topics(gp('~sync_topics', []) or [], self.sync_max_lag)]
-        except ValueError as e:
-            rospy.logfatal('sim_bridge: %s', e)
-            raise SystemExit(1)
-        self.sync_timeout = float(gp('~sync_timeout', 1.0))
+        self._sync_subs = []
+        self.lockstep = Lockstep(prm.sync, cfg.dt, prm.sync_timeout,
+                                 connections=self._answer_publishers, log=rospy.logwarn)
+        for i, spec in enumerate(prm.sync):
+            self._sync_subs.append(rospy.Subscriber(
+                spec.topic, rospy.AnyMsg, self._on_answer, callback_args=(i, spec.kind),
+                queue_size=1, tcp_nodelay=True))
+        if prm.sync:
+            rospy.loginfo('sim_bridge: lockstep on %s', ', '.join(
+                '%s (%s%s, max_lag %.3f s)' % (sp.topic, sp.input,
+                                                ' every %.3f s' % sp.period if sp.period else '',
+                                                sp.max_lag) for sp in prm.sync))
         self._scan_template = self._make_scan_template()
         self._info = self._make_camera_info()
+
+    def _answer_publishers(self, index):
+        """How many publishers the lockstep answer topic ``index`` has."""
+        return self._sync_subs[index].get_num_connections() if index < len(self._sync_subs) \
+            else None
+
+    def _on_answer(self, msg, args):
+        index, kind = args
+        self.lockstep.answer(index, stamp_from_raw(msg._buff, kind))
 
     # ------------------------------------------------------------- callbacks
     def _on_command(self, msg, wheel):
@@ -234,18 +196,14 @@ class SimBridge:
             self._cmd_dirty = True
 
     # -------------------------------------------------------------- messages
-    def _stamp(self):
-        ns = self.sim.steps * self.dt_ns
-        return rospy.Time(ns // 1000000000, ns % 1000000000)
-
     def _make_scan_template(self):
         c = self.cfg
         m = LaserScan()
-        m.header.frame_id = 'laser'
+        m.header.frame_id = self.prm.laser_frame
         m.angle_min, m.angle_max = c.laser_angle_min, c.laser_angle_max
         m.angle_increment = (c.laser_angle_max - c.laser_angle_min) / (c.laser_samples - 1)
-        rate = 1.0 / self.timers['laser'].period if self.timers['laser'].period else 40.0
-        m.scan_time = 1.0 / rate
+        rate = self.timers['laser'].rate_hz
+        m.scan_time = 1.0 / rate if 0 < rate < float('inf') else 0.0
         m.time_increment = 0.0  # all rays of a sweep are cast at one instant
         m.range_min, m.range_max = c.laser_range_min, c.laser_range_max
         return m
@@ -253,7 +211,7 @@ class SimBridge:
     def _make_camera_info(self):
         fx, fy, cx, cy = self.sim.camera_intrinsics()
         m = CameraInfo()
-        m.header.frame_id = 'camera_optical'
+        m.header.frame_id = self.prm.camera_frame
         m.width, m.height = self.cfg.camera_width, self.cfg.camera_height
         m.distortion_model = 'plumb_bob'
         m.D = [0.0] * 5
@@ -284,7 +242,7 @@ class SimBridge:
         m.ranges = self.sim.scan().tolist()
         self.pub_scan.publish(m)
 
-    def publish_camera(self, stamp):
+    def publish_camera(self, stamp, t_ns):
         """Camera tick: a frame of the current pose, rendered here or by the worker."""
         if self._cam_stamp is not None:          # the previous frame is still out
             self._collect_frame()
@@ -294,7 +252,7 @@ class SimBridge:
             self._publish_image(self.sim.camera_image(), stamp)
             return
         self.camera_worker.request(*self.sim.camera_view())
-        self._cam_stamp, self._cam_t = stamp, self.sim.time
+        self._cam_stamp, self._cam_ns = stamp, t_ns
 
     def _collect_frame(self):
         """Publishes the worker's frame, stamped when it was taken (waits if needed)."""
@@ -312,7 +270,7 @@ class SimBridge:
     def _publish_image(self, img, stamp):
         m = Image()
         m.header.stamp = stamp
-        m.header.frame_id = 'camera_optical'
+        m.header.frame_id = self.prm.camera_frame
         m.height, m.width = img.shape[:2]
         m.encoding = 'rgb8'
         m.step = m.width * 3
@@ -320,6 +278,7 @@ class SimBridge:
         self.pub_img.publish(m)
         self._info.header.stamp = stamp
         self.pub_info.publish(self._info)
+        self.lockstep.published('image', stamp.to_nsec())
 
     def publish_ground_truth(self, stamp):
         if not self.pub_gt.get_num_connections():
@@ -327,8 +286,8 @@ class SimBridge:
         (x, y, yaw), (vx, vy, wz) = self.sim.true_pose()
         m = Odometry()
         m.header.stamp = stamp
-        m.header.frame_id = 'world'
-        m.child_frame_id = 'base_link'
+        m.header.frame_id = self.prm.world_frame
+        m.child_frame_id = self.prm.base_frame
         m.pose.pose.position.x, m.pose.pose.position.y = x, y
         m.pose.pose.orientation.z = math.sin(yaw / 2.0)
         m.pose.pose.orientation.w = math.cos(yaw / 2.0)
@@ -337,71 +296,84 @@ class SimBridge:
         self.pub_gt.publish(m)
 
     # ------------------------------------------------------------------ loop
+    def _startup(self):
+        """At t = 0, before the first step: wait (at most ~startup_timeout wall s) for
+        every lockstep answer topic to have its publisher and every topic of
+        ~startup_subscribers its subscribers, so the nodes see the run from its start."""
+        if not self.lockstep.entries and not self.prm.startup_subscribers:
+            return
+        pubs = {'my_robot/joint_states': self.pub_js, 'my_robot/laser/scan': self.pub_scan,
+                'my_robot/camera1/image_raw': self.pub_img}
+        want = {}
+        for topic, n in self.prm.startup_subscribers.items():
+            pub = pubs.get(topic.lstrip('/'))
+            if pub is None:
+                rospy.logwarn('sim_bridge: ~startup_subscribers: %s is not one of %s: ignored',
+                              topic, ', '.join(pubs))
+            else:
+                want[topic] = (pub, n)
+
+        def subscribers_there():
+            return all(pub.get_num_connections() >= n for pub, n in want.values())
+
+        t0 = time.monotonic()
+        ok = self.lockstep.wait_for_publishers(self.prm.startup_timeout, rospy.is_shutdown,
+                                               subscribers_there)
+        rospy.loginfo('sim_bridge: lockstep start %s after %.1f s wall (%s)',
+                      'complete' if ok else 'INCOMPLETE', time.monotonic() - t0,
+                      ', '.join('%s %d/%d' % (k, p.get_num_connections(), n)
+                                for k, (p, n) in want.items()) or 'no inputs checked')
+
     def run(self):
-        """Steps and publishes until shutdown, paced to ``~real_time_factor``."""
-        sim, timers = self.sim, self.timers
-        wall0, sim0 = time.monotonic(), sim.time
-        log_wall, log_sim = wall0, sim0
+        """Steps and publishes until shutdown: after each step the sensors due, then the
+        lockstep wait (the nodes' answers), then the pacing to ``~real_time_factor``."""
+        sim, timers, lock = self.sim, self.timers, self.lockstep
+        self._startup()
+        pacer = Pacer(self.rtf_target)
+        log_wall, log_sim = time.monotonic(), sim.time
+        cpu0 = time.process_time()
         while not rospy.is_shutdown():
             if self._cmd_dirty:
                 with self._cmd_lock:
                     sim.apply_wheel_speeds(*self._cmd)
                     self._cmd_dirty = False
             sim.step()
-            t = sim.time
-            stamp = None
-            if timers['clock'].due(t):
-                stamp = self._stamp()
+            t_ns = sim.steps * self.dt_ns
+            stamp = rospy.Time(t_ns // 1000000000, t_ns % 1000000000)
+            if timers['clock'].due(t_ns):
                 self.pub_clock.publish(Clock(clock=stamp))
-            for name, publish in (('joint_states', self.publish_joint_states),
-                                  ('joint_states_display', self.publish_joint_states_display),
-                                  ('ground_truth', self.publish_ground_truth),
-                                  ('laser', self.publish_scan),
-                                  ('camera', self.publish_camera)):
-                if timers[name].due(t):
-                    publish(stamp or self._stamp())
-            if self._cam_stamp is not None and (
-                    t - self._cam_t >= self.camera_latency - 1e-9 or self.camera_worker.ready()):
+            if timers['joint_states'].due(t_ns):
+                self.publish_joint_states(stamp)
+                lock.published('joint_states', t_ns)
+            if timers['joint_states_display'].due(t_ns):
+                self.publish_joint_states_display(stamp)
+            if timers['ground_truth'].due(t_ns):
+                self.publish_ground_truth(stamp)
+            if timers['laser'].due(t_ns):
+                self.publish_scan(stamp)
+                lock.published('scan', t_ns)
+            if timers['camera'].due(t_ns):
+                self.publish_camera(stamp, t_ns)
+            if self._cam_stamp is not None and t_ns - self._cam_ns >= self.camera_latency_ns:
                 self._collect_frame()
             if sim.contact_count != self._reported_contacts:
                 self._reported_contacts = sim.contact_count
                 self.pub_contacts.publish(UInt32(sim.contact_count))
-                rospy.logwarn('sim_bridge: contact #%d of the robot with %s at t = %.2f s',
-                              sim.contact_count, sim.last_contact, t)
-            if self.sync:
-                self._wait_for_sync(t)
-            now = time.monotonic()
-            if self.rtf_target > 0:
-                ahead = wall0 + (t - sim0) / self.rtf_target - now
-                if ahead > 0.002:
-                    time.sleep(ahead)
-                elif ahead < -1.0:       # far behind (a slow frame): do not rush to catch up
-                    wall0, sim0 = now, t
-            if now - log_wall >= 10.0:
-                rospy.loginfo('sim_bridge: sim time %.1f s, real-time factor %.2f%s',
-                              t, (t - log_sim) / (now - log_wall),
-                              ', waited for %s' % ', '.join(
-                                  '%s %d times' % (s.topic, s.waits) for s in self.sync)
-                              if self.sync else '')
-                log_wall, log_sim = now, t
-
-    def _wait_for_sync(self, t):
-        """Holds the simulation while a ~sync_topics publisher lags more than its
-        max_lag of sim time behind it, so a loaded machine runs the whole loop
-        slower instead of letting the nodes act on stale data. A topic silent for
-        ~sync_timeout wall seconds is not waited for (a node that stopped or died)."""
-        counted = set()
-        while not rospy.is_shutdown():
-            now = time.monotonic()
-            late = [s for s in self.sync if s.stamp is not None
-                    and t - s.stamp > s.max_lag and now - s.wall < self.sync_timeout]
-            if not late:
+                rospy.logwarn('sim_bridge: contact #%d of the robot with %s at t = %.3f s',
+                              sim.contact_count, sim.last_contact, t_ns * 1e-9)
+            if lock.entries and not lock.wait(t_ns, rospy.is_shutdown):
                 break
-            for s in late:
-                if s.topic not in counted:
-                    counted.add(s.topic)
-                    s.waits += 1
-            time.sleep(0.0002)
+            now = time.monotonic()
+            pause = pacer.sleep_for(t_ns * 1e-9, now)
+            if pause > 0:
+                time.sleep(pause)
+            if now - log_wall >= 10.0:
+                cpu = time.process_time()
+                rospy.loginfo('sim_bridge: sim time %.1f s, real-time factor %.2f, CPU %.0f %% '
+                              '%s', t_ns * 1e-9, (t_ns * 1e-9 - log_sim) / (now - log_wall),
+                              100.0 * (cpu - cpu0) / (now - log_wall),
+                              ('; held for ' + lock.summary()) if lock.entries else '')
+                log_wall, log_sim, cpu0 = now, t_ns * 1e-9, cpu
 
     def close(self):
         if self.camera_worker is not None:

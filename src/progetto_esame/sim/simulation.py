@@ -381,12 +381,6 @@ class Simulation:
         w_body = rot.T @ np.array(ang)
         return (origin[0], origin[1], yaw), (v_body[0], v_body[1], w_body[2])
 
-    def true_pose3d(self):
-        """base_link position (x, y, z) and orientation quaternion (x, y, z, w)."""
-        pos, orn = self.p.getBasePositionAndOrientation(self.robot, physicsClientId=self.cid)
-        rot = _quat_to_matrix(orn)
-        return tuple(np.array(pos) - rot @ self._com_offset), orn
-
     def link_pose(self, name: str):
         """World position and rotation matrix of a robot link (e.g. 'laser', 'camera')."""
         st = self.p.getLinkState(self.robot, self.link[name], computeForwardKinematics=True,
