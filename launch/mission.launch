@@ -15,7 +15,7 @@
   <arg name="rviz" default="false"/>
   <arg name="profile" default="fast" doc="simulator profile: fast (camera 2 Hz) or report (all sensors at the report's rates)"/>
   <arg name="real_time_factor" default="0" doc="1 = real time, 0 = as fast as the machine allows"/>
-  <arg name="lockstep" default="true" doc="the simulation waits for the odometry and the planner when the machine is loaded"/>
+  <arg name="lockstep" default="true" doc="the simulation waits, after each input it publishes, for every node that answers it (docs/interfaces.md): same seed, same run"/>
   <arg name="x0" default="" doc="start pose; empty: the world file's"/>
   <arg name="y0" default=""/>
   <arg name="yaw0" default=""/>
@@ -32,6 +32,18 @@
     <arg name="gui" value="$(arg gui)"/>
     <arg name="real_time_factor" value="$(arg real_time_factor)"/>
     <arg name="lockstep" value="$(arg lockstep)"/>
+    <!-- every node whose output feeds back: the control's stamped wheel speeds (each
+         10 ms odometry slot), the odometry's tf, the planner and the SLAM at every
+         scan, the QR node at every image (~lockstep, docs/interfaces.md); the
+         planner's force arrow is the fallback answer of a planner without ~lockstep.
+         The optional ones are waited for at most ~startup_grace at the start. -->
+    <arg name="sync_topics" value="[{topic: /control/wheel_speeds, input: joint_states, period: 0.01, kind: header},
+                                    {topic: /odom/lockstep, input: scan},
+                                    {topic: /planner/lockstep, input: scan, optional: true},
+                                    {topic: /planner/force, input: scan, kind: header, optional: true},
+                                    {topic: /slam_gmapping/lockstep, input: scan, optional: true},
+                                    {topic: /opencv/lockstep, input: image, optional: true}]"/>
+    <arg name="startup_subscribers" value="{joint_states: 1, scan: 2, image: 1}"/>
     <arg name="x0" value="$(arg x0)"/>
     <arg name="y0" value="$(arg y0)"/>
     <arg name="yaw0" value="$(arg yaw0)"/>

@@ -12,7 +12,16 @@
   <arg name="wheel_slip_bias_stddev" default="0.0"/>
   <arg name="laser_noise_stddev" default="0.01"/>
   <arg name="seed" default="0"/>
-  <arg name="lockstep" default="false" doc="hold the simulation while the odometry (or the planner, when it runs) lags behind: results independent of machine load"/>
+  <arg name="lockstep" default="false" doc="hold the simulation until the nodes of sync_topics have answered each input (docs/interfaces.md)"/>
+  <!-- the default: the control's stamped wheel speeds for every 10 ms odometry slot,
+       the odometry's tf at every scan, the planner's answer to every scan (its
+       ~lockstep, or its ~force arrow; optional: not waited for until it answers) -->
+  <arg name="sync_topics" doc="the lockstep answers waited for (YAML list, see sim_bridge); used when lockstep is true"
+       default="[{topic: /control/wheel_speeds, input: joint_states, period: 0.01, kind: header},
+                 {topic: /odom/lockstep, input: scan},
+                 {topic: /planner/lockstep, input: scan, optional: true},
+                 {topic: /planner/force, input: scan, kind: header, optional: true}]"/>
+  <arg name="startup_subscribers" default="{}" doc="{joint_states: N, scan: N, image: N}: subscribers to wait for at t = 0"/>
 
   <param name="/use_sim_time" value="true"/>
   <param name="robot_description" textfile="$(find progetto_esame)/urdf/my_robot.urdf"/>
@@ -31,11 +40,18 @@
     <param name="wheel_slip_bias_stddev" value="$(arg wheel_slip_bias_stddev)"/>
     <param name="laser_noise_stddev" value="$(arg laser_noise_stddev)"/>
     <param name="seed" value="$(arg seed)"/>
-    <!-- the odometry within 20 ms (1 kHz encoders), the planner within two laser scans
-         (its force arrow answers each scan; not waited for until it publishes) -->
-    <rosparam if="$(arg lockstep)" param="sync_topics">
-      [my_robot/odom, {topic: planner/force, max_lag: 0.05}]
-    </rosparam>
+    <rosparam if="$(arg lockstep)" param="sync_topics" subst_value="true">$(arg sync_topics)</rosparam>
+    <rosparam if="$(arg lockstep)" param="startup_subscribers" subst_value="true">$(arg startup_subscribers)</rosparam>
+    <remap from="joint_states" to="/my_robot/joint_states"/>
+    <remap from="joint_states_display" to="/my_robot/joint_states_display"/>
+    <remap from="laser/scan" to="/my_robot/laser/scan"/>
+    <remap from="camera1/image_raw" to="/my_robot/camera1/image_raw"/>
+    <remap from="camera1/camera_info" to="/my_robot/camera1/camera_info"/>
+    <remap from="ground_truth" to="/my_robot/ground_truth"/>
+    <remap from="collisions" to="/my_robot/collisions"/>
+    <remap from="joint_left_controller/command" to="/my_robot/joint_left_controller/command"/>
+    <remap from="joint_right_controller/command" to="/my_robot/joint_right_controller/command"/>
+    <remap from="wheel_speeds" to="/control/wheel_speeds"/>
   </node>
 
   <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher">

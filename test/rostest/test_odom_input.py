@@ -10,7 +10,7 @@ pose is the arc, every message continues the previous one, the tf says the same.
 import math
 import os
 import sys
-import time
+import threading
 import unittest
 
 import rospy
@@ -18,6 +18,7 @@ import rostest
 import tf2_ros
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_for  # noqa: E402
@@ -58,9 +59,20 @@ class TestOdomInput(unittest.TestCase):
         cls.nav = Recorder('/my_robot/odometry', Odometry)
         cls.tf = tf2_ros.Buffer(cache_time=rospy.Duration(30.0))
         cls.tf_listener = tf2_ros.TransformListener(cls.tf)
+        # the node's lockstep answer paces the feed (no sleeps): at most 20 readings
+        # ahead of what it has published
+        answered = {'t': -1.0}
+        cond = threading.Condition()
+
+        def on_answer(m):
+            with cond:
+                answered['t'] = m.data.to_sec()
+                cond.notify_all()
+        rospy.Subscriber('/odom/lockstep', Time, on_answer)
         pub = rospy.Publisher('/my_robot/joint_states', JointState, queue_size=5000)
-        assert wait_for(lambda: pub.get_num_connections() > 0, 30.0)
-        time.sleep(0.5)
+        recorders = (cls.odom.sub, cls.nav.sub)
+        assert wait_for(lambda: pub.get_num_connections() > 0
+                        and all(r.get_num_connections() > 0 for r in recorders), 30.0)
         for k in range(N + 1):
             t = T0 + k * DT
             pl, pr = WL * k * DT, WR * k * DT
@@ -81,11 +93,15 @@ class TestOdomInput(unittest.TestCase):
                                                       'joint_right_wheel')))
             else:
                 pub.publish(reading(t, pl, pr))
-            if k % 20 == 0:
-                time.sleep(0.005)
-        wait_for(lambda: cls.odom.last is not None
-                 and cls.odom.last.header.stamp.to_sec() > T0 + N * DT - 0.011, 30.0)
-        time.sleep(0.5)
+            if k % 10 == 0:     # the first reading of each 10 ms slot is answered
+                with cond:
+                    cond.wait_for(lambda t=t: answered['t'] >= t - 0.0205, timeout=10.0)
+        end = T0 + N * DT - 1e-6
+        assert wait_for(lambda: cls.odom.last is not None and cls.nav.last is not None
+                        and cls.odom.last.header.stamp.to_sec() > end
+                        and cls.nav.last.header.stamp.to_sec() > end, 30.0)
+        assert wait_for(lambda: cls.tf.can_transform('odom', 'base_link',
+                                                     rospy.Time.from_sec(T0 + 1.5)), 30.0)
 
     def test_pose_is_the_exact_arc(self):
         msgs = [m for _, m in self.odom.snapshot()]

@@ -230,3 +230,22 @@ def test_pacer_sleeps_to_the_real_time_factor_and_never_rushes():
     assert p.sleep_for(2.0, 103.0) == 0.0            # 2 s behind: starts over from here
     assert p.sleep_for(3.0, 103.0) == pytest.approx(0.5)
     assert Pacer(0.0).sleep_for(5.0, 0.0) == 0.0
+
+
+def test_startup_grace_waits_a_little_for_the_optional_ones():
+    clock = FakeClock()
+    asked = []
+
+    def connections(i):
+        asked.append(i)
+        clock.t += 0.1
+        return 1 if i == 0 or len(asked) > 10 else 0     # the optional one comes late
+    specs = [SyncSpec('/control/lockstep', 'joint_states'),
+             SyncSpec('/slam_gmapping/lockstep', 'scan', optional=True)]
+    lock = Lockstep(specs, 0.001, log=lambda m: None, connections=connections, clock=clock)
+    assert lock.wait_for_publishers(10.0, grace_s=5.0)
+    assert not any(e.dropped for e in lock.entries)
+    late = Lockstep(specs, 0.001, log=lambda m: None, clock=clock,
+                    connections=lambda i: (clock.__setattr__('t', clock.t + 0.1), i == 0)[1])
+    assert late.wait_for_publishers(10.0, grace_s=1.0)
+    assert late.entries[1].dropped and not late.entries[0].dropped

@@ -19,7 +19,7 @@ slip on command steps); a reference the robot lags behind by more than ``~max_la
 (m) or ``~max_lag_yaw`` (rad) slows down and waits for it; v and omega are clipped to
 ``~v_max`` and ``~omega_max``.
 
-The control runs once per ``my_robot/odom`` message (100 Hz by default), with the
+The control runs once per ``odom`` message (100 Hz by default), with the
 planner's latest command held in between (it comes at ~40 Hz). The robot stops
 with a warning when no planner message came for ``~planner_timeout`` s or no
 odometry for ``~odom_timeout`` s (sim time); it stays still until the first
@@ -28,9 +28,22 @@ ramps instead) and a missing odometry stop the wheels at once; a stale planner
 ramps them down at ``~a_max``, ``~alpha_max`` (within ~0.13 s: a stop at once from
 full speed and turning makes the simulated wheels slip, ~0.1 deg of odometry yaw).
 
+Lockstep: after the wheel commands of an odometry step, ``wheel_speeds``
+(sensor_msgs/JointState, stamped with the odometry message, velocity = the two
+commands in rad/s: the simulator applies and counts it as one message, so command
+and answer cannot cross) and ``~lockstep`` (std_msgs/Time, the protocol) answer the
+odometry message's stamp. ``stay_still`` then stops the wheels at the next odometry
+step (<= 10 ms), at a sim instant that does not depend on the CPU
+(``~stop_on_stay_still_message`` true: when the planner message comes).
+
+Topics are relative to the node's namespace (launch/control.launch remaps them to
+the report's ``/my_robot/...`` names).
+
 :ROS Publishers:
-    ``my_robot/joint_left_controller/command``, ``my_robot/joint_right_controller/command``
+    ``joint_left_controller/command``, ``joint_right_controller/command``
     (std_msgs/Float64): wheel speeds (rad/s), omega_L,R = (2 v -+ D omega) / (2 rho)
+    ``wheel_speeds`` (sensor_msgs/JointState): the same two, stamped (the lockstep)
+    ``~lockstep`` (std_msgs/Time): the odometry stamp answered
     ``~desired_pose`` (geometry_msgs/PoseStamped, frame of the odometry): the reference
     (x_d, y_d, theta_d)
     ``~desired_twist`` (geometry_msgs/TwistStamped): feed-forward v_d (linear.x, m/s)
@@ -42,8 +55,7 @@ full speed and turning makes the simulated wheels slip, ~0.1 deg of odometry yaw
     All four are stamped with the odometry message the step ran on, once per step
     (nothing while stopped).
 :ROS Subscribers:
-    ``my_robot/cmd_planner`` (progetto_esame/planner_msg), ``my_robot/odom``
-    (progetto_esame/odom_msg)
+    ``cmd_planner`` (progetto_esame/planner_msg), ``odom`` (progetto_esame/odom_msg)
 :ROS Parameters:
     ``~rho`` (m), ``~D`` (m): default the URDF's (``~urdf``); ``~v_max`` (0.066 m/s),
     ``~omega_max`` (0.275 rad/s), ``~xi`` (0.7), ``~b`` (k2 = b = 10);
@@ -52,46 +64,64 @@ full speed and turning makes the simulated wheels slip, ~0.1 deg of odometry yaw
     ``~tau_omega_ff`` (0.05 s), ``~a_max`` (0.5 m/s^2), ``~alpha_max`` (3 rad/s^2),
     ``~max_slew_dt`` (0.05 s), ``~stay_still_ramp`` (false), ``~max_lag``
     (0.03 m), ``~max_lag_yaw`` (0.35 rad), ``~max_dt`` (0.5 s);
-    ``~planner_timeout`` (0.5 s), ``~odom_timeout`` (0.5 s).
+    ``~planner_timeout`` (0.5 s), ``~odom_timeout`` (0.5 s); node parameters
+    progetto_esame.control.params.ControlNodeParams (frames, watchdog rate, ...).
 """
-import dataclasses
 import math
 import threading
+import warnings
 
 import rospy
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from progetto_esame.common.params import MISSING, ParamError, fill_params
 from progetto_esame.common.robot_model import load_robot_model
+from progetto_esame.control.params import ControlNodeParams
 from progetto_esame.control.tracking import STAY, ControlParams, TrackingController
 from progetto_esame.msg import odom_msg, planner_msg
+from progetto_esame.nodes.common import LockstepAnswer, private_lookup, read_params
+
+
+def _sync_publisher(topic, msg_type, **kw):
+    """A publisher that writes in the calling thread (queue_size=None): the wheel
+    commands are on the wire before the lockstep answer that follows them."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', SyntaxWarning)   # "should be created with queue_size"
+        return rospy.Publisher(topic, msg_type, queue_size=None, **kw)
+
+
+def read_control_params(urdf):
+    """The law's :class:`ControlParams` from the private parameters (``~D`` is the
+    wheel separation; rho and D default to the URDF's); fatal log and exit on a bad one."""
+    model = load_robot_model(urdf or None)
+
+    def lookup(name):
+        return private_lookup('D' if name == 'wheel_separation' else name)
+    try:
+        p = fill_params(ControlParams, lookup, validate=False)
+        if lookup('rho') is MISSING:
+            p.rho = model.wheel_radius
+        if lookup('wheel_separation') is MISSING:
+            p.wheel_separation = model.wheel_separation
+        p.check()
+    except (ParamError, ValueError) as e:
+        rospy.logfatal('control: bad parameter: %s', e)
+        raise SystemExit(1)
+    return p
 
 
 class ControlNode:
     """Wires the planner and odometry topics to a :class:`TrackingController`."""
 
     def __init__(self):
-        gp = rospy.get_param
-        model = load_robot_model(gp('~urdf', None))
-        p = ControlParams(rho=model.wheel_radius, wheel_separation=model.wheel_separation)
-        names = {'rho': 'rho', 'D': 'wheel_separation'}
-        for f in dataclasses.fields(ControlParams):
-            if f.name not in names.values():
-                names[f.name] = f.name
-        for param, attr in names.items():
-            try:
-                kind = bool if isinstance(getattr(p, attr), bool) else float
-                setattr(p, attr, kind(gp('~' + param, getattr(p, attr))))
-            except (TypeError, ValueError):
-                rospy.logfatal('control: ~%s = %r is not a number', param, gp('~' + param))
-                raise SystemExit(1)
-        try:
-            self.ctl = TrackingController(p)
-        except ValueError as e:
-            rospy.logfatal('control: bad parameters: %s', e)
-            raise SystemExit(1)
-        self.planner_timeout = float(gp('~planner_timeout', 0.5))
-        self.odom_timeout = float(gp('~odom_timeout', 0.5))
+        prm = read_params(ControlNodeParams, 'control')
+        self.prm = prm
+        p = read_control_params(prm.urdf)
+        self.ctl = TrackingController(p)
+        self.planner_timeout = prm.planner_timeout
+        self.odom_timeout = prm.odom_timeout
         self.lock = threading.Lock()
         self.last_planner = None        # receive time (sim s) of the last planner message
         self.last_odom = None           # receive time (sim s) of the last odometry
@@ -103,19 +133,21 @@ class ControlNode:
                       p.v_max, p.omega_max, p.xi, p.b, p.v_ref_max, p.omega_ref_max,
                       p.rho, p.wheel_separation)
 
-        self.pub_left = rospy.Publisher('my_robot/joint_left_controller/command', Float64,
-                                        queue_size=5)
-        self.pub_right = rospy.Publisher('my_robot/joint_right_controller/command', Float64,
-                                         queue_size=5)
+        self.pub_left = _sync_publisher('joint_left_controller/command', Float64)
+        self.pub_right = _sync_publisher('joint_right_controller/command', Float64)
+        self.pub_wheels = _sync_publisher('wheel_speeds', JointState)
+        self._wheels = JointState()
+        self._wheels.name = ['joint_left_wheel', 'joint_right_wheel']
+        self.lockstep = LockstepAnswer()
         self.pub_pose = rospy.Publisher('~desired_pose', PoseStamped, queue_size=20)
         self.pub_twist = rospy.Publisher('~desired_twist', TwistStamped, queue_size=20)
         self.pub_err = rospy.Publisher('~tracking_error', Vector3Stamped, queue_size=20)
         self.pub_cmd = rospy.Publisher('~cmd_vel', TwistStamped, queue_size=20)
-        rospy.Subscriber('my_robot/cmd_planner', planner_msg, self._on_planner, queue_size=10)
+        rospy.Subscriber('cmd_planner', planner_msg, self._on_planner, queue_size=10)
         # queue 1: after a stall (a loaded machine) act on the newest pose, not on a backlog
-        rospy.Subscriber('my_robot/odom', odom_msg, self._on_odom, queue_size=1,
+        rospy.Subscriber('odom', odom_msg, self._on_odom, queue_size=prm.queue,
                          tcp_nodelay=True)
-        self.timer = rospy.Timer(rospy.Duration(0.1), self._watchdog)
+        self.timer = rospy.Timer(rospy.Duration(1.0 / prm.watchdog_rate), self._watchdog)
 
     # ------------------------------------------------------------- callbacks
     def _on_planner(self, msg):
@@ -130,7 +162,8 @@ class ControlNode:
             if self.stale or first:
                 rospy.loginfo('control: planner messages %s', 'back' if self.stale else 'arrive')
                 self.stale = False
-            if msg.stay_still and self.moving and not self.ctl.p.stay_still_ramp:
+            if (msg.stay_still and self.moving and not self.ctl.p.stay_still_ramp
+                    and self.prm.stop_on_stay_still_message):
                 self._send_wheels(0.0, 0.0)       # stop at once, not at the next odometry
 
     def _on_odom(self, msg):
@@ -139,6 +172,7 @@ class ControlNode:
         if not all(math.isfinite(v) for v in pose + (t,)):
             rospy.logwarn_throttle(2.0, 'control: odometry ignored, not finite: %r at %r',
                                    pose, t)
+            self.lockstep.answer(msg.header.stamp)   # answered: nothing to do for it
             return
         with self.lock:
             now = rospy.get_time()
@@ -152,7 +186,8 @@ class ControlNode:
                               '%.2f s): stopping the robot', now - self.last_planner,
                               self.planner_timeout)
             out = self.ctl.update(t, pose)
-            self._send_wheels(out.wheel_left, out.wheel_right)
+            self._send_wheels(out.wheel_left, out.wheel_right, msg.header.stamp)
+            self.lockstep.answer(msg.header.stamp)
             if out.mode != STAY:
                 self._publish_eval(msg.header.stamp, out)
 
@@ -169,9 +204,16 @@ class ControlNode:
                 self._send_wheels(0.0, 0.0)
 
     # ------------------------------------------------------------- messages
-    def _send_wheels(self, left, right):
+    def _send_wheels(self, left, right, stamp=None):
+        """The two wheel commands; with the odometry ``stamp`` they answered, also the
+        stamped pair the simulator's lockstep applies."""
         self.pub_left.publish(Float64(left))
         self.pub_right.publish(Float64(right))
+        if stamp is not None:
+            w = self._wheels
+            w.header.stamp = stamp
+            w.velocity = [left, right]
+            self.pub_wheels.publish(w)
         self.moving = left != 0.0 or right != 0.0
 
     def _publish_eval(self, stamp, out):
@@ -182,15 +224,15 @@ class ControlNode:
         ps.pose.orientation.w = math.cos(0.5 * out.ref[2])
         self.pub_pose.publish(ps)
         tw = TwistStamped()
-        tw.header.stamp, tw.header.frame_id = stamp, 'base_link'
+        tw.header.stamp, tw.header.frame_id = stamp, self.prm.base_frame
         tw.twist.linear.x, tw.twist.angular.z = out.v_d, out.omega_d
         self.pub_twist.publish(tw)
         er = Vector3Stamped()
-        er.header.stamp, er.header.frame_id = stamp, 'base_link'
+        er.header.stamp, er.header.frame_id = stamp, self.prm.base_frame
         er.vector.x, er.vector.y, er.vector.z = out.error
         self.pub_err.publish(er)
         cmd = TwistStamped()
-        cmd.header.stamp, cmd.header.frame_id = stamp, 'base_link'
+        cmd.header.stamp, cmd.header.frame_id = stamp, self.prm.base_frame
         cmd.twist.linear.x, cmd.twist.angular.z = out.v, out.omega
         self.pub_cmd.publish(cmd)
 

@@ -22,15 +22,23 @@ reading's angle differences contain it): NaN, a missing joint, repeated or
 out-of-order stamps, an implausible jump. Dropped readings (gaps in the stamps)
 lose nothing either; their count is logged every ``~stats_period`` s.
 
+Lockstep: ``~lockstep`` (std_msgs/Time) carries the stamp of the newest reading
+published, after its odometry message or tf is out
+(progetto_esame.nodes.common.LockstepAnswer). The very first reading is published
+(the start pose, zero velocity), so the simulator's first slot is answered too.
+
+Topics are relative to the node's namespace (launch/control.launch remaps them to
+``/my_robot/...``).
+
 :ROS Publishers:
-    ``my_robot/odom`` (progetto_esame/odom_msg): world-frame position, yaw, world-frame
+    ``odom`` (progetto_esame/odom_msg): world-frame position, yaw, world-frame
     vel_x, vel_y (m/s), w (rad/s); header.frame_id ``~frame_id``, child ``~child_frame_id``
-    ``my_robot/odometry`` (nav_msgs/Odometry): the same estimate for rviz and ROS
+    ``odometry`` (nav_msgs/Odometry): the same estimate for rviz and ROS
     tools, frame ``~frame_id``, child ``~child_frame_id``, twist in the child frame,
     finite covariances growing with the distance and rotation travelled
     tf ``~frame_id -> ~child_frame_id`` (odom -> base_link)
 :ROS Subscribers:
-    ``my_robot/joint_states`` (sensor_msgs/JointState): encoder angles (rad) of
+    ``joint_states`` (sensor_msgs/JointState): encoder angles (rad) of
     ``~left_joint`` and ``~right_joint``
 :ROS Parameters:
     ``~rho`` wheel radius (m), ``~D`` wheel separation (m): default the URDF's
@@ -43,6 +51,7 @@ lose nothing either; their count is logged every ``~stats_period`` s.
     ``~max_wheel_speed`` (rad/s, 50: faster changes are encoder jumps),
     covariance model ``~var_xy0 ~var_xy_per_m ~var_yaw0 ~var_yaw_per_m
     ~var_yaw_per_rad ~var_v ~var_omega``, ``~stats_period`` (s of sim time, 30; 0 = never).
+    All: progetto_esame.control.params.OdomParams.
 """
 import math
 
@@ -52,6 +61,7 @@ from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
+from progetto_esame.common.rates import RateLimiter
 from progetto_esame.common.robot_model import load_robot_model
 from progetto_esame.common.world import WorldFileError, default_world_path, load_world
 from progetto_esame.control.odometry import (
@@ -60,58 +70,30 @@ from progetto_esame.control.odometry import (
     pose_covariance,
     twist_covariance,
 )
+from progetto_esame.control.params import OdomParams
 from progetto_esame.msg import odom_msg
-
-
-def _period_ns(rate):
-    """Publish period (ns) of a rate in Hz; 0 = every reading, None = never."""
-    if rate < 0:
-        return None
-    return int(round(1e9 / rate)) if rate > 0 else 0
-
-
-class _Decimator:
-    """True once per period of the stamps, on the first stamp of each period slot."""
-
-    def __init__(self, period_ns):
-        self.period = period_ns
-        self.slot = None
-
-    def due(self, stamp_ns):
-        if self.period is None:
-            return False
-        if self.period == 0:
-            return True
-        slot = stamp_ns // self.period
-        if slot == self.slot:   # the odometry passes increasing stamps only (or a reset)
-            return False
-        self.slot = slot
-        return True
+from progetto_esame.nodes.common import LockstepAnswer, read_params
 
 
 class OdomNode:
     """Holds the odometry, its publishers and the statistics of the readings."""
 
     def __init__(self):
-        gp = rospy.get_param
-        model = load_robot_model(gp('~urdf', None))
-        rho = float(gp('~rho', model.wheel_radius))
-        sep = float(gp('~D', model.wheel_separation))
-        start = self._start_pose()
-        self.odo = DiffDriveOdometry(rho, sep, *start,
-                                     max_wheel_speed=float(gp('~max_wheel_speed', 50.0)))
-        self.joints = (str(gp('~left_joint', 'joint_left_wheel')),
-                       str(gp('~right_joint', 'joint_right_wheel')))
-        self.frame_id = str(gp('~frame_id', 'odom'))
-        self.child_frame_id = str(gp('~child_frame_id', 'base_link'))
-        self.cov_args = {k: float(gp('~' + k, d)) for k, d in (
-            ('var_xy0', 1e-6), ('var_xy_per_m', 1e-5), ('var_yaw0', 1e-6),
-            ('var_yaw_per_m', 1e-4), ('var_yaw_per_rad', 1e-4))}
-        self.twist_cov = twist_covariance(float(gp('~var_v', 1e-6)),
-                                          float(gp('~var_omega', 1e-5)))
-        self.pub_every = _Decimator(_period_ns(float(gp('~publish_rate', 100.0))))
-        self.tf_every = _Decimator(_period_ns(float(gp('~tf_rate', 40.0))))
-        self.stats_period = float(gp('~stats_period', 30.0))
+        prm = read_params(OdomParams, 'odom')
+        model = load_robot_model(prm.urdf or None)
+        rho = model.wheel_radius if prm.rho is None else prm.rho
+        sep = model.wheel_separation if prm.D is None else prm.D
+        start = self._start_pose(prm)
+        self.odo = DiffDriveOdometry(rho, sep, *start, max_wheel_speed=prm.max_wheel_speed)
+        self.joints = (prm.left_joint, prm.right_joint)
+        self.frame_id = prm.frame_id
+        self.child_frame_id = prm.child_frame_id
+        self.cov_args = {k: getattr(prm, k) for k in (
+            'var_xy0', 'var_xy_per_m', 'var_yaw0', 'var_yaw_per_m', 'var_yaw_per_rad')}
+        self.twist_cov = twist_covariance(prm.var_v, prm.var_omega)
+        self.pub_every = RateLimiter.from_hz(prm.publish_rate, zero='every')
+        self.tf_every = RateLimiter.from_hz(prm.tf_rate, zero='every')
+        self.stats_period = prm.stats_period
         self.vel = VelocityWindow()
         self._index = {}
         self._stats = {'readings': 0, 'integrated': 0, 'gaps': 0, 'max_dt': 0.0}
@@ -121,28 +103,25 @@ class OdomNode:
         rospy.loginfo('odom: rho %.4f m, D %.4f m, start (%.3f, %.3f, %.3f), frames %s -> %s',
                       rho, sep, start[0], start[1], start[2], self.frame_id, self.child_frame_id)
 
-        self.pub_odom = rospy.Publisher('my_robot/odom', odom_msg, queue_size=20)
-        self.pub_nav = rospy.Publisher('my_robot/odometry', Odometry, queue_size=20)
+        self.pub_odom = rospy.Publisher('odom', odom_msg, queue_size=20)
+        self.pub_nav = rospy.Publisher('odometry', Odometry, queue_size=20)
         self.tf = tf2_ros.TransformBroadcaster()
-        self.sub = rospy.Subscriber('my_robot/joint_states', JointState, self._on_joints,
+        self.lockstep = LockstepAnswer()
+        self.sub = rospy.Subscriber('joint_states', JointState, self._on_joints,
                                     queue_size=200, tcp_nodelay=True)
 
     @staticmethod
-    def _start_pose():
-        gp = rospy.get_param
-        given = [gp('~' + k, None) for k in ('x0', 'y0', 'yaw0')]
+    def _start_pose(prm):
+        given = [prm.x0, prm.y0, prm.yaw0]
         if any(v is None for v in given):
-            path = gp('~world', default_world_path())
+            path = prm.world or default_world_path()
             try:
                 world_start = load_world(path).start
             except WorldFileError as e:
                 rospy.logfatal('odom: no start pose: ~x0 ~y0 ~yaw0 not all set and %s', e)
                 raise SystemExit(1)
             given = [w if g is None else g for g, w in zip(given, world_start)]
-        try:
-            pose = tuple(float(v) for v in given)
-        except (TypeError, ValueError):
-            pose = (float('nan'),) * 3
+        pose = tuple(float(v) for v in given)
         if not all(math.isfinite(v) for v in pose):
             rospy.logfatal('odom: start pose %r is not three finite numbers', given)
             raise SystemExit(1)
@@ -183,13 +162,20 @@ class OdomNode:
             if up.reason in ('implausible', 'clock reset'):
                 rospy.logwarn('odom: %s wheel angle change at %.3f s: encoders re-anchored, '
                               'pose kept', up.reason, stamp.to_sec())
-            return
-        self._note_dt(up.dt, stamp.to_sec())
+            if up.reason != 'first':    # the first reading is the start pose: published
+                return
+        else:
+            self._note_dt(up.dt, stamp.to_sec())
         ns = stamp.to_nsec()
+        answered = False
         if self.pub_every.due(ns):
             self._publish(stamp)
+            answered = True
         if self.tf_every.due(ns):
             self._publish_tf(stamp)
+            answered = True
+        if answered:
+            self.lockstep.answer(stamp)
 
     def _note_dt(self, dt, t):
         st = self._stats

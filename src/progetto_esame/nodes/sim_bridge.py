@@ -5,25 +5,31 @@ stamped with the simulated time it computed, and ``/clock`` is published so the
 rest of the graph runs on ``/use_sim_time``. The loop is paced with wall-clock
 sleeps (never rospy.Rate: that would wait on the /clock this node publishes).
 
+Topics are relative to the node's namespace; launch/sim.launch remaps them to the
+report's ``/my_robot/...`` names.
+
 :ROS Publishers:
     ``/clock`` (rosgraph_msgs/Clock), at ``~clock_rate`` in sim time
-    ``my_robot/joint_states`` (sensor_msgs/JointState): wheel encoder angles (rad,
+    ``joint_states`` (sensor_msgs/JointState): wheel encoder angles (rad,
     slip noise included) and speeds (rad/s), at ``~joint_states_rate``; the same at
-    ``~joint_states_display_rate`` on ``my_robot/joint_states_display`` (for
+    ``~joint_states_display_rate`` on ``joint_states_display`` (for
     robot_state_publisher, which only draws the wheels)
-    ``my_robot/laser/scan`` (sensor_msgs/LaserScan), frame ``laser``; no return is inf
-    ``my_robot/camera1/image_raw`` (sensor_msgs/Image, rgb8) and
-    ``my_robot/camera1/camera_info``, frame ``camera_optical``; rendered only while
+    ``laser/scan`` (sensor_msgs/LaserScan), frame ``laser``; no return is inf
+    ``camera1/image_raw`` (sensor_msgs/Image, rgb8) and
+    ``camera1/camera_info``, frame ``camera_optical``; rendered only while
     somebody subscribes, in a child process (``~camera_process``) beside the physics,
     and published at most ``~camera_latency`` s of sim time after the instant it
     shows (its stamp)
-    ``my_robot/ground_truth`` (nav_msgs/Odometry): the true base_link pose in frame
+    ``ground_truth`` (nav_msgs/Odometry): the true base_link pose in frame
     ``world`` (evaluation only; twist in the child frame)
-    ``my_robot/collisions`` (std_msgs/UInt32, latched): contacts of the robot with a
+    ``collisions`` (std_msgs/UInt32, latched): contacts of the robot with a
     wall or obstacle so far
 :ROS Subscribers:
-    ``my_robot/joint_left_controller/command``, ``my_robot/joint_right_controller/command``
-    (std_msgs/Float64): wheel speed targets (rad/s)
+    ``joint_left_controller/command``, ``joint_right_controller/command``
+    (std_msgs/Float64): wheel speed targets (rad/s); ``wheel_speeds``
+    (sensor_msgs/JointState, velocity = left, right rad/s): both at once, stamped with
+    the odometry step they answer (the control's; a lockstep answer when listed in
+    ``~sync_topics``)
 :ROS Parameters:
     ``~world`` (path of the world yaml, default the report's), ``~urdf``,
     ``~x0 ~y0 ~yaw0`` (start pose, default the world's), ``~gui``,
@@ -127,24 +133,24 @@ class SimBridge:
                       {k: v.rate_hz for k, v in self.timers.items()}, self.rtf_target or 'max')
 
         self.pub_clock = _sync_publisher('/clock', Clock)
-        self.pub_js = _sync_publisher('my_robot/joint_states', JointState)
-        self.pub_js_display = _sync_publisher('my_robot/joint_states_display', JointState)
+        self.pub_js = _sync_publisher('joint_states', JointState)
+        self.pub_js_display = _sync_publisher('joint_states_display', JointState)
         self._js = JointState()
         self._js.name = ['joint_left_wheel', 'joint_right_wheel']
-        self.pub_scan = _sync_publisher('my_robot/laser/scan', LaserScan)
-        self.pub_img = _sync_publisher('my_robot/camera1/image_raw', Image)
-        self.pub_info = _sync_publisher('my_robot/camera1/camera_info', CameraInfo)
-        self.pub_gt = _sync_publisher('my_robot/ground_truth', Odometry)
-        self.pub_contacts = rospy.Publisher('my_robot/collisions', UInt32, queue_size=1,
+        self.pub_scan = _sync_publisher('laser/scan', LaserScan)
+        self.pub_img = _sync_publisher('camera1/image_raw', Image)
+        self.pub_info = _sync_publisher('camera1/camera_info', CameraInfo)
+        self.pub_gt = _sync_publisher('ground_truth', Odometry)
+        self.pub_contacts = rospy.Publisher('collisions', UInt32, queue_size=1,
                                             latch=True)
         self.pub_contacts.publish(UInt32(0))
         self._reported_contacts = 0
         self._cmd_lock = threading.Lock()
         self._cmd = [0.0, 0.0]
         self._cmd_dirty = True
-        rospy.Subscriber('my_robot/joint_left_controller/command', Float64,
+        rospy.Subscriber('joint_left_controller/command', Float64,
                          self._on_command, callback_args=0, queue_size=10)
-        rospy.Subscriber('my_robot/joint_right_controller/command', Float64,
+        rospy.Subscriber('joint_right_controller/command', Float64,
                          self._on_command, callback_args=1, queue_size=10)
         if prm.publish_world_frame:
             # the mission anchors map (and odom at start) to the world frame
@@ -157,10 +163,20 @@ class SimBridge:
         self._sync_subs = []
         self.lockstep = Lockstep(prm.sync, cfg.dt, prm.sync_timeout,
                                  connections=self._answer_publishers, log=rospy.logwarn)
+        # the control's stamped wheel speeds are commands and answer in one message:
+        # one subscription, so the two can never cross
+        wheels = rospy.resolve_name('wheel_speeds')
+        self._wheels_entry = None
         for i, spec in enumerate(prm.sync):
-            self._sync_subs.append(rospy.Subscriber(
-                spec.topic, rospy.AnyMsg, self._on_answer, callback_args=(i, spec.kind),
-                queue_size=1, tcp_nodelay=True))
+            if rospy.resolve_name(spec.topic) == wheels and self._wheels_entry is None:
+                self._wheels_entry = i
+                self._sync_subs.append(None)
+            else:
+                self._sync_subs.append(rospy.Subscriber(
+                    spec.topic, rospy.AnyMsg, self._on_answer, callback_args=(i, spec.kind),
+                    queue_size=1, tcp_nodelay=True))
+        self._sub_wheels = rospy.Subscriber('wheel_speeds', JointState, self._on_wheel_speeds,
+                                            queue_size=10, tcp_nodelay=True)
         if prm.sync:
             rospy.loginfo('sim_bridge: lockstep on %s', ', '.join(
                 '%s (%s%s, max_lag %.3f s)' % (sp.topic, sp.input,
@@ -171,8 +187,22 @@ class SimBridge:
 
     def _answer_publishers(self, index):
         """How many publishers the lockstep answer topic ``index`` has."""
-        return self._sync_subs[index].get_num_connections() if index < len(self._sync_subs) \
-            else None
+        if index >= len(self._sync_subs):
+            return None
+        sub = self._sync_subs[index]
+        return (sub or self._sub_wheels).get_num_connections()
+
+    def _on_wheel_speeds(self, msg):
+        """Both wheel commands (velocity, rad/s) stamped with the odometry step they
+        answer: applied at the next physics step, then the answer is counted."""
+        if len(msg.velocity) != 2:
+            rospy.logwarn_throttle(1.0, 'sim_bridge: wheel_speeds with %d velocities refused '
+                                   '(want left, right)', len(msg.velocity))
+        else:
+            for wheel in (0, 1):
+                self._set_command(msg.velocity[wheel], wheel)
+        if self._wheels_entry is not None:
+            self.lockstep.answer(self._wheels_entry, msg.header.stamp.to_nsec())
 
     def _on_answer(self, msg, args):
         index, kind = args
@@ -180,7 +210,10 @@ class SimBridge:
 
     # ------------------------------------------------------------- callbacks
     def _on_command(self, msg, wheel):
-        w = msg.data
+        self._set_command(msg.data, wheel)
+
+    def _set_command(self, w, wheel):
+        """One wheel's speed target (rad/s), refused with a log line when absurd."""
         side = ('left', 'right')[wheel]
         if not math.isfinite(w):
             rospy.logwarn_throttle(1.0, 'sim_bridge: refused %s wheel command %r (not finite); '
@@ -302,11 +335,10 @@ class SimBridge:
         ~startup_subscribers its subscribers, so the nodes see the run from its start."""
         if not self.lockstep.entries and not self.prm.startup_subscribers:
             return
-        pubs = {'my_robot/joint_states': self.pub_js, 'my_robot/laser/scan': self.pub_scan,
-                'my_robot/camera1/image_raw': self.pub_img}
+        pubs = {'joint_states': self.pub_js, 'scan': self.pub_scan, 'image': self.pub_img}
         want = {}
         for topic, n in self.prm.startup_subscribers.items():
-            pub = pubs.get(topic.lstrip('/'))
+            pub = pubs.get(topic)
             if pub is None:
                 rospy.logwarn('sim_bridge: ~startup_subscribers: %s is not one of %s: ignored',
                               topic, ', '.join(pubs))
@@ -318,7 +350,7 @@ class SimBridge:
 
         t0 = time.monotonic()
         ok = self.lockstep.wait_for_publishers(self.prm.startup_timeout, rospy.is_shutdown,
-                                               subscribers_there)
+                                               subscribers_there, self.prm.startup_grace)
         rospy.loginfo('sim_bridge: lockstep start %s after %.1f s wall (%s)',
                       'complete' if ok else 'INCOMPLETE', time.monotonic() - t0,
                       ', '.join('%s %d/%d' % (k, p.get_num_connections(), n)

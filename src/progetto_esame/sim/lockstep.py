@@ -239,20 +239,27 @@ class Lockstep:
         return True
 
     def wait_for_publishers(self, timeout_s: float, is_shutdown: Callable[[], bool]
-                            = lambda: False, extra: Callable[[], bool] = lambda: True) -> bool:
+                            = lambda: False, extra: Callable[[], bool] = lambda: True,
+                            grace_s: float = 0.0) -> bool:
         """At start: blocks until every non-optional entry's topic has a publisher and
         ``extra()`` is true (the bridge: its inputs have their subscribers), at most
-        ``timeout_s`` wall seconds; True when all are there. An entry with no publisher
+        ``timeout_s`` wall seconds, then at most ``grace_s`` more for the optional
+        ones; True when the non-optional ones are there. An entry with no publisher
         then is dropped at once (logged; a later answer takes it back in)."""
         end = self.clock() + timeout_s
         ok = False
+        grace_end = None
         while not is_shutdown():
             for i, e in enumerate(self.entries):
                 if self.connections(i):
                     e.ever_connected = True
             missing = [e for e in self.entries if not e.ever_connected and not e.spec.optional]
             ok = not missing and extra()
-            if ok or self.clock() >= end:
+            if ok:
+                grace_end = self.clock() + grace_s if grace_end is None else grace_end
+                if all(e.ever_connected for e in self.entries) or self.clock() >= grace_end:
+                    break
+            elif self.clock() >= end:
                 break
             with self.cond:
                 self.cond.wait(0.05)

@@ -51,6 +51,7 @@ class SimBridgeParams:
     sync_max_lag: float = 0.02         # s: default max_lag of a plain topic name
     sync_timeout: float = 5.0          # wall s without an answer: the node is gone
     startup_timeout: float = 60.0      # wall s to wait at t = 0 for the waited-for nodes
+    startup_grace: float = 5.0         # wall s more for the optional ones, once the rest is up
     startup_subscribers: Any = dataclasses.field(default_factory=dict)  # topic -> count
     sync: List[SyncSpec] = dataclasses.field(default_factory=list, init=False)
 
@@ -77,6 +78,7 @@ class SimBridgeParams:
         require_number(self, 'sync_max_lag', 0.0)
         require_number(self, 'sync_timeout', 0.0, lo_open=True)
         require_number(self, 'startup_timeout', 0.0)
+        require_number(self, 'startup_grace', 0.0)
         try:
             self.sync = parse_sync_topics(self.sync_topics or [], self.sync_max_lag)
         except ValueError as e:
