@@ -103,6 +103,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--progress', type=float, default=10.0,
                     help='wall s between progress lines (0 = none)')
+    ap.add_argument('--json', default='',
+                    help='also write {result, contacts, wall_s} to this file (tests)')
     args = ap.parse_args(rospy.myargv()[1:])
     rospy.init_node('mission_summary', disable_signals=True)
     start = time.monotonic()
@@ -130,6 +132,10 @@ def main():
         print('mission_summary: no result from the planner', file=sys.stderr)
         return 1
     result = json.loads(got['result'])
+    if args.json:
+        with open(args.json, 'w') as f:
+            json.dump({'result': result, 'contacts': got.get('contacts'),
+                       'wall_s': time.monotonic() - start}, f)
     print('\n'.join(summary(result, got.get('contacts'), time.monotonic() - start)), flush=True)
     return 0 if result.get('outcome') in ('found', 'not_found') else 1
 

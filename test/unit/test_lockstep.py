@@ -52,8 +52,8 @@ def test_sync_topics_param_takes_names_and_full_entries():
                              {'topic': 'planner/force', 'input': 'scan', 'kind': 'header',
                               'optional': True}], 0.02)
     assert out == [SyncSpec('my_robot/odom', 'step', 0.0, 0.02, 'header'),
-                   SyncSpec('/control/lockstep', 'joint_states', 0.01, 0.02, 'time'),
-                   SyncSpec('planner/force', 'scan', 0.0, 0.02, 'header', True)]
+                   SyncSpec('/control/lockstep', 'joint_states', 0.01, 0.0, 'time'),
+                   SyncSpec('planner/force', 'scan', 0.0, 0.0, 'header', True)]
     assert parse_sync_topics([{'topic': '/a/lockstep', 'input': 'scan', 'max_lag': 0}], 0.02)[0] \
         .max_lag == 0.0
 

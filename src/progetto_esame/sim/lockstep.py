@@ -67,8 +67,9 @@ def parse_sync_topics(entries, default_lag: float) -> List[SyncSpec]:
 
     Each entry is a topic name (a header-stamped topic held to ``default_lag`` s
     behind the simulation, the old form) or a dict with ``topic`` and optionally
-    ``input``, ``period``, ``max_lag``, ``kind``; a name ending in ``lockstep`` is
-    of kind ``time``. ValueError says what is wrong.
+    ``input``, ``period``, ``max_lag`` (default 0 for an input: answered before the
+    next step; ``default_lag`` for ``step``), ``kind`` (a name ending in
+    ``lockstep`` is of kind ``time``), ``optional``. ValueError says what is wrong.
     """
     if not isinstance(entries, (list, tuple)):
         raise ValueError('~sync_topics must be a list, got %r' % (entries,))
@@ -89,7 +90,9 @@ def parse_sync_topics(entries, default_lag: float) -> List[SyncSpec]:
         kind = e.get('kind', 'time' if topic.rstrip('/').endswith('lockstep') else 'header')
         if kind not in ('time', 'header'):
             raise ValueError('~sync_topics %s: kind %r is not time or header' % (topic, kind))
-        lag = _positive_or_zero('max_lag', topic, e.get('max_lag', default_lag))
+        # an input answered: at once by default (strict lockstep); a step: default_lag
+        lag = _positive_or_zero('max_lag', topic,
+                                e.get('max_lag', default_lag if inp == 'step' else 0.0))
         if inp == 'step' and lag <= 0:
             raise ValueError('~sync_topics %s: max_lag must be > 0 s for input step '
                              '(a topic cannot answer a step before it is taken)' % topic)
