@@ -30,6 +30,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_clock, wait_for  # noqa: E402
 
 from progetto_esame.common.geometry import wrap_angle, yaw_from_quaternion  # noqa: E402
+from progetto_esame.common.robot_model import load_robot_model  # noqa: E402
 from progetto_esame.common.world import load_world  # noqa: E402
 from progetto_esame.control.tracking import ControlParams, max_wheel_speed  # noqa: E402
 from progetto_esame.msg import odom_msg, planner_msg  # noqa: E402
@@ -38,7 +39,7 @@ ODOM_POS_MAX = 8e-3            # m, the report's figures 19-22
 ODOM_YAW_MAX = math.radians(1.0)
 TRACK_POS_MAX = 7e-3           # m, figures 23-26
 TRACK_YAW_MAX = math.radians(2.0)
-ROBOT_RADIUS = 0.165
+ROBOT_RADIUS = load_robot_model().base_radius   # m (the URDF's chassis)
 P = ControlParams()
 
 

@@ -38,12 +38,20 @@ omega_max (a robot cannot catch up with a reference that runs at its own top spe
 The outputs are finally clipped to |v| <= v_max and |omega| <= omega_max, so the
 wheel speeds never exceed (v_max + D omega_max / 2) / rho.
 """
+import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Optional, Tuple
 
 from progetto_esame.common.geometry import wrap_angle
+from progetto_esame.common.robot_model import RobotModel, load_robot_model
 from progetto_esame.control.odometry import integrate_pose
+
+
+@functools.lru_cache(maxsize=1)
+def _urdf() -> RobotModel:
+    """The package's robot model (read once): rho and D default to its values."""
+    return load_robot_model()
 
 __all__ = ['ControlParams', 'tracking_error', 'dlov_gains', 'dlov_control', 'wheel_speeds',
            'max_wheel_speed', 'ReferenceGenerator', 'TrackingController', 'ControlOutput',
@@ -55,8 +63,8 @@ STAY, TURN, ACCEL = 'stay', 'turn', 'accel'
 @dataclass
 class ControlParams:
     """Gains and limits; defaults are the report's (rho, D from the URDF)."""
-    rho: float = 0.033              # wheel radius (m)
-    wheel_separation: float = 0.24  # D (m)
+    rho: float = field(default_factory=lambda: _urdf().wheel_radius)   # m (URDF: 0.033)
+    wheel_separation: float = field(default_factory=lambda: _urdf().wheel_separation)  # D, m
     v_max: float = 0.066            # m/s
     omega_max: float = 0.275        # rad/s
     xi: float = 0.7                 # damping of the gains, in (0, 1)
