@@ -20,3 +20,5 @@ max_lag_yaw: 0.35         # rad
 max_dt: 0.5               # s: longest control interval integrated at once (= odom_timeout)
 planner_timeout: 0.5      # s of sim time without planner_msg: stop the robot
 odom_timeout: 0.5         # s of sim time without odometry: stop the robot
+watchdog_rate: 10.0       # Hz of sim time of the odometry timeout check
+stop_on_stay_still_message: false  # false: stay_still zeroes the wheels at the next odometry step (<= 10 ms, the same sim instant on any machine)
