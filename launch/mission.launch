@@ -38,7 +38,7 @@
          planner's force arrow is the fallback answer of a planner without ~lockstep.
          The optional ones are waited for at most ~startup_grace at the start. -->
     <arg name="sync_topics" value="[{topic: /control/wheel_speeds, input: joint_states, period: 0.01, kind: header},
-                                    {topic: /odom/lockstep, input: scan},
+                                    {topic: /odom/lockstep, input: joint_states, period: 0.025},
                                     {topic: /planner/lockstep, input: scan, optional: true},
                                     {topic: /planner/force, input: scan, kind: header, optional: true},
                                     {topic: /slam_gmapping/lockstep, input: scan, optional: true},

@@ -18,7 +18,7 @@
        ~lockstep, or its ~force arrow; optional: not waited for until it answers) -->
   <arg name="sync_topics" doc="the lockstep answers waited for (YAML list, see sim_bridge); used when lockstep is true"
        default="[{topic: /control/wheel_speeds, input: joint_states, period: 0.01, kind: header},
-                 {topic: /odom/lockstep, input: scan},
+                 {topic: /odom/lockstep, input: joint_states, period: 0.025},
                  {topic: /planner/lockstep, input: scan, optional: true},
                  {topic: /planner/force, input: scan, kind: header, optional: true}]"/>
   <arg name="startup_subscribers" default="{}" doc="{joint_states: N, scan: N, image: N}: subscribers to wait for at t = 0"/>

@@ -54,6 +54,7 @@ Topics are relative to the node's namespace (launch/control.launch remaps them t
     All: progetto_esame.control.params.OdomParams.
 """
 import math
+import warnings
 
 import rospy
 import tf2_ros
@@ -103,7 +104,11 @@ class OdomNode:
         rospy.loginfo('odom: rho %.4f m, D %.4f m, start (%.3f, %.3f, %.3f), frames %s -> %s',
                       rho, sep, start[0], start[1], start[2], self.frame_id, self.child_frame_id)
 
-        self.pub_odom = rospy.Publisher('odom', odom_msg, queue_size=20)
+        # written in this thread (queue_size=None): every subscriber has the message
+        # before the lockstep answer that follows it
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', SyntaxWarning)   # "should be created with queue_size"
+            self.pub_odom = rospy.Publisher('odom', odom_msg, queue_size=None)
         self.pub_nav = rospy.Publisher('odometry', Odometry, queue_size=20)
         self.tf = tf2_ros.TransformBroadcaster()
         self.lockstep = LockstepAnswer()

@@ -301,6 +301,8 @@ class SimBridge:
         self._cam_stamp = None
 
     def _publish_image(self, img, stamp):
+        if self.lockstep.entries:        # everything before the frame answered first
+            self.lockstep.wait(self.sim.steps * self.dt_ns, rospy.is_shutdown)
         m = Image()
         m.header.stamp = stamp
         m.header.frame_id = self.prm.camera_frame
@@ -382,6 +384,10 @@ class SimBridge:
             if timers['ground_truth'].due(t_ns):
                 self.publish_ground_truth(stamp)
             if timers['laser'].due(t_ns):
+                # what the scan's readers need (the odometry and its tf at this stamp)
+                # is answered before the scan goes out: no race between them
+                if lock.entries and not lock.wait(t_ns, rospy.is_shutdown):
+                    break
                 self.publish_scan(stamp)
                 lock.published('scan', t_ns)
             if timers['camera'].due(t_ns):

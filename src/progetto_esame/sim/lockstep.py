@@ -123,6 +123,7 @@ class _Entry:
         self.spec = spec
         self.lag_ns = int(round(spec.max_lag * 1e9))
         self.every = RateLimiter(int(round(spec.period * 1e9)) if spec.period > 0 else 0)
+        self.is_step = spec.input == 'step'
         self.pending = collections.deque()   # input stamps (ns) not known answered yet
         self.answered = -1                   # ns: newest stamp answered
         self.answer_wall: Optional[float] = None
@@ -199,8 +200,25 @@ class Lockstep:
 
     # ------------------------------------------------------------------ waiting
     def _late(self, t_ns: int) -> List[_Entry]:
-        return [e for e in self.entries
-                if not e.dropped and e.answered < e.required(t_ns)]
+        """The entries that have not answered what they must by ``t_ns`` (called every
+        physics step: the common case, nothing pending, costs a few attribute reads)."""
+        late = []
+        for e in self.entries:
+            if e.dropped:
+                continue
+            if e.is_step:
+                if e.answered < t_ns - e.lag_ns:
+                    late.append(e)
+                continue
+            pend = e.pending
+            if not pend:
+                continue
+            answered = e.answered
+            while pend and pend[0] <= answered:
+                pend.popleft()
+            if pend and pend[0] <= t_ns - e.lag_ns:
+                late.append(e)
+        return late
 
     def _drop(self, e: _Entry, why: str) -> None:
         e.dropped = True
