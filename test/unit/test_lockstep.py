@@ -249,3 +249,18 @@ def test_startup_grace_waits_a_little_for_the_optional_ones():
                     connections=lambda i: (clock.__setattr__('t', clock.t + 0.1), i == 0)[1])
     assert late.wait_for_publishers(10.0, grace_s=1.0)
     assert late.entries[1].dropped and not late.entries[0].dropped
+
+
+def test_command_schedule_applies_each_command_latency_after_its_stamp():
+    from progetto_esame.sim.lockstep import CommandSchedule
+    c = CommandSchedule(0.01)
+    c.push(10 * MS, 'a')
+    c.push(20 * MS, 'b')
+    assert c.due(19 * MS) is None
+    assert c.due(20 * MS) == 'a'
+    assert c.due(29 * MS) is None
+    assert c.due(45 * MS) == 'b'                   # late: applied at once, the newest
+    now = CommandSchedule(0.0)
+    now.push(10 * MS, 'x')
+    now.push(10 * MS, 'y')
+    assert now.due(10 * MS) == 'y' and now.due(11 * MS) is None

@@ -164,7 +164,7 @@ class ControlNode:
                 self.stale = False
             if (msg.stay_still and self.moving and not self.ctl.p.stay_still_ramp
                     and self.prm.stop_on_stay_still_message):
-                self._send_wheels(0.0, 0.0)       # stop at once, not at the next odometry
+                self._send_wheels(0.0, 0.0, rospy.Time.now())   # at once, not at the next odometry
 
     def _on_odom(self, msg):
         pose = (msg.position.x, msg.position.y, msg.yaw)
@@ -201,12 +201,13 @@ class ControlNode:
                                        '%.2f s): stopping the robot', now - self.last_odom,
                                        self.odom_timeout)
                 self.ctl.halt()
-                self._send_wheels(0.0, 0.0)
+                self._send_wheels(0.0, 0.0, rospy.Time.now())   # stamped: the bridge applies it
 
     # ------------------------------------------------------------- messages
     def _send_wheels(self, left, right, stamp=None):
-        """The two wheel commands; with the odometry ``stamp`` they answered, also the
-        stamped pair the simulator's lockstep applies."""
+        """The two wheel commands, and with ``stamp`` (the odometry step they answer, or
+        now for a stop) the stamped pair the simulator applies (it then ignores the
+        unstamped ones)."""
         self.pub_left.publish(Float64(left))
         self.pub_right.publish(Float64(right))
         if stamp is not None:

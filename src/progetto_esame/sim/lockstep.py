@@ -26,7 +26,8 @@ from typing import Callable, Dict, List, Optional, Sequence
 
 from progetto_esame.common.rates import RateLimiter
 
-__all__ = ['INPUTS', 'SyncSpec', 'parse_sync_topics', 'stamp_from_raw', 'Lockstep', 'Pacer']
+__all__ = ['INPUTS', 'SyncSpec', 'parse_sync_topics', 'stamp_from_raw', 'Lockstep', 'Pacer',
+           'CommandSchedule']
 
 #: what a waited-for node may answer: a bridge output, or ``step`` (every physics
 #: step: a header-stamped topic held to ``max_lag`` behind the simulation)
@@ -325,3 +326,32 @@ class Pacer:
         if ahead < -self.max_behind:
             self.wall0, self.sim0 = wall_s, sim_s
         return 0.0
+
+
+class CommandSchedule:
+    """Stamped wheel commands applied ``latency`` of sim time after their stamp.
+
+    With a latency the simulation need not wait for the control's answer right after
+    the odometry step: it runs on (the control computes meanwhile) and holds only if
+    the command is not in when it is due, and the command takes effect at the same
+    sim instant on any machine. Latency 0: due at once (the strict lockstep).
+    """
+
+    def __init__(self, latency_s: float) -> None:
+        self.latency_ns = int(round(latency_s * 1e9))
+        self._queue = collections.deque()
+        self._lock = threading.Lock()
+
+    def push(self, stamp_ns: int, command) -> None:
+        """A command answering the odometry step stamped ``stamp_ns`` (any thread)."""
+        with self._lock:
+            self._queue.append((stamp_ns + self.latency_ns, command))
+
+    def due(self, t_ns: int):
+        """The newest command due at sim time ``t_ns`` (None: none new)."""
+        out = None
+        with self._lock:
+            q = self._queue
+            while q and q[0][0] <= t_ns:
+                out = q.popleft()[1]
+        return out
