@@ -32,3 +32,4 @@ sync_max_lag: 0.02        # s: how far a plain header-stamped ~sync_topics entry
 sync_timeout: 5.0         # wall s without an answer while waited for: the node is reported gone
 startup_timeout: 60.0     # wall s to wait at t = 0 for the answer publishers and input subscribers
 startup_grace: 5.0        # wall s more for the optional entries once the others are there
+command_latency: 0.0       # s: a stamped wheel_speeds command applies this long after its odometry stamp (0: at the next step)

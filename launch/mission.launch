@@ -15,6 +15,7 @@
   <arg name="rviz" default="false"/>
   <arg name="profile" default="fast" doc="simulator profile: fast (camera 2 Hz) or report (all sensors at the report's rates)"/>
   <arg name="real_time_factor" default="0" doc="1 = real time, 0 = as fast as the machine allows"/>
+  <arg name="command_latency" default="0.0" doc="s of sim time after its odometry step a wheel command takes effect (0.01: the simulation runs on while the control computes)"/>
   <arg name="lockstep" default="true" doc="the simulation waits, after each input it publishes, for every node that answers it (docs/interfaces.md): same seed, same run"/>
   <arg name="x0" default="" doc="start pose; empty: the world file's"/>
   <arg name="y0" default=""/>
@@ -32,12 +33,13 @@
     <arg name="gui" value="$(arg gui)"/>
     <arg name="real_time_factor" value="$(arg real_time_factor)"/>
     <arg name="lockstep" value="$(arg lockstep)"/>
+    <arg name="command_latency" value="$(arg command_latency)"/>
     <!-- every node whose output feeds back: the control's stamped wheel speeds (each
          10 ms odometry slot), the odometry's tf, the planner and the SLAM at every
          scan, the QR node at every image (~lockstep, docs/interfaces.md); the
          planner's force arrow is the fallback answer of a planner without ~lockstep.
          The optional ones are waited for at most ~startup_grace at the start. -->
-    <arg name="sync_topics" value="[{topic: /control/wheel_speeds, input: joint_states, period: 0.01, kind: header},
+    <arg name="sync_topics" value="[{topic: /control/wheel_speeds, input: joint_states, period: 0.01, kind: header, max_lag: $(arg command_latency)},
                                     {topic: /odom/lockstep, input: joint_states, period: 0.025},
                                     {topic: /planner/lockstep, input: scan, optional: true},
                                     {topic: /planner/force, input: scan, kind: header, optional: true},

@@ -13,11 +13,12 @@
   <arg name="laser_noise_stddev" default="0.01"/>
   <arg name="seed" default="0"/>
   <arg name="lockstep" default="false" doc="hold the simulation until the nodes of sync_topics have answered each input (docs/interfaces.md)"/>
+  <arg name="command_latency" default="0.0" doc="s of sim time after its odometry stamp a stamped wheel command takes effect (0: the next step)"/>
   <!-- the default: the control's stamped wheel speeds for every 10 ms odometry slot,
        the odometry's tf at every scan, the planner's answer to every scan (its
        ~lockstep, or its ~force arrow; optional: not waited for until it answers) -->
   <arg name="sync_topics" doc="the lockstep answers waited for (YAML list, see sim_bridge); used when lockstep is true"
-       default="[{topic: /control/wheel_speeds, input: joint_states, period: 0.01, kind: header},
+       default="[{topic: /control/wheel_speeds, input: joint_states, period: 0.01, kind: header, max_lag: $(arg command_latency)},
                  {topic: /odom/lockstep, input: joint_states, period: 0.025},
                  {topic: /planner/lockstep, input: scan, optional: true},
                  {topic: /planner/force, input: scan, kind: header, optional: true}]"/>
@@ -40,6 +41,7 @@
     <param name="wheel_slip_bias_stddev" value="$(arg wheel_slip_bias_stddev)"/>
     <param name="laser_noise_stddev" value="$(arg laser_noise_stddev)"/>
     <param name="seed" value="$(arg seed)"/>
+    <param name="command_latency" value="$(arg command_latency)"/>
     <rosparam if="$(arg lockstep)" param="sync_topics" subst_value="true">$(arg sync_topics)</rosparam>
     <rosparam if="$(arg lockstep)" param="startup_subscribers" subst_value="true">$(arg startup_subscribers)</rosparam>
     <remap from="joint_states" to="/my_robot/joint_states"/>

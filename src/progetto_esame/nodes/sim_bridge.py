@@ -68,7 +68,7 @@ from progetto_esame.common.rates import RateLimiter
 from progetto_esame.common.world import WorldFileError, default_world_path, load_world
 from progetto_esame.nodes.common import read_params
 from progetto_esame.sim.camera_worker import CameraWorker
-from progetto_esame.sim.lockstep import Lockstep, Pacer, stamp_from_raw
+from progetto_esame.sim.lockstep import CommandSchedule, Lockstep, Pacer, stamp_from_raw
 from progetto_esame.sim.params import SimBridgeParams
 from progetto_esame.sim.simulation import Simulation, default_urdf_path
 
@@ -148,6 +148,10 @@ class SimBridge:
         self._cmd_lock = threading.Lock()
         self._cmd = [0.0, 0.0]
         self._cmd_dirty = True
+        # stamped wheel speeds (the control's) take effect ~command_latency after their
+        # odometry step; once they come, the unstamped Float64 commands are ignored
+        self._schedule = CommandSchedule(prm.command_latency)
+        self._stamped = False
         rospy.Subscriber('joint_left_controller/command', Float64,
                          self._on_command, callback_args=0, queue_size=10)
         rospy.Subscriber('joint_right_controller/command', Float64,
@@ -199,8 +203,13 @@ class SimBridge:
             rospy.logwarn_throttle(1.0, 'sim_bridge: wheel_speeds with %d velocities refused '
                                    '(want left, right)', len(msg.velocity))
         else:
-            for wheel in (0, 1):
-                self._set_command(msg.velocity[wheel], wheel)
+            if not self._stamped:
+                self._stamped = True
+                rospy.loginfo('sim_bridge: stamped wheel_speeds arrive: applied %.3f s after '
+                              'their stamp, the Float64 commands ignored from now on',
+                              self._schedule.latency_ns * 1e-9)
+            self._schedule.push(msg.header.stamp.to_nsec(),
+                                (float(msg.velocity[0]), float(msg.velocity[1])))
         if self._wheels_entry is not None:
             self.lockstep.answer(self._wheels_entry, msg.header.stamp.to_nsec())
 
@@ -210,6 +219,8 @@ class SimBridge:
 
     # ------------------------------------------------------------- callbacks
     def _on_command(self, msg, wheel):
+        if self._stamped:
+            return          # the stamped wheel_speeds carry the same command, on time
         self._set_command(msg.data, wheel)
 
     def _set_command(self, w, wheel):
@@ -367,6 +378,10 @@ class SimBridge:
         log_wall, log_sim = time.monotonic(), sim.time
         cpu0 = time.process_time()
         while not rospy.is_shutdown():
+            cmd = self._schedule.due(sim.steps * self.dt_ns)
+            if cmd is not None:
+                for wheel in (0, 1):
+                    self._set_command(cmd[wheel], wheel)
             if self._cmd_dirty:
                 with self._cmd_lock:
                     sim.apply_wheel_speeds(*self._cmd)

@@ -48,6 +48,8 @@ class SimBridgeParams:
     base_frame: str = 'base_link'
     # lockstep (sim/lockstep.py): who the simulation waits for
     sync_topics: Any = dataclasses.field(default_factory=list)
+    command_latency: float = 0.0       # s: a stamped wheel_speeds command applies this long
+    #                                    after its odometry stamp (0: at the next step)
     sync_max_lag: float = 0.02         # s: default max_lag of a plain topic name
     sync_timeout: float = 5.0          # wall s without an answer: the node is gone
     startup_timeout: float = 60.0      # wall s to wait at t = 0 for the waited-for nodes
@@ -75,6 +77,7 @@ class SimBridgeParams:
         require_number(self, 'wheel_max_torque', 0.0, 100.0, lo_open=True)
         require_number(self, 'max_wheel_speed', 0.0, 1e4, lo_open=True)
         require_int(self, 'seed', 0)
+        require_number(self, 'command_latency', 0.0, 1.0)
         require_number(self, 'sync_max_lag', 0.0)
         require_number(self, 'sync_timeout', 0.0, lo_open=True)
         require_number(self, 'startup_timeout', 0.0)
