@@ -8,9 +8,8 @@
 #   obstacles: box: centre [x, y], size [sx, sy, sz], optional yaw, z (height of its base)
 #              cylinder: centre [x, y], radius, height, optional z
 #   rooms:     name, reference [x, y] (where exploration starts), bounds [xmin, ymin, xmax, ymax],
-#              optional doors [[x, y], ...]: the middle of each opening; the planner drives
-#              through one to leave or enter the room (a straight pull through a wall
-#              is the potential field's worst local minimum)
+#              optional doors [[x, y], ...]: the middle of each opening (accepted, not used:
+#              the planner finds the openings on the SLAM map, docs/planning.md)
 #   markers:   id (the QR text), position [x, y], height (of the centre), size (side of the
 #              QR symbol), facing (yaw of the direction the printed side looks at)
 name: building
