@@ -131,7 +131,7 @@ def main(argv=None):
                     got = []
                     wrong_examples[name].append('raised %s' % e)
                 costs.append(1e3 * (time.process_time() - t))
-                if costs[0] > 100.0:        # wechat_qrcode: once is enough
+                if costs[0] > 20.0:         # a slow method: once is enough
                     break
             dt = min(costs)
             if f.text is None:
