@@ -135,7 +135,7 @@ class QRDetector:
             if any(x0 <= cx <= x1 and y0 <= cy <= y1 for cx, cy in centres):
                 continue
             side = max(x1 - x0, y1 - y0)
-            if not _REGION_SIDE_PX[0] <= side <= _REGION_SIDE_PX[1] and len(stages) > 1:
+            if not _REGION_SIDE_PX[0] <= side <= _REGION_SIDE_PX[1] and stages != ('binary',):
                 continue
             region = binary[y0:y1, x0:x1]
             # dark modules on the frame's edge: the symbol is cut (the camera is too
