@@ -101,7 +101,9 @@ METHODS = [
     ('ROI, binary + rectified + upscaled', _lib(stages=['binary', 'rectified', 'upscaled'])),
     ('ROI, binary + grid + rectified + upscaled',
      _lib(stages=['binary', 'grid', 'rectified', 'upscaled'])),
-    ('ROI, binary + grid (default)', _lib(stages=list(DEFAULT_STAGES))),
+    ('ROI, binary + grid (the default before zxing)', _lib(stages=['binary', 'grid'])),
+    ('zxing-cpp alone, whole frame', _lib(stages=['zxing'])),
+    ('%s (default)' % ' + '.join(DEFAULT_STAGES), _lib(stages=list(DEFAULT_STAGES))),
 ]
 
 
