@@ -10,10 +10,11 @@ map_frame: map
 
 # the report's changes
 particles: 80                 # default 30
-srr: 0.01                     # 0.1: translation error from translation
-srt: 0.02                     # 0.2: translation error from rotation
-str: 0.01                     # 0.1: rotation error from translation
-stt: 0.02                     # 0.2: rotation error from rotation
+# odometry noise as C++ gmapping's motionmodel.cpp uses the names (docs/slam.md):
+srr: 0.01                     # 0.1: translation error from translation (m/m)
+srt: 0.02                     # 0.2: rotation error from translation (rad/m)
+str: 0.01                     # 0.1: translation error from rotation (m/rad)
+stt: 0.02                     # 0.2: rotation error from rotation (rad/rad)
 linearUpdate: 0.5             # 1.0: integrate a scan after this much travel (m)
 angularUpdate: 0.436          # 0.5: ... or this much rotation (rad)
 minimumScore: 100             # 0: below this match score the odometry pose is kept
@@ -44,7 +45,7 @@ ymin: -1.0
 xmax: 15.0
 ymax: 15.0
 
-# extensions (not slam_gmapping's):
+# extensions (not slam_gmapping's; they default off, the mission turns them on):
 # beams with no return (inf) clear free space up to the laser's range (ROS's node
 # drops them; the original project's maps never cleared free space)
 clear_no_return: true

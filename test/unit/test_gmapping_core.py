@@ -44,8 +44,9 @@ def test_params_defaults_are_slam_gmappings():
     assert (p.xmin, p.ymin, p.xmax, p.ymax, p.delta) == (-100, -100, 100, 100, 0.05)
     assert (p.resampleThreshold, p.occ_thresh) == (0.5, 0.25)
     assert p.maxRange is None and p.maxUrange is None
-    assert p.clear_no_return and p.icp_iterations == 10    # the extensions
-    assert p.odom_prior_xy == 0.005 and p.odom_prior_theta == 0.0
+    # the extensions default off: gmapping's behaviour unless config/gmapping.yaml asks
+    assert not p.clear_no_return and p.icp_iterations == 0
+    assert p.odom_prior_xy == 0.0 and p.odom_prior_theta == 0.0
     assert p.validate() is p
 
 
@@ -75,18 +76,20 @@ def test_motion_model_sample_statistics(u, name):
     noise[:, 2] = wrap_angle(noise[:, 2])
     dx, dy, dth = (abs(v) for v in u)
     trans = math.hypot(dx, dy)
-    expected = np.array([srr * dx + srt * dth + 0.3 * srr,
-                         srr * dy + srt * dth + 0.3 * srr,
-                         stt * dth + str_ * trans])
+    # openslam_gmapping's motionmodel.cpp: str scales translation noise by rotation,
+    # srt rotation noise by translation
+    expected = np.array([srr * dx + str_ * dth + 0.3 * srr,
+                         srr * dy + str_ * dth + 0.3 * srr,
+                         stt * dth + srt * trans])
     assert np.allclose(mm.sigmas(u), expected)
     assert np.allclose(noise.mean(axis=0), 0, atol=4 * expected / math.sqrt(40000) + 1e-12)
     assert np.allclose(noise.std(axis=0), expected, rtol=0.03), name
     # each term does what its name says: srr scales translation noise with translation...
     if name == 'translation':
         assert noise[:, 0].std() == pytest.approx(1.3 * srr, rel=0.03)
-        assert noise[:, 2].std() == pytest.approx(str_, rel=0.03)
+        assert noise[:, 2].std() == pytest.approx(srt, rel=0.03)
     if name == 'rotation':
-        assert noise[:, 0].std() == pytest.approx(srt + 0.3 * srr, rel=0.03)
+        assert noise[:, 0].std() == pytest.approx(str_ + 0.3 * srr, rel=0.03)
         assert noise[:, 2].std() == pytest.approx(stt, rel=0.03)
 
 

@@ -64,9 +64,7 @@ def test_score_and_likelihood_peak_at_the_truth(world, mapped):
     poses = np.stack([TRUE, TRUE + [0.05, 0, 0], TRUE + [0, 0, 0.03], TRUE + [0.2, 0.1, 0.1]])
     sc, ll = m.score_and_likelihood(np.zeros(4, int), poses, s.match_points)
     assert np.argmax(sc) == 0
-    # the free-cell test counts beams grazing a wall as misses, which leaves the
-    # likelihood about as high 0.03 rad off; 5 cm and 0.2 m off it is lower
-    assert ll[0] > ll[1] and ll[0] > ll[3]
+    assert ll[0] > ll[1] and ll[0] > ll[2] and ll[0] > ll[3]
     assert np.all(np.diff(sc[[0, 1, 3]]) < 0)
     # a beam with no occupied cell near costs nullLikelihood / lsigma
     far = np.array([[20.0, 20.0, 0.0]])
@@ -75,28 +73,26 @@ def test_score_and_likelihood_peak_at_the_truth(world, mapped):
     assert m.score([0], far[None], s.match_points)[0, 0] == 0.0
 
 
-def test_a_wall_drawn_thick_loses_the_likelihood(world):
-    """gmapping's free-cell test: a map whose walls a misplaced trajectory drew thick
-    matches end points that hit the inside of its walls; they count as misses, so
-    the true map's lead in the likelihood widens."""
-    g = TiledGrids(2, 0.05, -1, -1, 15, 15)
-    poses = [TRUE, TRUE + [0.3, 0.2, 0.5], TRUE + [-0.4, 0.3, -0.7]]
-    for k, pose in enumerate(poses):
-        s = scan(world, pose, noise=0.01, seed=k)
-        g.integrate([0], pose[None], s.free_points, s.hit_points, 1, FULLNESS_THRESHOLD)
-        for wrong in ((0.06, 0.06, 0.0), (-0.06, -0.06, 0.0), (0.0, 0.0, 0.0)):
-            g.integrate([1], (pose + wrong)[None], s.free_points, s.hit_points, 1,
-                        FULLNESS_THRESHOLD)
+def test_thick_walls_do_not_cost_the_true_pose_its_likelihood(world):
+    """The divergence on real data (orebro, docs/slam.md): a map drawn from poses
+    a few cm apart has walls two cells thick; at the true pose every end point still
+    has an occupied cell in its kernel and must count as found. The former free-cell
+    test (matched cell's neighbour back along the beam occupied -> miss) counted
+    nearly two thirds of them (204 of 326) as misses here, so the weights followed noise."""
+    g = TiledGrids(1, 0.05, -1, -1, 15, 15)
+    rng = np.random.default_rng(3)
+    for k in range(12):
+        jitter = np.array([*rng.normal(0, 0.03, 2), rng.normal(0, 0.01)])
+        s = scan(world, TRUE + jitter, noise=0.01, seed=k)
+        g.integrate([0], (TRUE + 2 * jitter)[None], s.free_points, s.hit_points, 1,
+                    FULLNESS_THRESHOLD)
     s = scan(world, TRUE, noise=0.01, seed=50)
-    both = np.stack([TRUE, TRUE])
-    _, ll = ScanMatcher(g, fullness=FULLNESS_THRESHOLD).score_and_likelihood(
-        [0, 1], both, s.match_points)
-    _, ll_untested = ScanMatcher(g, fullness=np.inf).score_and_likelihood(
-        [0, 1], both, s.match_points)
-    misses = (ll_untested - ll) / (0.5 / 0.075)          # about one nullLikelihood each
-    assert ll[0] > ll[1]
-    assert misses[1] > misses[0] + 20                   # beams into the thick walls
-    assert ll[0] - ll[1] > ll_untested[0] - ll_untested[1] + 100
+    m = ScanMatcher(g, fullness=FULLNESS_THRESHOLD)
+    poses = np.stack([TRUE, TRUE + [0.15, 0, 0], TRUE + [0, 0, 0.06]])
+    _, ll = m.score_and_likelihood([0, 0, 0], poses, s.match_points)
+    misses = -ll[0] / (0.5 / 0.075)            # upper bound: a found beam costs < 1 miss
+    assert misses < 0.05 * len(s.match_points)
+    assert ll[0] > ll[1] and ll[0] > ll[2]
 
 
 def test_matcher_without_beams_keeps_the_pose(mapped):

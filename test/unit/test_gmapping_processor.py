@@ -1,8 +1,10 @@
 """gmapping library: the particle filter as a whole, on synthetic drives in the report's world."""
 import math
+import os
 
 import numpy as np
 import pytest
+import yaml
 
 from progetto_esame.common.world import load_world
 from progetto_esame.evaluation.scoring import map_agreement, pose_error
@@ -13,10 +15,16 @@ from progetto_esame.slam.synthetic import laser_scan
 START = np.array([5.5, 1.5, math.pi / 2])
 
 
+CONFIG = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'gmapping.yaml')
+
+
 def report_params(**kw):
-    p = dict(particles=20, srr=0.01, srt=0.02, str=0.01, stt=0.02, linearUpdate=0.5,
-             angularUpdate=0.436, minimumScore=100, maxUrange=6.0, maxRange=8.0,
-             xmin=-1.0, ymin=-1.0, xmax=15.0, ymax=15.0)
+    """The mission's filter parameters (config/gmapping.yaml, extensions included),
+    20 particles unless ``kw`` says otherwise."""
+    with open(CONFIG) as f:
+        cfg = yaml.safe_load(f)
+    p = {k: v for k, v in cfg.items() if k in GMappingParams.names()}
+    p['particles'] = 20
     p.update(kw)
     return GMappingParams(**p)
 
@@ -120,7 +128,10 @@ def test_slam_beats_drifting_odometry_and_maps_the_world(world):
     e_slam, th_slam = pose_error(slam.best_pose(), last_truth)
     e_odom, _ = pose_error(last_odom, last_truth)
     assert e_odom > 0.4
-    assert e_slam < 0.1 and math.degrees(th_slam) < 2.0
+    # 0.13 m: seeds 1-8 end 0.091-0.114 m off with srt/str as C++ gmapping uses them
+    # (the report's srt 0.02 is rotation noise per metre there); 0.078-0.112 m with
+    # the former reading, which drew half that rotation noise
+    assert e_slam < 0.13 and math.degrees(th_slam) < 2.0
     # map -> odom turns the current odometry pose into the SLAM pose
     assert np.allclose(compose(slam.map_to_odom(), last_odom), slam.best_pose(), atol=1e-9)
     m = slam.occupancy_grid()

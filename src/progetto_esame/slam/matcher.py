@@ -3,16 +3,22 @@
 Score of a pose: every end point e of the scan (base frame, placed with the pose)
 looks up the field of its cell, the mean hit point m of the closest occupied cell
 within ``kernelSize`` cells (see grid.py), and adds exp(-|e - m|^2 / sigma) (metres);
-end points with no occupied cell near add nothing. The log-likelihood used for
-the particle weights adds -|e - m|^2 / lsigma per end point, or
-nullLikelihood / lsigma (nullLikelihood = -0.5) for one with nothing near or, as
-gmapping's free-cell test has it, whose matched cell has an occupied cell in front
-of it (one cell back along the beam): a wall a particle drew thick with a misplaced
-trajectory would otherwise match more end points and win the weights. (Without the
-test, a recorded mission replayed with 8 filter seeds: map precision 0.83-1.00, the
-best particle switching to ones 7-10 cm off where a new room comes into view; with
-it 0.999-1.000 on two missions.) The climb's score leaves the test out (gmapping's
-has it there too): its field is precomputed per cell, independent of the beam.
+end points with no occupied cell near add nothing. The particle weights use the
+log-likelihood of gmapping's likelihoodAndScore: each end point takes, among the
+occupied cells of the kernel around its own cell, the mean hit point closest to it
+(computed exactly per end point, not from the field) and adds -d^2 / lsigma, or
+nullLikelihood / lsigma (nullLikelihood = -0.5) when no kernel cell is occupied.
+
+No free-cell test. gmapping's code has one in form only: it offsets the candidate
+cell by ``world2map(pfree - phit)``, which for a difference vector adds the map's
+half size, so the "free" cell it checks lies half a map away and is unknown (the
+test passes) on any map that does not reach there. This port used to apply a real
+one (the matched cell's neighbour one cell back along the beam must not be
+occupied); on real data, whose walls come out two cells thick under 2-4 cm of pose
+spread, it counted 30-50 % of the beams of a scan at its true pose as misses, the
+weights followed that noise and the filter drifted off even perfect odometry
+(orebro, 30 particles: 7.8 m ATE with the test, 0.28 m without; docs/slam.md).
+A faithful version of the intended test (per kernel cell) was no better there.
 
 The pose is optimised by gmapping's greedy hill climbing: from the odometry guess,
 try the six moves +-lstep in x and y (map frame) and +-astep in theta, take the
@@ -23,12 +29,13 @@ unlike gmapping, ``icp_iterations`` least-squares steps settle the pose where th
 matched end points fit their mean hit points best (see ScanMatcher._refine; 0 gives
 gmapping's climb alone).
 """
+from typing import Tuple
+
 import numpy as np
 
 __all__ = ['ScanMatcher', 'NULL_LIKELIHOOD']
 
 NULL_LIKELIHOOD = -0.5
-_FOUND = 1.0e6        # squared distances (cells^2) beyond this: no occupied cell near
 _MOVES = np.array([[1, 0, 0], [-1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, 1], [0, 0, -1]],
                   dtype=float)
 
@@ -38,7 +45,7 @@ class ScanMatcher:
 
     def __init__(self, grids, sigma=0.05, lsigma=0.075, lstep=0.05, astep=0.05,
                  iterations=5, max_loops=200, search_radius=1.0, icp_iterations=3,
-                 prior_xy=0.0, prior_theta=0.0, tangential=0.3, fullness=0.1):
+                 prior_xy=0.0, prior_theta=0.0, tangential=0.3, fullness=0.1, kernel=1):
         self.grids = grids
         self.sigma = float(sigma)
         self.lsigma = float(lsigma)
@@ -52,6 +59,7 @@ class ScanMatcher:
         self.prior_theta = float(prior_theta)      # rad
         self.tangential = float(tangential)        # weight of the along-surface residual
         self.fullness = float(fullness)            # occupied: hits / visits > fullness
+        self.kernel = int(kernel)                  # cells searched around an end point
 
     def _window(self, p, poses, pts):
         g = self.grids
@@ -124,8 +132,15 @@ class ScanMatcher:
         win, pc = self._window(p, poses[:, 0, :], pts)
         return self._score(win, np.arange(len(p)), poses, pc)
 
-    def score_and_likelihood(self, p, poses, pts):
-        """Score and log-likelihood (each (n,)) of one pose (n, 3) per particle."""
+    def score_and_likelihood(self, p: np.ndarray, poses: np.ndarray,
+                             pts: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Score and log-likelihood (each (n,)) of one pose (n, 3) per particle.
+
+        As gmapping's likelihoodAndScore: each end point takes, among the occupied
+        cells of the (2 kernelSize + 1)^2 cells around its own, the one whose mean hit
+        point is closest to it (d); the score adds exp(-d^2 / sigma), the
+        log-likelihood -d^2 / lsigma, or nullLikelihood / lsigma when no cell of the
+        kernel is occupied."""
         p = np.asarray(p, np.int64)
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
         pts = np.asarray(pts, dtype=float).reshape(-1, 2)
@@ -134,34 +149,44 @@ class ScanMatcher:
             return z, z.copy()
         win, pc = self._window(p, poses, pts)
         k = np.arange(len(p))
-        ex, ey, rx, ry = (a[:, 0, :] for a in self._residuals(win, k, poses[:, None, :], pc))
-        d2 = ex * ex + ey * ey
-        m2 = d2 * np.float32(self.grids.delta ** 2)                  # metres^2
-        s = np.exp(m2 * np.float32(-1.0 / self.sigma)).sum(axis=-1, dtype=np.float64)
-        found = d2 < _FOUND
-        found &= ~self._occupied_in_front(win, k, poses, ex, ey, rx, ry, found)
-        ll = np.where(found, -m2.astype(np.float64), NULL_LIKELIHOOD) / self.lsigma
+        m2 = self._kernel_d2(win, k, poses, pc) * (self.grids.delta ** 2)   # metres^2
+        found = np.isfinite(m2)
+        m2 = np.where(found, m2, 0.0)
+        s = np.where(found, np.exp(-m2 / self.sigma), 0.0).sum(axis=-1)
+        ll = np.where(found, -m2, NULL_LIKELIHOOD) / self.lsigma
         return s, ll.sum(axis=-1)
 
-    def _occupied_in_front(self, win, k, poses, ex, ey, rx, ry, found):
-        """gmapping's free-cell test: (n, B) True where the cell one step back along
-        the beam from an end point's matched occupied cell is occupied too: a wall
-        drawn thick by a misplaced trajectory, or a beam grazing a wall (both count as
-        a miss)."""
+    def _kernel_d2(self, win, k, poses, pc):
+        """(n, B) squared distance (cells^2) from each end point to the closest mean hit
+        point among the occupied cells within ``kernel`` cells of its cell; inf for none."""
         g = self.grids
         centre = g.to_cells(poses[:, 0], poses[:, 1])
         ox = (centre.real - win.x0[k])[:, None]
         oy = (centre.imag - win.y0[k])[:, None]
-        r = np.maximum(np.hypot(rx, ry), 1e-6)
-        # the matched occupied cell's mean hit point, one cell back towards the robot
-        bx = np.where(found, rx + ox - ex - rx / r, ox)
-        by = np.where(found, ry + oy - ey - ry / r, oy)
-        ix = np.clip(np.floor(bx).astype(np.int64), 0, win.W - 1)
-        iy = np.clip(np.floor(by).astype(np.int64), 0, win.W - 1)
-        flat = win.flat(k[:, None], iy, ix)
-        hits = np.take(g.hits.reshape(-1), flat).astype(np.float32)
-        visits = np.take(g.visits.reshape(-1), flat).astype(np.float32)
-        return found & (hits > self.fullness * np.maximum(visits, 1.0))
+        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+        px, py = pc.real.astype(np.float64)[None, :], pc.imag.astype(np.float64)[None, :]
+        fx = c * px - s * py + ox                       # end points, window cells
+        fy = s * px + c * py + oy
+        ix = np.floor(fx).astype(np.int64)
+        iy = np.floor(fy).astype(np.int64)
+        kr = int(self.kernel)
+        best = np.full(fx.shape, np.inf)
+        hits, visits = g.hits.reshape(-1), g.visits.reshape(-1)
+        mean = g.mean.reshape(-1)
+        kk = np.broadcast_to(k[:, None], fx.shape)
+        ax = (win.x0[k])[:, None]
+        ay = (win.y0[k])[:, None]
+        for dy in range(-kr, kr + 1):
+            for dx in range(-kr, kr + 1):
+                cx = np.clip(ix + dx, 0, win.W - 1)
+                cy = np.clip(iy + dy, 0, win.W - 1)
+                f = win.flat(kk, cy, cx)
+                h = hits[f].astype(np.float64)
+                occ = (h > 0) & (h > self.fullness * visits[f])
+                m = mean[f]
+                d2 = (m.real - ax - fx) ** 2 + (m.imag - ay - fy) ** 2
+                best = np.where(occ & (d2 < best), d2, best)
+        return best
 
     def optimize(self, p, poses, pts, prior=None):
         """Hill-climbs every particle's pose; returns (poses (n, 3), scores (n,)).

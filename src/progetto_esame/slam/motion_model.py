@@ -3,14 +3,17 @@
 The increment u = (dx, dy, dtheta) between two odometry poses, in the frame of the
 first, is perturbed with zero-mean Gaussian noise of standard deviations
 
-    sigma_x     = srr |dx| + srt |dtheta| + 0.3 srr
-    sigma_y     = srr |dy| + srt |dtheta| + 0.3 srr
-    sigma_theta = stt |dtheta| + str sqrt(dx^2 + dy^2)
+    sigma_x     = srr |dx| + str |dtheta| + 0.3 srr
+    sigma_y     = srr |dy| + str |dtheta| + 0.3 srr
+    sigma_theta = stt |dtheta| + srt sqrt(dx^2 + dy^2)
 
-and composed onto each particle's pose. The terms follow slam_gmapping's documented
-meaning (srr: translation from translation, srt: translation from rotation, str:
-rotation from translation, stt: rotation from rotation); the small constant
-0.3 srr is gmapping's, so a straight move still spreads the particles sideways.
+and composed onto each particle's pose: openslam_gmapping's motionmodel.cpp
+(drawFromMotion) term for term. Note which is which: there ``str`` scales the
+translation noise by the rotation and ``srt`` the rotation noise by the translation,
+the other way round from the ROS wiki's wording ("srt: odometry error in translation
+as a function of rotation"); a yaml tuned for C++ slam_gmapping means the code's
+behaviour, so this is what is implemented. The small constant 0.3 srr is gmapping's,
+so a straight move still spreads the particles sideways.
 gmapping draws this at every laser scan, which makes the total noise depend on the
 laser rate; here it is drawn once per integrated scan, on the whole increment since
 the previous one, so the parameters mean what they say per metre and per radian.
@@ -25,19 +28,20 @@ __all__ = ['MotionModel']
 class MotionModel:
     """Samples particle poses after an odometry increment (srr, srt, str, stt)."""
 
-    def __init__(self, srr, srt, str_, stt):
+    def __init__(self, srr: float, srt: float, str_: float, stt: float) -> None:
         self.srr, self.srt, self.str, self.stt = float(srr), float(srt), float(str_), float(stt)
 
-    def sigmas(self, u):
+    def sigmas(self, u: np.ndarray) -> np.ndarray:
         """Standard deviations (x, y, theta) of the noise for increment ``u`` (3,)."""
         dx, dy, dth = (abs(float(v)) for v in u)
         sxy = 0.3 * self.srr
         trans = np.hypot(dx, dy)
-        return np.array([self.srr * dx + self.srt * dth + sxy,
-                         self.srr * dy + self.srt * dth + sxy,
-                         self.stt * dth + self.str * trans])
+        return np.array([self.srr * dx + self.str * dth + sxy,
+                         self.srr * dy + self.str * dth + sxy,
+                         self.stt * dth + self.srt * trans])
 
-    def sample(self, poses, odom_from, odom_to, rng):
+    def sample(self, poses: np.ndarray, odom_from: np.ndarray, odom_to: np.ndarray,
+               rng: np.random.Generator) -> np.ndarray:
         """New poses (N, 3): each of ``poses`` moved by a noisy copy of odom_from -> odom_to."""
         poses = np.asarray(poses, dtype=float)
         u = relative(odom_from, odom_to)

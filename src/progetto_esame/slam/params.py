@@ -8,11 +8,9 @@ import math
 from dataclasses import dataclass, fields
 from typing import Optional
 
+from ..common.params import ParamError
+
 __all__ = ['GMappingParams', 'ParamError']
-
-
-class ParamError(ValueError):
-    """A parameter has a value the filter cannot work with; the message names it."""
 
 
 @dataclass
@@ -21,8 +19,9 @@ class GMappingParams:
     particles: int = 30             # number of particles
     # odometry noise, standard deviations (see motion_model.py for the formula)
     srr: float = 0.1                # translation error per metre of translation
-    srt: float = 0.2                # translation error (m) per radian of rotation
-    str: float = 0.1                # rotation error (rad) per metre of translation
+    # as C++ gmapping's motionmodel.cpp uses them (the ROS wiki's words swap them):
+    srt: float = 0.2                # rotation error (rad) per metre of translation
+    str: float = 0.1                # translation error (m) per radian of rotation
     stt: float = 0.2                # rotation error per radian of rotation
     # when a scan is integrated
     linearUpdate: float = 1.0       # m of travel since the last integrated scan
@@ -49,23 +48,17 @@ class GMappingParams:
     ymax: float = 100.0
     delta: float = 0.05             # cell size (m)
     occ_thresh: float = 0.25        # published occupied when hits / visits > occ_thresh
-    # extensions (not in slam_gmapping):
-    # beams with no return (+inf) clear free space up to min(range_max, maxUrange);
-    # slam_gmapping drops them
-    clear_no_return: bool = True
-    # least-squares steps refining each matched pose after the climb (matcher.py);
-    # 0: gmapping's climb alone
-    icp_iterations: int = 10
-    # the odometry's word in those steps: the pose the odometry predicts is a Gaussian
-    # prior with these standard deviations (m, rad), the motion term of Grisetti et
-    # al.'s improved proposal; it holds the pose where the scan says nothing (along
-    # a corridor, on a cell-wide plateau of the score) and is outweighed where it
-    # does. 0: that part left out. 0.005 m is what the report's motion model gives
-    # one 0.5 m update (srr 0.01 m/m). A whole recorded mission replayed with 8 seeds
-    # (before the likelihood's free-cell test, matcher.py): map precision mean 0.91,
-    # worst 0.84 (0.02 m: mean 0.82, worst 0.66). A heading part fights the walls
-    # when the encoders drift: 0.002 rad took the slip bench drive to 0.42 m off
-    odom_prior_xy: float = 0.005
+    # extensions (not in slam_gmapping), off by default so that the defaults are
+    # gmapping's behaviour; config/gmapping.yaml turns them on for the mission (its
+    # comments give the reasons and docs/slam.md the measurements):
+    # beams with no return (+inf) clear free space up to min(range_max, maxUrange)
+    # (slam_gmapping drops them)
+    clear_no_return: bool = False
+    # least-squares steps refining each matched pose after the climb (matcher.py)
+    icp_iterations: int = 0
+    # the odometry's word in those steps: stds (m, rad) of a Gaussian prior on the
+    # pose the odometry predicts (the motion term of the improved proposal); 0: none
+    odom_prior_xy: float = 0.0
     odom_prior_theta: float = 0.0
 
     def validate(self) -> 'GMappingParams':

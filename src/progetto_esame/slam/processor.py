@@ -23,6 +23,7 @@ gmapping's weightSum) is the one published.
 import math
 import time
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -71,7 +72,7 @@ class GridSlamProcessor:
         self.matcher = ScanMatcher(self.grids, pr.sigma, pr.lsigma, pr.lstep, pr.astep,
                                    pr.iterations, icp_iterations=pr.icp_iterations,
                                    prior_xy=pr.odom_prior_xy, prior_theta=pr.odom_prior_theta,
-                                   fullness=FULLNESS_THRESHOLD)
+                                   fullness=FULLNESS_THRESHOLD, kernel=pr.kernelSize)
         self.poses = np.zeros((self.n, 3))
         self.log_weights = np.zeros(self.n)
         self.weight_sum = np.zeros(self.n)
@@ -86,6 +87,12 @@ class GridSlamProcessor:
         self.linear_distance = 0.0
         self.angular_distance = 0.0
         self.dropped_points = 0
+        # every particle's pose at each integrated scan and its parent at the scan
+        # before (gmapping's trajectory tree, kept as arrays): the best particle's
+        # whole trajectory is read back through the parents
+        self.history_stamps = []
+        self.history_poses = []
+        self.history_parents = []
         self.timing = {}               # CPU seconds of each step of the last integrated scan
 
     def configure_laser(self, geometry, range_min, range_max):
@@ -127,6 +134,7 @@ class GridSlamProcessor:
             self._register(scan, np.zeros(1, np.int64))
             self.grids.copy_particles(np.zeros(self.n, np.int64))
             self.count = 1
+            self._record(stamp, np.zeros(self.n, np.int64))
             return True
         move = relative(self.last_odom, odom)
         self.linear_distance += math.hypot(move[0], move[1])
@@ -142,6 +150,7 @@ class GridSlamProcessor:
         predicted = compose(self.poses, relative(self.update_odom, odom))
         self.poses = self.motion.sample(self.poses, self.update_odom, odom, self.rng)
         p = np.arange(self.n)
+        parents = p
         pts = scan.match_points
         t1 = time.process_time()
         matched, scores = self.matcher.optimize(p, self.poses, pts, prior=predicted)
@@ -161,6 +170,7 @@ class GridSlamProcessor:
             self.weight_sum = self.weight_sum[idx]
             self.log_weights = np.zeros(self.n)
             self.grids.copy_particles(idx)
+            parents = idx
             self.resamples += 1
             # copies of one parent are identical: integrate once, then share the result
             _, first, inv = np.unique(idx, return_index=True, return_inverse=True)
@@ -175,7 +185,24 @@ class GridSlamProcessor:
         self.last_update_time = stamp
         self.linear_distance = self.angular_distance = 0.0
         self.count += 1
+        self._record(stamp, parents)
         return True
+
+    def _record(self, stamp: float, parents: np.ndarray) -> None:
+        self.history_stamps.append(stamp)
+        self.history_poses.append(self.poses.copy())
+        self.history_parents.append(np.asarray(parents, np.int32))
+
+    def trajectory(self, particle: Optional[int] = None) -> np.ndarray:
+        """(count, 4) rows stamp (s), x, y, theta (m, rad) of a particle's (default: the
+        best one's) pose at every integrated scan, from its ancestors' history."""
+        k = self.best_index() if particle is None else int(particle)
+        out = np.zeros((len(self.history_poses), 4))
+        for t in range(len(self.history_poses) - 1, -1, -1):
+            out[t, 0] = self.history_stamps[t]
+            out[t, 1:] = self.history_poses[t][k]
+            k = int(self.history_parents[t][k])
+        return out
 
     def _prepare(self, ranges):
         pr = self.params

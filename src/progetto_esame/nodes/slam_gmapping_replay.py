@@ -1,0 +1,207 @@
+"""slam_gmapping_replay: the filter run offline over a bag, as C++'s slam_gmapping_replay.
+
+``rosrun progetto_esame slam_gmapping_replay --bag_filename B --scan_topic /scan
+[--seed N] [--map_file PREFIX] [--trajectory_file PATH] [--params YAML]``
+
+Every scan of ``--scan_topic`` is fed to the filter with the odometry pose
+``odom_frame -> base_frame`` that the bag's /tf (and /tf_static) give at its stamp;
+no scan is dropped. Parameters: ``/slam_gmapping/*`` on a running master when there
+is one (as the C++ tool reads them), else the ``--params`` YAML file, else
+gmapping's defaults. Frame ids with a leading slash (tf1 style) are accepted. At the
+end it writes the best particle's map in map_server format (``PREFIX.yaml`` +
+``PREFIX.pgm``) and its whole trajectory, ``stamp,x,y,theta`` one row per integrated
+scan, and prints one summary line (updates, CPU ms per update, max RSS).
+"""
+import argparse
+import math
+import os
+import resource
+import sys
+import time
+from typing import Any, Callable, Dict, Optional
+
+import numpy as np
+
+from progetto_esame.common.geometry import yaw_from_quaternion
+from progetto_esame.common.map_io import MapData, save_map
+from progetto_esame.common.params import MISSING, ParamError, fill_params
+from progetto_esame.slam import GridSlamProcessor, LaserGeometry
+from progetto_esame.slam.node_params import SlamNodeParams, strip_slash
+
+NODE = '/slam_gmapping'
+
+
+def _master_lookup() -> Optional[Callable[[str], Any]]:
+    """A lookup of /slam_gmapping/NAME on a running master, None without a master."""
+    try:
+        import rosgraph
+        import rospy
+        if not rosgraph.is_master_online():
+            return None
+        names = set(rospy.get_param_names())
+    except Exception:                       # no master, no ROS environment
+        return None
+
+    def lookup(name: str) -> Any:
+        key = NODE + '/' + name
+        return rospy.get_param(key) if key in names else MISSING
+    return lookup
+
+
+def _dict_lookup(values: Dict[str, Any]) -> Callable[[str], Any]:
+    return lambda name: values.get(name, MISSING)
+
+
+def load_params(params_file: Optional[str] = None, use_master: bool = True):
+    """(SlamNodeParams, where they came from): master, YAML file or gmapping's defaults."""
+    lookup, source = None, 'defaults'
+    if use_master:
+        lookup = _master_lookup()
+        if lookup is not None:
+            source = 'master %s/*' % NODE
+    if lookup is None and params_file:
+        import yaml
+        with open(params_file) as f:
+            values = yaml.safe_load(f) or {}
+        lookup, source = _dict_lookup(values), params_file
+    if lookup is None:
+        lookup = _dict_lookup({})
+    return fill_params(SlamNodeParams, lookup), source
+
+
+def _rotation(q) -> np.ndarray:
+    x, y, z, w = q.x, q.y, q.z, q.w
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def _tf_buffer(bag, frames: SlamNodeParams):
+    """A tf2 buffer holding every transform of the bag (slashes stripped), except a
+    map -> odom another node recorded (returned as its count)."""
+    import rospy
+    import tf2_py
+    start, end = bag.get_start_time(), bag.get_end_time()
+    buf = tf2_py.BufferCore(rospy.Duration(max(10.0, end - start + 10.0)))
+    foreign = 0
+    for topic, msg, _ in bag.read_messages(topics=['/tf', '/tf_static']):
+        for t in msg.transforms:
+            t.header.frame_id = strip_slash(t.header.frame_id)
+            t.child_frame_id = strip_slash(t.child_frame_id)
+            if t.child_frame_id == frames.odom_frame and t.header.frame_id == frames.map_frame:
+                foreign += 1
+                continue
+            if topic == '/tf_static':
+                buf.set_transform_static(t, 'bag')
+            else:
+                buf.set_transform(t, 'bag')
+    return buf, foreign
+
+
+def replay(bag_filename: str, scan_topic: str, params: SlamNodeParams,
+           seed: Optional[int] = None, max_scans: int = 0,
+           log: Callable[[str], None] = print) -> Dict[str, Any]:
+    """Feeds every scan of the bag to a GridSlamProcessor; returns the processor and
+    counts (scans, integrated, skipped for a missing transform, CPU s of the filter)."""
+    import rosbag
+    frames = params
+    slam = GridSlamProcessor(params, seed=seed)
+    out = {'slam': slam, 'scans': 0, 'integrated': 0, 'no_tf': 0, 'refused': 0,
+           'filter_cpu_s': 0.0}
+    with rosbag.Bag(bag_filename) as bag:
+        buf, foreign = _tf_buffer(bag, frames)
+        if foreign:
+            log('slam_gmapping_replay: the bag holds %d transforms %s -> %s from another '
+                'node; ignored (this replay computes its own)'
+                % (foreign, frames.map_frame, frames.odom_frame))
+        laser = None
+        for _, msg, _ in bag.read_messages(topics=[scan_topic]):
+            if max_scans and out['scans'] >= max_scans:
+                break
+            out['scans'] += 1
+            frame = strip_slash(msg.header.frame_id)
+            try:
+                t = buf.lookup_transform_core(frames.odom_frame, frames.base_frame,
+                                              msg.header.stamp)
+                if laser is None:
+                    lt = buf.lookup_transform_core(frames.base_frame, frame, msg.header.stamp)
+            except Exception as e:           # tf2 raises its own exception types
+                out['no_tf'] += 1
+                if out['no_tf'] <= 3:
+                    log('slam_gmapping_replay: scan %d at %.3f skipped: %s'
+                        % (out['scans'], msg.header.stamp.to_sec(), e))
+                continue
+            if laser is None:
+                rot = _rotation(lt.transform.rotation)
+                n = len(msg.ranges)
+                angles = msg.angle_min + msg.angle_increment * np.arange(n)
+                tr = lt.transform.translation
+                slam.configure_laser(LaserGeometry(angles, (tr.x, tr.y), rot[:2, :2]),
+                                     max(0.0, float(msg.range_min)), float(msg.range_max))
+                laser = n
+            if len(msg.ranges) != laser:
+                out['refused'] += 1
+                continue
+            tr = t.transform.translation
+            odom = (tr.x, tr.y, yaw_from_quaternion(t.transform.rotation))
+            c0 = time.process_time()
+            if slam.process_scan(np.asarray(msg.ranges, dtype=float), odom,
+                                 msg.header.stamp.to_sec()):
+                out['integrated'] += 1
+            out['filter_cpu_s'] += time.process_time() - c0
+    return out
+
+
+def write_trajectory(path: str, traj: np.ndarray) -> None:
+    """``stamp,x,y,theta`` CSV, one row per integrated scan (s, m, m, rad)."""
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    with open(path, 'w') as f:
+        f.write('stamp,x,y,theta\n')
+        for row in traj:
+            f.write('%.6f,%.6f,%.6f,%.6f\n' % tuple(row))
+
+
+def main(argv=None) -> int:
+    """Command line entry point (see the module docstring)."""
+    import rospy
+    argv = rospy.myargv(sys.argv if argv is None else argv)[1:]
+    ap = argparse.ArgumentParser(prog='slam_gmapping_replay', description=__doc__.split('\n')[0])
+    ap.add_argument('--bag_filename', required=True)
+    ap.add_argument('--scan_topic', default='/scan')
+    ap.add_argument('--seed', type=int, default=None, help='random seed (default: random)')
+    ap.add_argument('--map_file', default='map', help='output prefix (PREFIX.yaml + .pgm)')
+    ap.add_argument('--trajectory_file', default='trajectory.csv')
+    ap.add_argument('--params', default=None,
+                    help='YAML of slam_gmapping parameters, used when no master is running')
+    ap.add_argument('--no_master', action='store_true', help='do not read parameters from a master')
+    ap.add_argument('--max_scans', type=int, default=0, help='stop after N scans (0: all)')
+    a = ap.parse_args(argv)
+    try:
+        params, source = load_params(a.params, use_master=not a.no_master)
+    except (ParamError, OSError) as e:
+        print('slam_gmapping_replay: bad parameters: %s' % e, file=sys.stderr)
+        return 2
+    print('slam_gmapping_replay: parameters from %s: %d particles' % (source, params.particles))
+    c0 = time.process_time()
+    w0 = time.time()
+    r = replay(a.bag_filename, a.scan_topic, params, a.seed, a.max_scans)
+    slam = r['slam']
+    if slam.count == 0:
+        print('slam_gmapping_replay: no scan integrated (%d read, %d without transform)'
+              % (r['scans'], r['no_tf']), file=sys.stderr)
+        return 1
+    m = slam.occupancy_grid()
+    folder, name = os.path.split(os.path.abspath(a.map_file))
+    save_map(folder, name, MapData(m.data, m.resolution, (m.origin[0], m.origin[1], 0.0)))
+    write_trajectory(a.trajectory_file, slam.trajectory())
+    cpu = time.process_time() - c0
+    rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    updates = max(1, slam.count - 1)
+    print('slam_gmapping_replay: %d scans, %d integrated (%d updates), %d without transform; '
+          'filter %.0f ms CPU per update, whole run %.1f s CPU (%.1f s wall), max RSS %.0f MB; '
+          'map %s.yaml, trajectory %s'
+          % (r['scans'], slam.count, slam.count - 1, r['no_tf'],
+             1000.0 * r['filter_cpu_s'] / updates, cpu, time.time() - w0, rss_mb,
+             a.map_file, a.trajectory_file))
+    return 0 if math.isfinite(cpu) else 1
