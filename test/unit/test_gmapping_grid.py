@@ -208,3 +208,24 @@ def test_map_grows_beyond_its_initial_area(world):
     assert ox <= 2.0 and ox + cols * DELTA >= 7.0       # the start room's walls are in
     hits, _ = g.dense(0)
     assert (hits > 0).sum() > 100
+
+
+def test_known_area_is_the_written_tiles_only(world):
+    """/map covers what was seen (grown as the map grows), not the tables' +-100 m:
+    the crop holds every visited cell, with the same counts at the same place."""
+    pose = (5.5, 1.5, math.pi / 2)
+    g = TiledGrids(1, DELTA, -100.0, -100.0, 100.0, 100.0)
+    integrate(g, [pose], [prepared(exact_scan(world, pose))])
+    hits, visits = g.dense(0)
+    kh, kv, (ox, oy) = g.known_dense(0)
+    assert visits.shape == (4000, 4000)
+    assert kv.shape[0] * kv.shape[1] < 0.002 * visits.size      # a 4 m laser: ~10 x 10 m
+    assert kv.sum() == visits.sum() and kh.sum() == hits.sum()
+    c0 = int(round((ox - g.origin[0]) / DELTA))
+    r0 = int(round((oy - g.origin[1]) / DELTA))
+    assert np.array_equal(visits[r0:r0 + kv.shape[0], c0:c0 + kv.shape[1]], kv)
+    # a scan farther east grows it
+    pose2 = (9.0, 5.0, 0.0)
+    integrate(g, [pose2], [prepared(exact_scan(world, pose2))])
+    kv2 = g.known_dense(0)[1]
+    assert kv2.shape[1] > kv.shape[1] and kv2.sum() == g.dense(0)[1].sum()

@@ -62,7 +62,11 @@ def test_first_scan_starts_every_particle_at_the_odometry_pose(world):
     assert np.all(slam.grids.tables == slam.grids.tables[0])    # one map, shared
     m = slam.occupancy_grid()
     assert set(np.unique(m.data)) == {-1, 0, 100}
-    assert m.resolution == 0.05 and m.origin == (-1.0, -1.0)
+    assert m.resolution == 0.05
+    # the known area only, on the tiles' lattice from the configured corner (-1, -1)
+    tiles = (np.array(m.origin) + 1.0) / (16 * 0.05)
+    assert np.allclose(tiles, np.round(tiles)) and np.all(tiles >= 0)
+    assert m.data.shape[0] < 16 / 0.05 and m.data.shape[1] < 16 / 0.05
 
 
 @pytest.mark.parametrize('move, due_after', [((0.1, 0, 0), 5), ((0, 0, 0.1), 5)])

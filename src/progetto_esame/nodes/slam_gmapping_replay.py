@@ -84,10 +84,18 @@ def _tf_buffer(bag, frames: SlamNodeParams):
     start, end = bag.get_start_time(), bag.get_end_time()
     buf = tf2_py.BufferCore(rospy.Duration(max(10.0, end - start + 10.0)))
     foreign = 0
+    from geometry_msgs.msg import TransformStamped
     for topic, msg, _ in bag.read_messages(topics=['/tf', '/tf_static']):
-        for t in msg.transforms:
-            t.header.frame_id = strip_slash(t.header.frame_id)
-            t.child_frame_id = strip_slash(t.child_frame_id)
+        for rec in msg.transforms:
+            t = TransformStamped()          # the bag's own class: tf2 wants geometry_msgs'
+            t.header.stamp = rec.header.stamp
+            t.header.frame_id = strip_slash(rec.header.frame_id)
+            t.child_frame_id = strip_slash(rec.child_frame_id)
+            tr, q = rec.transform.translation, rec.transform.rotation
+            t.transform.translation.x, t.transform.translation.y = tr.x, tr.y
+            t.transform.translation.z = tr.z
+            t.transform.rotation.x, t.transform.rotation.y = q.x, q.y
+            t.transform.rotation.z, t.transform.rotation.w = q.z, q.w
             if t.child_frame_id == frames.odom_frame and t.header.frame_id == frames.map_frame:
                 foreign += 1
                 continue

@@ -34,6 +34,7 @@ EMPTY = np.complex64(1.0e9 + 1.0e9j)   # field value where no occupied cell is n
 MAX_CELLS = 8192                 # largest map side (cells) the grids may grow to
 _SAT = 60000                     # counts are halved beyond this (uint16 cells)
 _FIELDS = ('hits', 'visits', 'mean', 'field')
+_DENSE_CELLS = 1 << 24           # most window cells one integrate() pass counts densely
 _MEAN_EPS = 0.02                 # cells: smaller moves of a mean hit point leave the field be
 
 
@@ -303,6 +304,16 @@ class TiledGrids:
             if len(which) == 0:
                 return dropped
         self.grow_to(int(lo_y.min()), int(hi_y.max()), int(lo_x.min()), int(hi_x.max()))
+        side = (int(math.ceil(2 * radius)) >> TILE_BITS) + 2
+        per = (side * TILE) ** 2                   # dense cells per particle's window
+        if len(which) > 1 and len(which) * per > _DENSE_CELLS:
+            # long beams (an 80 m laser: windows of 3000+ cells a side): a few particles
+            # at a time, so the dense visit counts stay within _DENSE_CELLS
+            step = max(1, _DENSE_CELLS // per)
+            for i in range(0, len(which), step):
+                dropped += self.integrate(which[i:i + step], poses[i:i + step], free_points,
+                                          hit_points, kernel, fullness, outline)
+            return dropped
         win = self.window(which, centre, radius)
         P, W, wt = len(which), win.W, win.wt
         rot = np.exp(1j * poses[:, 2]).astype(np.complex64)[:, None]
@@ -490,6 +501,26 @@ class TiledGrids:
         def unfold(a):
             return a[t].transpose(0, 2, 1, 3).reshape(th * TILE, tw * TILE)
         return unfold(self.hits), unfold(self.visits)
+
+    def known_dense(self, p: int):
+        """Particle ``p``'s grid over its known area only (the bounding box of the tiles
+        it has written): (hits, visits, origin (x, y) m of the box's lower-left corner).
+
+        The map gmapping publishes grows with the area seen; this keeps /map (and its
+        cost) to that size instead of the tables' whole extent (+-100 m by default)."""
+        t = self.tables[int(p)]
+        rows = np.flatnonzero(t.any(axis=1))
+        cols = np.flatnonzero(t.any(axis=0))
+        if len(rows) == 0:
+            rows = cols = np.zeros(1, np.int64)
+        t = t[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+        th, tw = t.shape
+
+        def unfold(a):
+            return a[t].transpose(0, 2, 1, 3).reshape(th * TILE, tw * TILE)
+        ox, oy = self.origin
+        origin = (ox + int(cols[0]) * TILE * self.delta, oy + int(rows[0]) * TILE * self.delta)
+        return unfold(self.hits), unfold(self.visits), origin
 
     def dense_mean(self, p):
         """Particle ``p``'s mean hit points (complex, grid cells) as a dense array."""

@@ -239,17 +239,21 @@ class GridSlamProcessor:
         """Entropy of the particle weights (slam_gmapping's ~entropy)."""
         return weight_entropy(self.weights())
 
-    def occupancy(self, particle=None):
-        """hits / visits of a particle's grid (NaN where never visited) and its origin."""
-        hits, visits = self.grids.dense(self.best_index() if particle is None else particle)
+    def occupancy(self, particle: Optional[int] = None):
+        """hits / visits of a particle's grid over its known area (NaN where never
+        visited) and the map-frame (x, y) of its lower-left corner."""
+        hits, visits, origin = self.grids.known_dense(
+            self.best_index() if particle is None else particle)
         with np.errstate(invalid='ignore', divide='ignore'):
             occ = np.where(visits > 0, hits / np.maximum(visits, 1), np.nan)
-        return occ, self.grids.origin
+        return occ, origin
 
-    def occupancy_grid(self, particle=None):
-        """The best particle's map (or ``particle``'s) as an :class:`OccupancyMap`."""
-        occ, origin = self.occupancy(particle)
-        data = np.full(occ.shape, -1, np.int8)
-        known = np.isfinite(occ)
-        data[known] = np.where(occ[known] > self.params.occ_thresh, 100, 0)
+    def occupancy_grid(self, particle: Optional[int] = None) -> 'OccupancyMap':
+        """The best particle's map (or ``particle``'s) over its known area, as an
+        :class:`OccupancyMap` (-1 unknown, 0 free, 100 hits / visits > occ_thresh)."""
+        hits, visits, origin = self.grids.known_dense(
+            self.best_index() if particle is None else particle)
+        data = np.full(hits.shape, -1, np.int8)
+        known = visits > 0
+        data[known] = np.where(hits[known] > self.params.occ_thresh * visits[known], 100, 0)
         return OccupancyMap(data, self.params.delta, origin)

@@ -1,0 +1,143 @@
+#!/usr/bin/env python3
+"""Benchmark of slam_gmapping on real laser data, beside C++ slam_gmapping's figures.
+
+For every data set of ../shared/data/slam (the CARMEN logs converted by
+../shared/tools/carmen_to_bag.py with drifting odometry, one bag per seed; the
+turtlebot bag as shipped) and every parameter set (``defaults``: nothing set, as
+C++'s "defaults"; ``p80``: config/gmapping.yaml, the mission's, as C++'s "p80"),
+runs ``slam_gmapping_replay`` in its own process (``--seed 0``, so its peak memory
+is its own) and scores the map and the best particle's trajectory with
+../shared/tools/slam_score.py. Prints one table row per run: updates, filter CPU ms
+per update, max RSS of the process, map precision / recall (known), ATE RMS / max of
+the trajectory, the raw odometry's ATE, and C++'s row for the same data set and
+parameters (read from the data README, seed 0 bags) beside it.
+
+The full table is long (freiburg-079 alone has 4791 scans): ``--datasets orebro
+aces``, ``--seeds 0``, ``--params defaults``, ``--max_scans N`` select a subset;
+``--work DIR`` keeps the converted bags and outputs for the next run.
+
+Run from a sourced workspace: /usr/bin/python3 bench/bench_slam_real.py
+"""
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+DATA = os.environ.get('SLAM_DATA', os.path.join(ROOT, '..', '..', 'shared', 'data', 'slam'))
+TOOLS = os.environ.get('SLAM_TOOLS', os.path.join(ROOT, '..', '..', 'shared', 'tools'))
+CARMEN = ['orebro', 'aces', 'csail', 'fhw', 'freiburg-079']
+TURTLEBOT = 'turtlebot'
+PARAMS = {'defaults': None, 'p80': os.path.join(ROOT, 'config', 'gmapping.yaml')}
+PY = '/usr/bin/python3'
+
+
+def find_data() -> str:
+    """The shared data folder (SLAM_DATA, or ../shared/data/slam from a worktree or clone)."""
+    for cand in (DATA, '/work/shared/data/slam'):
+        if os.path.isdir(cand):
+            return os.path.abspath(cand)
+    sys.exit('no data folder: set SLAM_DATA')
+
+
+def cpp_rows(readme: str) -> dict:
+    """C++ slam_gmapping's figures from the data README's table, by (data set, params)."""
+    rows = {}
+    with open(readme) as f:
+        for line in f:
+            cells = [c.strip() for c in line.strip().strip('|').split('|')]
+            if len(cells) == 9 and cells[1] in PARAMS and cells[2].isdigit():
+                rows[(cells[0], cells[1])] = {
+                    'updates': cells[2], 'ms': cells[3], 'rss': cells[4], 'precision': cells[5],
+                    'recall': cells[6], 'ate': cells[7], 'odom_ate': cells[8]}
+    return rows
+
+
+def convert(data: str, work: str, name: str, seed: int):
+    """(bag, poses CSV) of a CARMEN log converted with ``seed``, cached in ``work``."""
+    bag = os.path.join(work, '%s_s%d.bag' % (name, seed))
+    poses = os.path.join(work, '%s_s%d_poses.csv' % (name, seed))
+    if not (os.path.exists(bag) and os.path.exists(poses)):
+        subprocess.run([PY, os.path.join(TOOLS, 'carmen_to_bag.py'),
+                        os.path.join(data, '%s-corrected.log.gz' % name), bag,
+                        '--poses', poses, '--seed', str(seed)], check=True,
+                       stdout=subprocess.DEVNULL)
+    return bag, poses
+
+
+def run_replay(bag: str, params, prefix: str, max_scans: int) -> dict:
+    """Runs slam_gmapping_replay in a child process; its summary and max RSS (MB)."""
+    cmd = [PY, os.path.join(ROOT, 'nodes', 'slam_gmapping_replay'), '--bag_filename', bag,
+           '--scan_topic', '/scan', '--seed', '0', '--map_file', prefix,
+           '--trajectory_file', prefix + '_trajectory.csv', '--no_master',
+           '--max_scans', str(max_scans)]
+    if params:
+        cmd += ['--params', params]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    out, _ = proc.communicate()
+    line = [s for s in out.splitlines() if 'integrated' in s]
+    r = {'ok': proc.returncode == 0 and bool(line), 'line': line[-1] if line else out[-300:]}
+    if r['ok']:
+        m = re.search(r'\((\d+) updates\).*filter (\d+) ms CPU per update.*max RSS (\d+) MB',
+                      r['line'])
+        r.update(updates=int(m.group(1)), ms=int(m.group(2)), rss=int(m.group(3)))
+    return r
+
+
+def score(bag: str, poses: str, prefix: str) -> dict:
+    """slam_score.py's figures for a map and trajectory."""
+    out = subprocess.run([PY, os.path.join(TOOLS, 'slam_score.py'), '--bag', bag, '--poses',
+                          poses, '--map', prefix + '.yaml', '--trajectory',
+                          prefix + '_trajectory.csv'], capture_output=True, text=True).stdout
+    try:
+        return json.loads(out[out.index('{'):])
+    except ValueError:
+        return {}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--datasets', nargs='+', default=CARMEN + [TURTLEBOT])
+    ap.add_argument('--seeds', nargs='+', type=int, default=[0, 1, 2])
+    ap.add_argument('--params', nargs='+', default=list(PARAMS), choices=list(PARAMS))
+    ap.add_argument('--max_scans', type=int, default=0, help='first N scans only (0: all)')
+    ap.add_argument('--work', default='/tmp/bench_slam_real')
+    a = ap.parse_args()
+    data = find_data()
+    os.makedirs(a.work, exist_ok=True)
+    cpp = cpp_rows(os.path.join(data, 'README.md'))
+    head = ('| data set | seed | params | updates | ms/update (CPU) | max RSS MB | precision | '
+            'recall (known) | ATE RMS / max m | odometry ATE m | C++: updates, ms, MB, P, R, '
+            'ATE |')
+    print(head)
+    print('|' + '---|' * 11)
+    for name in a.datasets:
+        for pname in a.params:
+            seeds = [0] if name == TURTLEBOT else a.seeds
+            for seed in seeds:
+                if name == TURTLEBOT:
+                    bag, poses = os.path.join(data, 'test_turtlebot.bag'), None
+                else:
+                    bag, poses = convert(data, a.work, name, seed)
+                prefix = os.path.join(a.work, '%s_s%d_%s' % (name, seed, pname))
+                r = run_replay(bag, PARAMS[pname], prefix, a.max_scans)
+                if not r['ok']:
+                    print('| %s | %d | %s | failed: %s |' % (name, seed, pname, r['line']))
+                    continue
+                sc = score(bag, poses, prefix) if poses else {}
+                ate, oate = sc.get('ate', {}), sc.get('odom_ate', {})
+                c = cpp.get((name, pname)) if seed == 0 else None
+                cs = ('%s, %s, %s, %s, %s, %s' % (c['updates'], c['ms'], c['rss'], c['precision'],
+                                                  c['recall'], c['ate'])) if c else ''
+                print('| %s | %d | %s | %d | %d | %d | %s | %s | %s | %s | %s |' % (
+                    name, seed, pname, r['updates'], r['ms'], r['rss'],
+                    sc.get('precision', '-'), sc.get('recall_known', '-'),
+                    ('%.3f / %.2f' % (ate['rms_m'], ate['max_m'])) if ate else '-',
+                    ('%.2f' % oate['rms_m']) if oate else '-', cs), flush=True)
+
+
+if __name__ == '__main__':
+    main()
