@@ -25,22 +25,25 @@ started over.
 :ROS Subscribers:
     ``scan`` (sensor_msgs/LaserScan; remap it), ``/tf``, ``/tf_static``
 :ROS Parameters:
-    slam_gmapping's, with its defaults: ``~particles`` 30, ``~srr`` 0.1, ``~srt`` 0.2,
-    ``~str`` 0.1, ``~stt`` 0.2, ``~linearUpdate`` 1.0, ``~angularUpdate`` 0.5,
-    ``~temporalUpdate`` -1, ``~resampleThreshold`` 0.5, ``~maxRange`` and ``~maxUrange``
-    (default from the scan's range_max), ``~sigma`` 0.05, ``~kernelSize`` 1,
-    ``~lstep`` 0.05, ``~astep`` 0.05, ``~iterations`` 5, ``~lsigma`` 0.075,
-    ``~ogain`` 3.0, ``~lskip`` 0, ``~minimumScore`` 0, ``~xmin ~ymin`` -100,
-    ``~xmax ~ymax`` 100, ``~delta`` 0.05, ``~occ_thresh`` 0.25, ``~throttle_scans`` 1,
-    ``~base_frame`` base_link, ``~odom_frame`` odom, ``~map_frame`` map,
-    ``~map_update_interval`` 5.0 (s), ``~transform_publish_period`` 0.05 (s, 0: never),
-    ``~tf_delay`` (s, default transform_publish_period); accepted and unused:
-    ``~llsamplerange ~llsamplestep ~lasamplerange ~lasamplestep`` (gmapping's
-    likelihood sampling, off in its code too). Extensions: ``~clear_no_return`` true,
-    ``~icp_iterations`` 10 (least-squares steps after each match; 0: gmapping's climb
-    alone), ``~odom_prior_xy`` 0.005 and ``~odom_prior_theta`` 0 (m, rad: stds of the
-    odometry prior in those steps; 0: none), ``~tf_timeout`` 0.2 (s to wait for a
-    transform), ``~seed`` (random seed, -1: random).
+    one dataclass, :class:`progetto_esame.slam.node_params.SlamNodeParams`:
+    slam_gmapping's names and defaults (``~particles`` 30, ``~srr`` 0.1, ``~srt`` 0.2,
+    ``~str`` 0.1, ``~stt`` 0.2 as C++ gmapping's motion model uses them, ...), the
+    frames (``~base_frame`` base_link, ``~odom_frame`` odom, ``~map_frame`` map; a
+    leading slash is stripped), ``~map_update_interval`` 5 s, ``~transform_publish_period``
+    0.05 s, ``~tf_delay``, ``~tf_timeout`` 5 s (scan time a scan waits for its odometry
+    tf), ``~scan_queue`` 100 (scans waiting; beyond, the oldest are dropped with a
+    throttled warning giving the counts), ``~throttle_scans`` 1, ``~seed`` -1; the
+    extensions ``~clear_no_return``, ``~icp_iterations``, ``~odom_prior_xy``,
+    ``~odom_prior_theta`` default off. Accepted and unused: ``~llsamplerange
+    ~llsamplestep ~lasamplerange ~lasamplestep`` (off in gmapping's code too).
+
+Scans go through a tf message filter: the subscriber's callback only queues them
+(bounded, ``~scan_queue``), a worker thread takes them in order, waits for the
+odometry transform at each one's stamp (up to ``~tf_timeout`` of scan time) and
+feeds the filter, so no scan is dropped at rates the filter sustains and no
+callback blocks. Each scan, integrated or skipped, is answered on ``~lockstep``
+after its outputs. A ``map -> odom`` on /tf from another node (a bag's recorded
+run) is warned about. Frame ids with tf1's leading slash are accepted.
 """
 import math
 import threading
@@ -54,38 +57,19 @@ from nav_msgs.msg import MapMetaData, OccupancyGrid
 from rospy.numpy_msg import numpy_msg
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64
+from tf2_msgs.msg import TFMessage
 
 from progetto_esame.common.geometry import yaw_from_quaternion
-from progetto_esame.slam import GMappingParams, GridSlamProcessor, LaserGeometry, ParamError
+from progetto_esame.nodes.common import LockstepAnswer, read_params
+from progetto_esame.slam import GridSlamProcessor, LaserGeometry
+from progetto_esame.slam.node_params import SlamNodeParams, strip_slash
+from progetto_esame.slam.scan_queue import ScanQueue
 
-_INTS = ('particles', 'kernelSize', 'iterations', 'lskip', 'icp_iterations')
 _UNUSED = ('llsamplerange', 'llsamplestep', 'lasamplerange', 'lasamplestep')
+_WAIT = 0.1          # s (wall) a waiting worker re-checks shutdown and the clock
 
 
-def read_params(get=rospy.get_param):
-    """GMappingParams from the private parameters (slam_gmapping's names and defaults)."""
-    defaults = GMappingParams()
-    values = {}
-    for name in GMappingParams.names():
-        key = '~' + name
-        default = getattr(defaults, name)
-        if not rospy.has_param(key):
-            continue
-        v = get(key, default)
-        if name in _INTS:
-            if isinstance(v, float) and v.is_integer():
-                v = int(v)
-        elif name == 'clear_no_return':
-            if not isinstance(v, bool):
-                raise ParamError('clear_no_return must be true or false, got %r' % (v,))
-        elif isinstance(v, int) and not isinstance(v, bool):
-            v = float(v)
-        values[name] = v
-    return GMappingParams(**values).validate()
-
-
-
-def rotation_matrix(q):
+def rotation_matrix(q) -> np.ndarray:
     """3 x 3 rotation matrix of a geometry_msgs quaternion."""
     x, y, z, w = q.x, q.y, q.z, q.w
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -94,61 +78,82 @@ def rotation_matrix(q):
 
 
 class SlamGMapping:
-    """Holds the filter, the tf buffer and the publishers; one callback per scan."""
+    """Holds the filter, the tf buffer, the scan queue and its worker, the publishers."""
 
-    def __init__(self):
-        gp = rospy.get_param
-        try:
-            self.params = read_params()
-        except (ParamError, TypeError) as e:
-            rospy.logfatal('slam_gmapping: bad parameter: %s', e)
-            raise SystemExit(1)
+    def __init__(self) -> None:
+        self.params = p = read_params(SlamNodeParams, 'slam_gmapping')
         for name in _UNUSED:
             if rospy.has_param('~' + name):
                 rospy.loginfo('slam_gmapping: ~%s is accepted but unused (as in gmapping)', name)
-        self.base_frame = str(gp('~base_frame', 'base_link'))
-        self.odom_frame = str(gp('~odom_frame', 'odom'))
-        self.map_frame = str(gp('~map_frame', 'map'))
-        self.map_update_interval = float(gp('~map_update_interval', 5.0))
-        self.transform_publish_period = float(gp('~transform_publish_period', 0.05))
-        self.tf_delay = float(gp('~tf_delay', self.transform_publish_period))
-        self.tf_timeout = float(gp('~tf_timeout', 0.2))
-        self.throttle_scans = max(1, int(gp('~throttle_scans', 1)))
-        seed = int(gp('~seed', -1))
-        self.seed = None if seed < 0 else seed
-        self.slam = GridSlamProcessor(self.params, seed=self.seed)
+        self.base_frame, self.odom_frame, self.map_frame = p.base_frame, p.odom_frame, p.map_frame
+        self.tf_delay = p.tf_delay if p.tf_delay >= 0 else p.transform_publish_period
+        self.slam = GridSlamProcessor(p, seed=None if p.seed < 0 else p.seed)
 
         self.tf_buffer = tf2_ros.Buffer(rospy.Duration(30.0))
         self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         self.tf_broadcaster = tf2_ros.TransformBroadcaster()
-        # numpy_msg: the int8 cells are serialised straight from the array (a 4000 x 4000
-        # map at slam_gmapping's default +-100 m would take seconds as a list)
+        # numpy_msg: the int8 cells are serialised straight from the array
         self.pub_map = rospy.Publisher('map', numpy_msg(OccupancyGrid), queue_size=1, latch=True)
         self.pub_meta = rospy.Publisher('map_metadata', MapMetaData, queue_size=1, latch=True)
         self.pub_entropy = rospy.Publisher('~entropy', Float64, queue_size=10)
+        self.lockstep = LockstepAnswer()
 
         self._lock = threading.Lock()
         self.map_to_odom = np.zeros(3)
         self._last_tf_stamp = None
         self.laser = None                # (frame, n, angle_min, angle_max) of the first scan
-        self.scans = 0
+        self.scans = 0                   # scans received
+        self.skipped_tf = 0              # scans given up waiting for their transform
+        self.foreign_map_odom = 0        # map -> odom transforms from other nodes
         self.last_stamp = None
         self.last_map_stamp = None
-        p = self.params
         rospy.loginfo('slam_gmapping: %d particles, srr %g srt %g str %g stt %g, update every '
                       '%g m / %g rad, minimumScore %g, maxUrange %s maxRange %s, map x [%g, %g] '
-                      'y [%g, %g] at %g m, frames %s -> %s -> %s', p.particles, p.srr, p.srt,
+                      'y [%g, %g] at %g m, frames %s -> %s -> %s; extensions: clear_no_return '
+                      '%s, icp_iterations %d, odom_prior %g m %g rad', p.particles, p.srr, p.srt,
                       p.str, p.stt, p.linearUpdate, p.angularUpdate, p.minimumScore,
                       p.maxUrange, p.maxRange, p.xmin, p.xmax, p.ymin, p.ymax, p.delta,
-                      self.map_frame, self.odom_frame, self.base_frame)
-        self.sub = rospy.Subscriber('scan', LaserScan, self.on_scan, queue_size=1,
-                                    buff_size=1 << 20)
-        if self.transform_publish_period > 0:
-            self.timer = rospy.Timer(rospy.Duration(self.transform_publish_period),
+                      self.map_frame, self.odom_frame, self.base_frame, p.clear_no_return,
+                      p.icp_iterations, p.odom_prior_xy, p.odom_prior_theta)
+        self.queue = ScanQueue(p.scan_queue)
+        self.worker = threading.Thread(target=self._work, name='slam_gmapping_worker',
+                                       daemon=True)
+        self.worker.start()
+        rospy.on_shutdown(self.stop)
+        self.sub_tf = rospy.Subscriber('/tf', TFMessage, self.on_tf, queue_size=100)
+        self.sub = rospy.Subscriber('scan', LaserScan, self.on_scan, queue_size=p.scan_queue,
+                                    buff_size=1 << 22)
+        if p.transform_publish_period > 0:
+            self.timer = rospy.Timer(rospy.Duration(p.transform_publish_period),
                                      self.publish_transform)
 
+    def stop(self) -> None:
+        """Ends the worker (shutdown: the end of a bag leaves no wait behind)."""
+        self.queue.close()
+
     # ------------------------------------------------------------------ tf
-    def publish_transform(self, _event=None):
+    def on_tf(self, msg: TFMessage) -> None:
+        """Wakes a worker waiting for a transform; warns of a map -> odom not ours."""
+        self.queue.notify()
+        caller = msg._connection_header.get('callerid', '?') if hasattr(
+            msg, '_connection_header') else '?'
+        if caller == rospy.get_name():
+            return
+        for t in msg.transforms:
+            if (strip_slash(t.header.frame_id) == self.map_frame
+                    and strip_slash(t.child_frame_id) == self.odom_frame):
+                self.foreign_map_odom += 1
+                if self.foreign_map_odom == 1:
+                    rospy.logwarn('slam_gmapping: %s also publishes %s -> %s on /tf (a bag\'s '
+                                  'recorded SLAM run?); tf users will see two authorities. '
+                                  'Filter it out of the bag (rosbag filter) or remap its /tf',
+                                  caller, self.map_frame, self.odom_frame)
+                else:
+                    rospy.logwarn_throttle(30.0, 'slam_gmapping: %d transforms %s -> %s from '
+                                           '%s so far', self.foreign_map_odom, self.map_frame,
+                                           self.odom_frame, caller)
+
+    def publish_transform(self, _event=None) -> None:
         """Broadcasts map -> odom, future-dated by tf_delay like gmapping's."""
         with self._lock:
             x, y, th = self.map_to_odom
@@ -169,35 +174,51 @@ class SlamGMapping:
         t.transform.rotation.w = math.cos(th / 2.0)
         self.tf_broadcaster.sendTransform(t)
 
-    def _lookup(self, target, source, stamp):
-        try:
-            return self.tf_buffer.lookup_transform(target, source, stamp,
-                                                   rospy.Duration(self.tf_timeout))
-        except (tf2_ros.LookupException, tf2_ros.ConnectivityException,
-                tf2_ros.ExtrapolationException, tf2_ros.TransformException) as e:
-            rospy.logwarn_throttle(5.0, 'slam_gmapping: no transform %s -> %s at %.3f: %s; '
-                                   'scan skipped', target, source, stamp.to_sec(), e)
-            return None
+    def wait_transform(self, target: str, source: str, stamp: rospy.Time):
+        """The transform target <- source at ``stamp``, waiting (without blocking any
+        callback) while the clock is within ~tf_timeout of the stamp; None if it never
+        came, or at shutdown."""
+        while not (rospy.is_shutdown() or self.queue.closed):
+            try:
+                return self.tf_buffer.lookup_transform(target, source, stamp)
+            except (tf2_ros.LookupException, tf2_ros.ConnectivityException,
+                    tf2_ros.ExtrapolationException, tf2_ros.TransformException) as e:
+                reason = str(e)
+            try:
+                late = (rospy.Time.now() - stamp).to_sec()
+            except rospy.ROSInterruptException:
+                return None
+            if late > self.params.tf_timeout or self.queue.full():
+                self.skipped_tf += 1
+                rospy.logwarn_throttle(5.0, 'slam_gmapping: no transform %s -> %s at %.3f '
+                                       '(%.2f s later, %s): scan skipped (%d so far)', target,
+                                       source, stamp.to_sec(), late,
+                                       'the queue is full' if late <= self.params.tf_timeout
+                                       else 'past ~tf_timeout', self.skipped_tf)
+                rospy.logdebug('slam_gmapping: %s', reason)
+                return None
+            self.queue.wait_event(_WAIT)
+        return None
 
-    def odom_pose(self, stamp):
+    def odom_pose(self, stamp: rospy.Time):
         """(x, y, yaw) of base_frame in odom_frame at ``stamp``, or None."""
-        t = self._lookup(self.odom_frame, self.base_frame, stamp)
+        t = self.wait_transform(self.odom_frame, self.base_frame, stamp)
         if t is None:
             return None
         tr = t.transform.translation
         return np.array([tr.x, tr.y, yaw_from_quaternion(t.transform.rotation)])
 
     # ----------------------------------------------------------------- scans
-    def init_laser(self, msg):
+    def init_laser(self, msg: LaserScan, frame: str) -> bool:
         """Takes the laser's mounting from tf and its beams from the first scan."""
-        t = self._lookup(self.base_frame, msg.header.frame_id, msg.header.stamp)
+        t = self.wait_transform(self.base_frame, frame, msg.header.stamp)
         if t is None:
             return False
         rot = rotation_matrix(t.transform.rotation)
         if abs(rot[2, 2]) < 0.99:
             rospy.logwarn_throttle(5.0, 'slam_gmapping: laser frame %s is not level with %s '
-                                   '(tilted %.1f deg); scans refused', msg.header.frame_id,
-                                   self.base_frame, math.degrees(math.acos(min(1.0, abs(rot[2, 2])))))
+                                   '(tilted %.1f deg); scans refused', frame, self.base_frame,
+                                   math.degrees(math.acos(min(1.0, abs(rot[2, 2])))))
             return False
         n = len(msg.ranges)
         if n < 2 or not (math.isfinite(msg.angle_increment) and msg.angle_increment != 0):
@@ -212,28 +233,28 @@ class SlamGMapping:
         tr = t.transform.translation
         geom = LaserGeometry(angles, (tr.x, tr.y), rot[:2, :2])
         self.slam.configure_laser(geom, max(0.0, float(msg.range_min)), float(msg.range_max))
-        self.laser = (msg.header.frame_id, n, msg.angle_min, msg.angle_max)
+        self.laser = (frame, n, msg.angle_min, msg.angle_max)
         rospy.loginfo('slam_gmapping: laser %s at (%.3f, %.3f) in %s%s, %d beams over '
                       '[%.3f, %.3f] rad, %.2f-%.2f m; maxRange %.2f maxUrange %.2f',
-                      msg.header.frame_id, tr.x, tr.y, self.base_frame,
+                      frame, tr.x, tr.y, self.base_frame,
                       ' (upside down)' if rot[2, 2] < 0 else '', n, msg.angle_min,
                       msg.angle_max, msg.range_min, msg.range_max, self.slam.max_range,
                       self.slam.max_urange)
         return True
 
-    def compatible(self, msg):
+    def compatible(self, msg: LaserScan, frame: str) -> bool:
         """True when ``msg`` has the first scan's frame, beam count and angle range."""
-        frame, n, a0, a1 = self.laser
-        if (len(msg.ranges) == n and msg.header.frame_id == frame
+        lf, n, a0, a1 = self.laser
+        if (len(msg.ranges) == n and frame == lf
                 and abs(msg.angle_min - a0) < 1e-6 and abs(msg.angle_max - a1) < 1e-6):
             return True
         rospy.logwarn_throttle(5.0, 'slam_gmapping: scan refused: %d beams over [%.4f, %.4f] in '
                                '%s, the first scan had %d over [%.4f, %.4f] in %s',
-                               len(msg.ranges), msg.angle_min, msg.angle_max,
-                               msg.header.frame_id, n, a0, a1, frame)
+                               len(msg.ranges), msg.angle_min, msg.angle_max, frame, n, a0, a1,
+                               lf)
         return False
 
-    def restart(self):
+    def restart(self) -> None:
         """Forgets the map (the clock went back: a bag restarted)."""
         self.slam.reset()
         self.tf_buffer.clear()
@@ -243,27 +264,46 @@ class SlamGMapping:
             self.map_to_odom = np.zeros(3)
             self._last_tf_stamp = None
 
-    def on_scan(self, msg):
-        try:
-            self._on_scan(msg)
-        except Exception:                  # one bad message must not stop the mapping
-            rospy.logerr_throttle(5.0, 'slam_gmapping: scan %d failed:\n%s', self.scans,
-                                  traceback.format_exc())
-
-    def _on_scan(self, msg):
+    def on_scan(self, msg: LaserScan) -> None:
+        """The subscriber's callback: queues the scan (never blocks)."""
         self.scans += 1
-        if self.scans % self.throttle_scans:
+        if self.scans % self.params.throttle_scans:
             return
+        if not self.queue.put(msg):
+            rospy.logwarn_throttle(5.0, 'slam_gmapping: %d of %d scans dropped so far: %d '
+                                   'waiting (~scan_queue) while the filter or tf is behind; '
+                                   '%d integrated', self.queue.dropped, self.queue.put_count,
+                                   len(self.queue), self.slam.count)
+
+    def _work(self) -> None:
+        """The worker: scans in order, each answered on ~lockstep when done."""
+        while not self.queue.closed:
+            msg = self.queue.get(_WAIT)
+            if msg is None:
+                continue
+            try:
+                self._on_scan(msg)
+            except rospy.ROSInterruptException:
+                return
+            except Exception:              # one bad message must not stop the mapping
+                rospy.logerr_throttle(5.0, 'slam_gmapping: scan %d failed:\n%s', self.scans,
+                                      traceback.format_exc())
+            if self.queue.closed or rospy.is_shutdown():
+                return
+            self.lockstep.answer(msg.header.stamp)
+
+    def _on_scan(self, msg: LaserScan) -> None:
         stamp = msg.header.stamp
+        frame = strip_slash(msg.header.frame_id)
         if self.last_stamp is not None and stamp.to_sec() < self.last_stamp.to_sec() - 1.0:
             rospy.logwarn('slam_gmapping: time went back from %.2f to %.2f s: starting a new '
                           'map', self.last_stamp.to_sec(), stamp.to_sec())
             self.restart()
         self.last_stamp = stamp
         if self.laser is None:
-            if not self.init_laser(msg):
+            if not self.init_laser(msg, frame):
                 return
-        elif not self.compatible(msg):
+        elif not self.compatible(msg, frame):
             return
         odom = self.odom_pose(stamp)
         if odom is None:
@@ -282,20 +322,21 @@ class SlamGMapping:
         if first:
             rospy.loginfo('slam_gmapping: map started at odometry pose (%.3f, %.3f, %.3f)',
                           *odom)
-            self.publish_transform()
+        self.publish_transform()
         self.pub_entropy.publish(Float64(self.slam.entropy()))
         tm = self.slam.timing
         rospy.logdebug('slam_gmapping: scan %d integrated in %.0f ms, Neff %.1f, %d resamples, '
                        '%d of %d matched', self.slam.count, 1000 * tm.get('total', 0.0),
                        self.slam.neff, self.slam.resamples, self.slam.matched_last,
                        self.slam.n)
-        if (self.last_map_stamp is None
-                or (stamp - self.last_map_stamp).to_sec() >= self.map_update_interval):
+        if (self.last_map_stamp is None or (stamp - self.last_map_stamp).to_sec()
+                >= self.params.map_update_interval):
             self.publish_map(stamp)
             self.last_map_stamp = stamp
 
-    def publish_map(self, stamp):
-        """Publishes the best particle's map on ``map`` and ``map_metadata`` (latched)."""
+    def publish_map(self, stamp: rospy.Time) -> None:
+        """Publishes the best particle's map (its known area) on ``map`` and
+        ``map_metadata`` (latched)."""
         m = self.slam.occupancy_grid()
         info = MapMetaData()
         info.map_load_time = stamp
@@ -312,7 +353,13 @@ class SlamGMapping:
         self.pub_meta.publish(info)
 
 
-def main():
+def main() -> None:
+    """Runs the node until shutdown; the worker ends with it (no wait left behind)."""
     rospy.init_node('slam_gmapping')
-    SlamGMapping()
+    node = SlamGMapping()
     rospy.spin()
+    node.stop()
+    node.worker.join(2.0)
+    rospy.loginfo('slam_gmapping: %d scans received, %d integrated, %d dropped from the queue, '
+                  '%d skipped without transform', node.scans, node.slam.count,
+                  node.queue.dropped, node.skipped_tf)

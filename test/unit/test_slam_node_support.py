@@ -1,0 +1,70 @@
+"""slam_gmapping node support: the scan queue (tf message filter), the node's
+parameters (one dataclass, slashes stripped), the replay's parameter sources."""
+import threading
+
+import pytest
+
+from progetto_esame.common.params import MISSING, ParamError, fill_params
+from progetto_esame.slam.node_params import SlamNodeParams, strip_slash
+from progetto_esame.slam.scan_queue import ScanQueue
+
+
+def test_queue_keeps_order_and_counts_what_it_drops():
+    q = ScanQueue(3)
+    assert all(q.put(i) for i in range(3))
+    assert q.full()
+    assert not q.put(3)                         # full: the oldest (0) goes
+    assert (q.dropped, q.put_count, len(q)) == (1, 4, 3)
+    assert [q.get(0.0) for _ in range(3)] == [1, 2, 3]
+    assert q.get(0.0) is None
+
+
+def test_queue_get_waits_for_a_put_and_close_ends_every_wait():
+    q = ScanQueue(2)
+    got = []
+    t = threading.Thread(target=lambda: got.append(q.get(10.0)))
+    t.start()
+    q.put('scan')
+    t.join(5.0)
+    assert got == ['scan']
+    t = threading.Thread(target=lambda: got.append(q.get(10.0)))
+    t.start()
+    q.close()
+    t.join(5.0)
+    assert not t.is_alive() and got[-1] is None and q.closed
+    q.wait_event(10.0)                          # returns at once once closed
+
+
+def test_queue_size_must_be_positive():
+    with pytest.raises(ValueError):
+        ScanQueue(0)
+
+
+def lookup(values):
+    return lambda name: values.get(name, MISSING)
+
+
+def test_node_params_defaults_strip_slashes_and_name_bad_values():
+    p = fill_params(SlamNodeParams, lookup({}))
+    assert (p.base_frame, p.odom_frame, p.map_frame) == ('base_link', 'odom', 'map')
+    assert (p.map_update_interval, p.transform_publish_period) == (5.0, 0.05)
+    assert p.particles == 30 and not p.clear_no_return
+    p = fill_params(SlamNodeParams, lookup({'base_frame': '/base_footprint',
+                                             'odom_frame': '/odom'}))
+    assert (p.base_frame, p.odom_frame) == ('base_footprint', 'odom')
+    assert strip_slash('/camera_depth_frame') == 'camera_depth_frame'
+    for bad in ({'scan_queue': 0}, {'map_frame': '/'}, {'tf_timeout': -1.0},
+                {'particles': 0}, {'map_update_interval': float('nan')}):
+        with pytest.raises(ParamError) as e:
+            fill_params(SlamNodeParams, lookup(bad))
+        assert list(bad)[0] in str(e.value)
+
+
+def test_replay_reads_a_yaml_when_no_master(tmp_path):
+    from progetto_esame.nodes.slam_gmapping_replay import load_params
+    f = tmp_path / 'p.yaml'
+    f.write_text('particles: 80\nsrt: 0.02\nbase_frame: /base_footprint\n')
+    p, source = load_params(str(f), use_master=False)
+    assert (p.particles, p.srt, p.base_frame, source) == (80, 0.02, 'base_footprint', str(f))
+    p, source = load_params(None, use_master=False)
+    assert p.particles == 30 and source == 'defaults'
