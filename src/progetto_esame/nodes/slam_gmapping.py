@@ -89,8 +89,10 @@ class SlamGMapping:
         self.tf_delay = p.tf_delay if p.tf_delay >= 0 else p.transform_publish_period
         self.slam = GridSlamProcessor(p, seed=None if p.seed < 0 else p.seed)
 
-        self.tf_buffer = tf2_ros.Buffer(rospy.Duration(30.0))
-        self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
+        # our own tf listener (/tf, /tf_static): frame ids stripped of tf1's slash, and
+        # map -> odom left out (we never look it up; a bag's recorded one, stamped
+        # ahead, would make tf2 call each of ours old)
+        self.tf_buffer = tf2_ros.Buffer(rospy.Duration(30.0), debug=False)
         self.tf_broadcaster = tf2_ros.TransformBroadcaster()
         # numpy_msg: the int8 cells are serialised straight from the array
         self.pub_map = rospy.Publisher('map', numpy_msg(OccupancyGrid), queue_size=1, latch=True)
@@ -121,6 +123,8 @@ class SlamGMapping:
         self.worker.start()
         rospy.on_shutdown(self.stop)
         self.sub_tf = rospy.Subscriber('/tf', TFMessage, self.on_tf, queue_size=100)
+        self.sub_tf_static = rospy.Subscriber('/tf_static', TFMessage, self.on_tf_static,
+                                              queue_size=100)
         self.sub = rospy.Subscriber('scan', LaserScan, self.on_scan, queue_size=p.scan_queue,
                                     buff_size=1 << 22)
         if p.transform_publish_period > 0:
@@ -132,26 +136,40 @@ class SlamGMapping:
         self.queue.close()
 
     # ------------------------------------------------------------------ tf
-    def on_tf(self, msg: TFMessage) -> None:
-        """Wakes a worker waiting for a transform; warns of a map -> odom not ours."""
-        self.queue.notify()
-        caller = msg._connection_header.get('callerid', '?') if hasattr(
-            msg, '_connection_header') else '?'
-        if caller == rospy.get_name():
-            return
+    def on_tf_static(self, msg: TFMessage) -> None:
+        """Static transforms into the buffer (slashes stripped)."""
+        caller = msg._connection_header.get('callerid', '?')
         for t in msg.transforms:
-            if (strip_slash(t.header.frame_id) == self.map_frame
-                    and strip_slash(t.child_frame_id) == self.odom_frame):
-                self.foreign_map_odom += 1
-                if self.foreign_map_odom == 1:
-                    rospy.logwarn('slam_gmapping: %s also publishes %s -> %s on /tf (a bag\'s '
-                                  'recorded SLAM run?); tf users will see two authorities. '
-                                  'Filter it out of the bag (rosbag filter) or remap its /tf',
-                                  caller, self.map_frame, self.odom_frame)
-                else:
-                    rospy.logwarn_throttle(30.0, 'slam_gmapping: %d transforms %s -> %s from '
-                                           '%s so far', self.foreign_map_odom, self.map_frame,
-                                           self.odom_frame, caller)
+            t.header.frame_id = strip_slash(t.header.frame_id)
+            t.child_frame_id = strip_slash(t.child_frame_id)
+            self.tf_buffer.set_transform_static(t, caller)
+        self.queue.notify()
+
+    def on_tf(self, msg: TFMessage) -> None:
+        """Transforms into the buffer (slashes stripped), waking a worker waiting for one;
+        a map -> odom from another node is left out and warned about."""
+        caller = msg._connection_header.get('callerid', '?')
+        ours = caller == rospy.get_name()
+        for t in msg.transforms:
+            t.header.frame_id = strip_slash(t.header.frame_id)
+            t.child_frame_id = strip_slash(t.child_frame_id)
+            if t.header.frame_id == self.map_frame and t.child_frame_id == self.odom_frame:
+                if not ours:
+                    self._foreign(caller)
+                continue
+            self.tf_buffer.set_transform(t, caller)
+        self.queue.notify()
+
+    def _foreign(self, caller: str) -> None:
+        self.foreign_map_odom += 1
+        if self.foreign_map_odom == 1:
+            rospy.logwarn('slam_gmapping: %s also publishes %s -> %s on /tf (a bag\'s recorded '
+                          'SLAM run?); tf users will see two authorities. Filter it out of the '
+                          'bag (rosbag filter) or remap its /tf', caller, self.map_frame,
+                          self.odom_frame)
+        else:
+            rospy.logwarn_throttle(30.0, 'slam_gmapping: %d transforms %s -> %s from %s so far',
+                                   self.foreign_map_odom, self.map_frame, self.odom_frame, caller)
 
     def publish_transform(self, _event=None) -> None:
         """Broadcasts map -> odom, future-dated by tf_delay like gmapping's."""
@@ -176,8 +194,10 @@ class SlamGMapping:
 
     def wait_transform(self, target: str, source: str, stamp: rospy.Time):
         """The transform target <- source at ``stamp``, waiting (without blocking any
-        callback) while the clock is within ~tf_timeout of the stamp; None if it never
-        came, or at shutdown."""
+        callback) for it; None when it can no longer come (the newest transform between
+        the two frames is more than ~tf_timeout past the stamp, in the data's own
+        time, not the clock's: bags may stamp scans far from their clock), when the
+        queue behind is full, or at shutdown."""
         while not (rospy.is_shutdown() or self.queue.closed):
             try:
                 return self.tf_buffer.lookup_transform(target, source, stamp)
@@ -185,16 +205,21 @@ class SlamGMapping:
                     tf2_ros.ExtrapolationException, tf2_ros.TransformException) as e:
                 reason = str(e)
             try:
-                late = (rospy.Time.now() - stamp).to_sec()
-            except rospy.ROSInterruptException:
-                return None
-            if late > self.params.tf_timeout or self.queue.full():
+                newest = self.tf_buffer.get_latest_common_time(target, source)
+                ahead = (newest - stamp).to_sec()
+            except Exception:                # tf2 raises its own types: no data yet
+                ahead = None
+            # before the first odometry of the bag, or beyond tf_timeout behind its newest
+            gone = ('past' in reason
+                    or (ahead is not None and ahead > self.params.tf_timeout))
+            if gone or self.queue.full():
                 self.skipped_tf += 1
                 rospy.logwarn_throttle(5.0, 'slam_gmapping: no transform %s -> %s at %.3f '
-                                       '(%.2f s later, %s): scan skipped (%d so far)', target,
-                                       source, stamp.to_sec(), late,
-                                       'the queue is full' if late <= self.params.tf_timeout
-                                       else 'past ~tf_timeout', self.skipped_tf)
+                                       '(%s): scan skipped (%d so far)', target, source,
+                                       stamp.to_sec(), ('the newest is %.2f s later' % ahead
+                                                        if ahead is not None else 'too old')
+                                       if gone else 'the scan queue is full',
+                                       self.skipped_tf)
                 rospy.logdebug('slam_gmapping: %s', reason)
                 return None
             self.queue.wait_event(_WAIT)
@@ -211,7 +236,9 @@ class SlamGMapping:
     # ----------------------------------------------------------------- scans
     def init_laser(self, msg: LaserScan, frame: str) -> bool:
         """Takes the laser's mounting from tf and its beams from the first scan."""
-        t = self.wait_transform(self.base_frame, frame, msg.header.stamp)
+        # the laser's mounting is fixed: the newest transform will do (a robot's
+        # tf publishes it at its own rate, often after the first scans)
+        t = self.wait_transform(self.base_frame, frame, rospy.Time(0))
         if t is None:
             return False
         rot = rotation_matrix(t.transform.rotation)
