@@ -198,9 +198,14 @@ class TestSlamGMapping(unittest.TestCase):
         m = self.maps.last
         self.assertEqual(m.header.frame_id, 'map')
         self.assertAlmostEqual(m.info.resolution, 0.05, places=6)
-        self.assertEqual((m.info.width, m.info.height), (320, 320))
-        self.assertAlmostEqual(m.info.origin.position.x, -1.0, places=6)
-        self.assertAlmostEqual(m.info.origin.position.y, -1.0, places=6)
+        # the known area only (grown as the map grows), inside the configured -1..15 m,
+        # its corner on the 16-cell tiles' lattice from (-1, -1)
+        self.assertLessEqual(m.info.width, 320)
+        self.assertLessEqual(m.info.height, 320)
+        for v in (m.info.origin.position.x, m.info.origin.position.y):
+            tiles = (v + 1.0) / (16 * 0.05)
+            self.assertAlmostEqual(tiles, round(tiles), places=6)
+            self.assertGreaterEqual(round(tiles), 0)
         data = np.array(m.data, np.int8).reshape(m.info.height, m.info.width)
         self.assertEqual(set(np.unique(data)) - {-1, 0, 100}, set())
         a = map_agreement(data, m.info.resolution,
