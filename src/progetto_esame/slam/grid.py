@@ -21,8 +21,10 @@ covers [cx, cx + 1) x [cy, cy + 1). Cell indices may become negative when the ma
 grows below the anchor.
 """
 import math
+from typing import Optional, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ['TiledGrids', 'Window', 'TILE', 'EMPTY']
 
@@ -53,11 +55,11 @@ class Window:
         self.y0 = ty0 << TILE_BITS
         self.lut = lut           # (P * wt * wt,) int64
 
-    def tile_key(self, k, ly, lx):
+    def tile_key(self, k: np.ndarray, ly: np.ndarray, lx: np.ndarray) -> np.ndarray:
         """Index into ``lut`` of window cells (k, ly, lx)."""
         return (k * self.wt + (ly >> TILE_BITS)) * self.wt + (lx >> TILE_BITS)
 
-    def flat(self, k, ly, lx):
+    def flat(self, k: np.ndarray, ly: np.ndarray, lx: np.ndarray) -> np.ndarray:
         """Pool cell index (into the flattened pool arrays) of window cells (k, ly, lx)."""
         t = self.lut[self.tile_key(k, ly, lx)]
         return (t << (2 * TILE_BITS)) + ((ly & _MASK) << TILE_BITS) + (lx & _MASK)
@@ -94,41 +96,41 @@ class TiledGrids:
 
     # ------------------------------------------------------------ geometry
     @property
-    def n_particles(self):
+    def n_particles(self) -> int:
         return self.tables.shape[0]
 
     @property
-    def shape(self):
+    def shape(self) -> Tuple[int, int]:
         """(rows, cols) of the cells the tables cover."""
         return self.tables.shape[1] * TILE, self.tables.shape[2] * TILE
 
     @property
-    def origin(self):
+    def origin(self) -> Tuple[float, float]:
         """Map-frame (x, y) of the lower-left corner of the covered area."""
         return (self.anchor[0] + self.tx0 * TILE * self.delta,
                 self.anchor[1] + self.ty0 * TILE * self.delta)
 
-    def to_cells(self, x, y):
+    def to_cells(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
         """Map-frame metres to grid coordinates (complex, cells from the anchor)."""
         inv = 1.0 / self.delta
         return ((np.asarray(x) - self.anchor[0]) * inv
                 + 1j * (np.asarray(y) - self.anchor[1]) * inv)
 
-    def tiles_in_use(self):
+    def tiles_in_use(self) -> int:
         """Number of allocated tiles (the empty tile excluded)."""
         return int(self.in_use.sum()) - 1
 
-    def memory_bytes(self):
+    def memory_bytes(self) -> int:
         """Bytes held by the pool and the tables."""
         return sum(a.nbytes for a in (self.hits, self.visits, self.mean, self.field,
                                       self.refcount, self.in_use, self.tables))
 
-    def inside_limit(self, cy, cx):
+    def inside_limit(self, cy: ArrayLike, cx: ArrayLike) -> np.ndarray:
         """True for cells within the area the grids may grow to (MAX_CELLS a side)."""
         (ly0, ly1), (lx0, lx1) = self._limit
         return (cy >= ly0) & (cy < ly1) & (cx >= lx0) & (cx < lx1)
 
-    def grow_to(self, cy_min, cy_max, cx_min, cx_max):
+    def grow_to(self, cy_min: int, cy_max: int, cx_min: int, cx_max: int) -> None:
         """Enlarges every table so cells [cy_min, cy_max] x [cx_min, cx_max] are covered.
 
         The cells must lie inside the growth limit (see :meth:`inside_limit`)."""
@@ -154,7 +156,7 @@ class TiledGrids:
         self.ty0 -= pad_r0
         self.tx0 -= pad_c0
 
-    def window(self, which, centre, radius):
+    def window(self, which: ArrayLike, centre: ArrayLike, radius: float) -> 'Window':
         """A :class:`Window` per particle ``which`` covering ``radius`` cells around
         ``centre`` (complex grid coordinates, one per particle)."""
         which = np.asarray(which, np.int64)
@@ -198,7 +200,7 @@ class TiledGrids:
         self.refcount[ids] = 0
         self._free.extend(ids.tolist())
 
-    def own(self, p, r, c):
+    def own(self, p: ArrayLike, r: ArrayLike, c: ArrayLike) -> np.ndarray:
         """Makes particle p the only owner of table entries (r, c) (unique triples).
 
         Shared tiles are copied, missing ones allocated empty. Returns the tile ids."""
@@ -229,7 +231,7 @@ class TiledGrids:
             ids[need] = new
         return ids
 
-    def copy_particles(self, sources):
+    def copy_particles(self, sources: ArrayLike) -> None:
         """Particle i takes the map of particle ``sources[i]`` (resampling): tables only."""
         self.tables = self.tables[np.asarray(sources, np.int64)]
         self.refcount = np.bincount(self.tables.reshape(-1),
@@ -261,8 +263,9 @@ class TiledGrids:
         return keys[self._scratch[keys] == idx]
 
     # ----------------------------------------------------------- updates
-    def integrate(self, which, poses, free_points, hit_points, kernel, fullness,
-                  outline=None):
+    def integrate(self, which: ArrayLike, poses: ArrayLike, free_points: ArrayLike,
+                  hit_points: ArrayLike, kernel: int, fullness: float,
+                  outline: Optional[ArrayLike] = None) -> int:
         """Writes one laser scan into the grids of particles ``which`` at ``poses``.
 
         ``free_points`` (F, 2) and ``hit_points`` (H, 2) are in the base frame (m),
@@ -409,7 +412,8 @@ class TiledGrids:
         self.refresh_field(win, chg_k, chg_y, chg_x, kernel, fullness)
         return dropped
 
-    def offer_to_field(self, win, k, ly, lx, kernel, old_mean=None):
+    def offer_to_field(self, win: 'Window', k: np.ndarray, ly: np.ndarray, lx: np.ndarray,
+                       kernel: int, old_mean: Optional[np.ndarray] = None):
         """Updates the field around window cells (k, ly, lx) whose mean hit point is
         new (they just became occupied) or moved from ``old_mean``.
 
@@ -446,7 +450,8 @@ class TiledGrids:
             return empty, empty, empty
         return tuple(np.concatenate(a) for a in zip(*redo))
 
-    def refresh_field(self, win, k, ly, lx, kernel, fullness, around=True):
+    def refresh_field(self, win: 'Window', k: np.ndarray, ly: np.ndarray, lx: np.ndarray,
+                      kernel: int, fullness: float, around: bool = True) -> None:
         """Recomputes the field of every cell within ``kernel`` of window cells (k, ly, lx)
         (``around=False``: of those cells only).
 
@@ -493,7 +498,7 @@ class TiledGrids:
         self.field.reshape(-1)[win.flat(k1, y1, x1)] = out
 
     # ----------------------------------------------------------- reading
-    def dense(self, p):
+    def dense(self, p: int) -> Tuple[np.ndarray, np.ndarray]:
         """Particle ``p``'s whole grid as dense (hits, visits) arrays, shape ``self.shape``."""
         t = self.tables[int(p)]
         th, tw = t.shape
@@ -502,7 +507,7 @@ class TiledGrids:
             return a[t].transpose(0, 2, 1, 3).reshape(th * TILE, tw * TILE)
         return unfold(self.hits), unfold(self.visits)
 
-    def known_dense(self, p: int):
+    def known_dense(self, p: int) -> Tuple[np.ndarray, np.ndarray, Tuple[float, float]]:
         """Particle ``p``'s grid over its known area only (the bounding box of the tiles
         it has written): (hits, visits, origin (x, y) m of the box's lower-left corner).
 
@@ -522,7 +527,7 @@ class TiledGrids:
         origin = (ox + int(cols[0]) * TILE * self.delta, oy + int(rows[0]) * TILE * self.delta)
         return unfold(self.hits), unfold(self.visits), origin
 
-    def dense_mean(self, p):
+    def dense_mean(self, p: int) -> np.ndarray:
         """Particle ``p``'s mean hit points (complex, grid cells) as a dense array."""
         t = self.tables[int(p)]
         th, tw = t.shape

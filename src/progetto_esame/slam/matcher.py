@@ -29,9 +29,10 @@ unlike gmapping, ``icp_iterations`` least-squares steps settle the pose where th
 matched end points fit their mean hit points best (see ScanMatcher._refine; 0 gives
 gmapping's climb alone).
 """
-from typing import Tuple
+from typing import Optional, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ['ScanMatcher', 'NULL_LIKELIHOOD']
 
@@ -122,7 +123,7 @@ class ScanMatcher:
         d2 *= np.float32(-self.grids.delta ** 2 / self.sigma)
         return np.exp(d2, out=d2).sum(axis=-1).astype(np.float64)
 
-    def score(self, p, poses, pts):
+    def score(self, p: ArrayLike, poses: ArrayLike, pts: ArrayLike) -> np.ndarray:
         """gmapping's match score (n, m) of poses (n, m, 3) for particles p (n,)."""
         p = np.asarray(p, np.int64)
         poses = np.asarray(poses, dtype=float)
@@ -188,7 +189,8 @@ class ScanMatcher:
                 best = np.where(occ & (d2 < best), d2, best)
         return best
 
-    def optimize(self, p, poses, pts, prior=None):
+    def optimize(self, p: ArrayLike, poses: ArrayLike, pts: ArrayLike,
+                 prior: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
         """Hill-climbs every particle's pose; returns (poses (n, 3), scores (n,)).
 
         ``prior`` (n, 3): the poses the odometry predicts, weighed in the

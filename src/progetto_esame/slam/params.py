@@ -97,6 +97,6 @@ class GMappingParams:
         return self
 
     @classmethod
-    def names(cls):
+    def names(cls) -> list:
         """The parameter names, in declaration order."""
         return [f.name for f in fields(cls)]

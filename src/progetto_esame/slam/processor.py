@@ -23,9 +23,10 @@ gmapping's weightSum) is the one published.
 import math
 import time
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..common.geometry import compose, inverse, relative
 from .grid import TiledGrids
@@ -48,14 +49,15 @@ class OccupancyMap:
     origin: tuple             # map-frame (x, y) of the lower-left corner of cell (0, 0)
 
     @property
-    def shape(self):
+    def shape(self) -> tuple:
         return self.data.shape
 
 
 class GridSlamProcessor:
     """gmapping's filter: feed it scans with their odometry poses, read poses and maps."""
 
-    def __init__(self, params=None, seed=None):
+    def __init__(self, params: Optional[GMappingParams] = None,
+                 seed: Optional[int] = None) -> None:
         self.params = (params or GMappingParams()).validate()
         self.rng = np.random.default_rng(seed)
         pr = self.params
@@ -65,7 +67,7 @@ class GridSlamProcessor:
         self.reset()
 
     # ------------------------------------------------------------ set-up
-    def reset(self):
+    def reset(self) -> None:
         """Forgets everything: the next scan starts a new map."""
         pr = self.params
         self.grids = TiledGrids(self.n, pr.delta, pr.xmin, pr.ymin, pr.xmax, pr.ymax)
@@ -95,7 +97,8 @@ class GridSlamProcessor:
         self.history_parents = []
         self.timing = {}               # CPU seconds of each step of the last integrated scan
 
-    def configure_laser(self, geometry, range_min, range_max):
+    def configure_laser(self, geometry: LaserGeometry, range_min: float,
+                        range_max: float) -> None:
         """Sets the laser's beams and limits; maxRange / maxUrange default from range_max."""
         if not isinstance(geometry, LaserGeometry):
             raise TypeError('geometry must be a LaserGeometry')
@@ -112,7 +115,7 @@ class GridSlamProcessor:
         self.max_urange = pr.maxUrange if pr.maxUrange is not None else self.max_range
 
     # ------------------------------------------------------------ the filter
-    def process_scan(self, ranges, odom_pose, stamp=0.0):
+    def process_scan(self, ranges: ArrayLike, odom_pose: ArrayLike, stamp: float = 0.0) -> bool:
         """Feeds one scan taken at odometry pose ``odom_pose`` (x, y, theta of the base).
 
         Returns True when the scan was integrated (the poses and maps changed)."""
@@ -217,29 +220,29 @@ class GridSlamProcessor:
             self.params.kernelSize, FULLNESS_THRESHOLD, outline=scan.outline)
 
     # ------------------------------------------------------------ results
-    def weights(self):
+    def weights(self) -> np.ndarray:
         """Normalised particle weights (gmapping's gain applied)."""
         return normalize_log_weights(self.log_weights, 1.0 / (self.params.ogain * self.n))
 
-    def best_index(self):
+    def best_index(self) -> int:
         """Index of the particle with the largest accumulated log-likelihood."""
         return int(np.argmax(self.weight_sum))
 
-    def best_pose(self):
+    def best_pose(self) -> np.ndarray:
         """Map-frame pose (x, y, theta) of the best particle at the last integrated scan."""
         return self.poses[self.best_index()].copy()
 
-    def map_to_odom(self):
+    def map_to_odom(self) -> np.ndarray:
         """The correction map -> odom (x, y, theta) from the best particle's pose."""
         if self.update_odom is None:
             return np.zeros(3)
         return compose(self.best_pose(), inverse(self.update_odom))
 
-    def entropy(self):
+    def entropy(self) -> float:
         """Entropy of the particle weights (slam_gmapping's ~entropy)."""
         return weight_entropy(self.weights())
 
-    def occupancy(self, particle: Optional[int] = None):
+    def occupancy(self, particle: Optional[int] = None) -> Tuple[np.ndarray, Tuple[float, float]]:
         """hits / visits of a particle's grid over its known area (NaN where never
         visited) and the map-frame (x, y) of its lower-left corner."""
         hits, visits, origin = self.grids.known_dense(

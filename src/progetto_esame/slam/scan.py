@@ -25,6 +25,7 @@ a fifth less to integrate.
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ['LaserGeometry', 'PreparedScan', 'prepare_scan']
 
@@ -44,7 +45,8 @@ class LaserGeometry:
         self.offset = np.asarray(offset, dtype=float).reshape(2)
 
     @classmethod
-    def from_pose(cls, angles, x=0.0, y=0.0, yaw=0.0, upside_down=False):
+    def from_pose(cls, angles: ArrayLike, x: float = 0.0, y: float = 0.0, yaw: float = 0.0,
+                  upside_down: bool = False) -> 'LaserGeometry':
         """A laser at (x, y, yaw) in the base frame, optionally mounted upside down."""
         c, s = np.cos(yaw), np.sin(yaw)
         rot = np.array([[c, -s], [s, c]])
@@ -53,11 +55,11 @@ class LaserGeometry:
         return cls(angles, (x, y), rot)
 
     @property
-    def n_beams(self):
+    def n_beams(self) -> int:
         return len(self.angles)
 
     @property
-    def angular_step(self):
+    def angular_step(self) -> float:
         """Mean angle (rad) between neighbouring beams; 0 for fewer than two."""
         if len(self.angles) < 2:
             return 0.0
@@ -77,8 +79,9 @@ class PreparedScan:
     n_no_return: int             # beams with +inf
 
 
-def prepare_scan(ranges, geometry, range_min, range_max, max_range, max_urange,
-                 delta, lskip=0, clear_no_return=True, tail=2):
+def prepare_scan(ranges: ArrayLike, geometry: LaserGeometry, range_min: float,
+                 range_max: float, max_range: float, max_urange: float, delta: float,
+                 lskip: int = 0, clear_no_return: bool = True, tail: int = 2) -> PreparedScan:
     """Classifies the beams of ``ranges`` (see the module docstring) and samples them."""
     r = np.asarray(ranges, dtype=float)
     if r.shape != geometry.angles.shape:
