@@ -45,7 +45,7 @@ class TestSlamReplay(unittest.TestCase):
                        stdout=subprocess.DEVNULL)
         cls.prefix = os.path.join(cls.dir, 'map')
         cls.traj = os.path.join(cls.dir, 'trajectory.csv')
-        cls.run = subprocess.run(['rosrun', 'progetto_esame', 'slam_gmapping_replay',
+        cls.replay = subprocess.run(['rosrun', 'progetto_esame', 'slam_gmapping_replay',
                                   '--bag_filename', cls.bag, '--scan_topic', '/scan',
                                   '--seed', '0', '--map_file', cls.prefix,
                                   '--trajectory_file', cls.traj, '--no_master',
@@ -62,13 +62,13 @@ class TestSlamReplay(unittest.TestCase):
         shutil.rmtree(cls.dir, ignore_errors=True)
 
     def test_outputs(self):
-        self.assertEqual(self.run.returncode, 0, self.run.stderr[-800:])
+        self.assertEqual(self.replay.returncode, 0, self.replay.stderr[-800:])
         self.assertTrue(os.path.exists(self.prefix + '.yaml'))
         self.assertTrue(os.path.exists(self.prefix + '.pgm'))
         with open(self.traj) as f:
             rows = list(csv.reader(f))
         self.assertEqual(rows[0], ['stamp', 'x', 'y', 'theta'])
-        self.assertIn('%d scans, %d integrated' % (SCANS, len(rows) - 1), self.run.stdout)
+        self.assertIn('%d scans, %d integrated' % (SCANS, len(rows) - 1), self.replay.stdout)
 
     def test_against_the_reference(self):
         ate, odom = self.score['ate'], self.score['odom_ate']
