@@ -7,9 +7,9 @@ from robot_state_publisher's /tf_static), as slam_gmapping does. The particles
 start at the first odometry pose, so the map frame is the odometry frame at start
 (in this project odom starts at the world's start pose: map = world).
 
-Beams reported as +inf (no return) clear free space up to min(range_max,
-maxUrange) (ROS's node drops them, so such a laser never clears anything:
-``~clear_no_return false`` restores that). Scans whose beam count or angle range
+With ``~clear_no_return true`` (config/gmapping.yaml; off by default, as ROS's node
+drops them) beams reported as +inf clear free space up to min(range_max, maxUrange).
+Scans whose beam count or angle range
 differ from the first one's are refused with a warning. Works the same on a bag
 (``rosbag play --clock``); when the clock jumps back (a bag restarts) the map is
 started over.
