@@ -67,3 +67,8 @@ clear_no_return: true
 icp_iterations: 10
 odom_prior_xy: 0.005          # m: std of the odometry's predicted position (0: none)
 odom_prior_theta: 0.0         # rad (0: none)
+# the likelihood's free-cell test (matcher.py): a beam whose matched wall point has an
+# occupied cell in front of it counts as a miss. On the simulator's exact walls it keeps
+# the best particle from switching to one a few cm off (mission_id1's saved map:
+# precision 0.868 without it, docs/slam.md); on real data it is harmful (two-cell walls)
+free_cell_test: true

@@ -93,6 +93,10 @@ def test_thick_walls_do_not_cost_the_true_pose_its_likelihood(world):
     misses = -ll[0] / (0.5 / 0.075)            # upper bound: a found beam costs < 1 miss
     assert misses < 0.05 * len(s.match_points)
     assert ll[0] > ll[1] and ll[0] > ll[2]
+    # the extension free_cell_test is that former behaviour (the mission's yaml has it)
+    _, ll_test = ScanMatcher(g, fullness=FULLNESS_THRESHOLD, free_cell_test=True) \
+        .score_and_likelihood([0], poses[:1], s.match_points)
+    assert -ll_test[0] / (0.5 / 0.075) > 0.3 * len(s.match_points)
 
 
 def test_matcher_without_beams_keeps_the_pose(mapped):

@@ -19,6 +19,10 @@ spread, it counted 30-50 % of the beams of a scan at its true pose as misses, th
 weights followed that noise and the filter drifted off even perfect odometry
 (orebro, 30 particles: 7.8 m ATE with the test, 0.28 m without; docs/slam.md).
 A faithful version of the intended test (per kernel cell) was no better there.
+The former test stays as an extension, ``free_cell_test`` (off by default, on in
+config/gmapping.yaml): on the simulator's thin, exact walls it keeps the best
+particle from switching to one drawn a few cm off (mission_id1's saved map: precision
+0.868 without it).
 
 The pose is optimised by gmapping's greedy hill climbing: from the odometry guess,
 try the six moves +-lstep in x and y (map frame) and +-astep in theta, take the
@@ -46,7 +50,8 @@ class ScanMatcher:
 
     def __init__(self, grids, sigma=0.05, lsigma=0.075, lstep=0.05, astep=0.05,
                  iterations=5, max_loops=200, search_radius=1.0, icp_iterations=3,
-                 prior_xy=0.0, prior_theta=0.0, tangential=0.3, fullness=0.1, kernel=1):
+                 prior_xy=0.0, prior_theta=0.0, tangential=0.3, fullness=0.1, kernel=1,
+                 free_cell_test=False):
         self.grids = grids
         self.sigma = float(sigma)
         self.lsigma = float(lsigma)
@@ -61,6 +66,7 @@ class ScanMatcher:
         self.tangential = float(tangential)        # weight of the along-surface residual
         self.fullness = float(fullness)            # occupied: hits / visits > fullness
         self.kernel = int(kernel)                  # cells searched around an end point
+        self.free_cell_test = bool(free_cell_test)  # the extension (see the module doc)
 
     def _window(self, p, poses, pts):
         g = self.grids
@@ -172,6 +178,8 @@ class ScanMatcher:
         iy = np.floor(fy).astype(np.int64)
         kr = int(self.kernel)
         best = np.full(fx.shape, np.inf)
+        bmx = np.zeros(fx.shape)
+        bmy = np.zeros(fx.shape)
         hits, visits = g.hits.reshape(-1), g.visits.reshape(-1)
         mean = g.mean.reshape(-1)
         kk = np.broadcast_to(k[:, None], fx.shape)
@@ -186,7 +194,20 @@ class ScanMatcher:
                 occ = (h > 0) & (h > self.fullness * visits[f])
                 m = mean[f]
                 d2 = (m.real - ax - fx) ** 2 + (m.imag - ay - fy) ** 2
-                best = np.where(occ & (d2 < best), d2, best)
+                better = occ & (d2 < best)
+                best = np.where(better, d2, best)
+                bmx = np.where(better, m.real - ax, bmx)
+                bmy = np.where(better, m.imag - ay, bmy)
+        if self.free_cell_test:
+            # the extension: a miss when the cell one step back along the beam from the
+            # matched mean hit point is occupied too (a wall drawn thick)
+            r = np.maximum(np.hypot(fx - ox, fy - oy), 1e-6)
+            cx = np.clip(np.floor(bmx - (fx - ox) / r).astype(np.int64), 0, win.W - 1)
+            cy = np.clip(np.floor(bmy - (fy - oy) / r).astype(np.int64), 0, win.W - 1)
+            f = win.flat(kk, cy, cx)
+            h = hits[f].astype(np.float64)
+            front = (h > 0) & (h > self.fullness * visits[f])
+            best = np.where(np.isfinite(best) & front, np.inf, best)
         return best
 
     def optimize(self, p: ArrayLike, poses: ArrayLike, pts: ArrayLike,

@@ -60,6 +60,9 @@ class GMappingParams:
     # pose the odometry predicts (the motion term of the improved proposal); 0: none
     odom_prior_xy: float = 0.0
     odom_prior_theta: float = 0.0
+    # the likelihood counts a beam as a miss when the cell behind its matched wall
+    # point, towards the laser, is occupied too (matcher.py; harmful on real data)
+    free_cell_test: bool = False
 
     def validate(self) -> 'GMappingParams':
         """Checks every value and returns self; raises ParamError naming the bad one."""

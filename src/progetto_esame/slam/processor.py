@@ -74,7 +74,8 @@ class GridSlamProcessor:
         self.matcher = ScanMatcher(self.grids, pr.sigma, pr.lsigma, pr.lstep, pr.astep,
                                    pr.iterations, icp_iterations=pr.icp_iterations,
                                    prior_xy=pr.odom_prior_xy, prior_theta=pr.odom_prior_theta,
-                                   fullness=FULLNESS_THRESHOLD, kernel=pr.kernelSize)
+                                   fullness=FULLNESS_THRESHOLD, kernel=pr.kernelSize,
+                                   free_cell_test=pr.free_cell_test)
         self.poses = np.zeros((self.n, 3))
         self.log_weights = np.zeros(self.n)
         self.weight_sum = np.zeros(self.n)
