@@ -132,7 +132,7 @@ def test_slam_beats_drifting_odometry_and_maps_the_world(world):
     e_slam, th_slam = pose_error(slam.best_pose(), last_truth)
     e_odom, _ = pose_error(last_odom, last_truth)
     assert e_odom > 0.4
-    # 0.13 m: seeds 1-8 end 0.091-0.114 m off with srt/str as C++ gmapping uses them
+    # 0.13 m: seeds 1-8 end 0.074-0.114 m off with srt/str as C++ gmapping uses them
     # (the report's srt 0.02 is rotation noise per metre there); 0.078-0.112 m with
     # the former reading, which drew half that rotation noise
     assert e_slam < 0.13 and math.degrees(th_slam) < 2.0
