@@ -1,8 +1,10 @@
 """gmapping library: the particle filter as a whole, on synthetic drives in the report's world."""
 import math
+import os
 
 import numpy as np
 import pytest
+import yaml
 
 from progetto_esame.common.world import load_world
 from progetto_esame.evaluation.scoring import map_agreement, pose_error
@@ -13,10 +15,16 @@ from progetto_esame.slam.synthetic import laser_scan
 START = np.array([5.5, 1.5, math.pi / 2])
 
 
+CONFIG = os.path.join(os.path.dirname(__file__), '..', '..', 'config', 'gmapping.yaml')
+
+
 def report_params(**kw):
-    p = dict(particles=20, srr=0.01, srt=0.02, str=0.01, stt=0.02, linearUpdate=0.5,
-             angularUpdate=0.436, minimumScore=100, maxUrange=6.0, maxRange=8.0,
-             xmin=-1.0, ymin=-1.0, xmax=15.0, ymax=15.0)
+    """The mission's filter parameters (config/gmapping.yaml, extensions included),
+    20 particles unless ``kw`` says otherwise."""
+    with open(CONFIG) as f:
+        cfg = yaml.safe_load(f)
+    p = {k: v for k, v in cfg.items() if k in GMappingParams.names()}
+    p['particles'] = 20
     p.update(kw)
     return GMappingParams(**p)
 
@@ -54,7 +62,11 @@ def test_first_scan_starts_every_particle_at_the_odometry_pose(world):
     assert np.all(slam.grids.tables == slam.grids.tables[0])    # one map, shared
     m = slam.occupancy_grid()
     assert set(np.unique(m.data)) == {-1, 0, 100}
-    assert m.resolution == 0.05 and m.origin == (-1.0, -1.0)
+    assert m.resolution == 0.05
+    # the known area only, on the tiles' lattice from the configured corner (-1, -1)
+    tiles = (np.array(m.origin) + 1.0) / (16 * 0.05)
+    assert np.allclose(tiles, np.round(tiles)) and np.all(tiles >= 0)
+    assert m.data.shape[0] < 16 / 0.05 and m.data.shape[1] < 16 / 0.05
 
 
 @pytest.mark.parametrize('move, due_after', [((0.1, 0, 0), 5), ((0, 0, 0.1), 5)])
@@ -122,7 +134,10 @@ def test_slam_beats_drifting_odometry_and_maps_the_world(world):
     e_slam, th_slam = pose_error(slam.best_pose(), last_truth)
     e_odom, _ = pose_error(last_odom, last_truth)
     assert e_odom > 0.4
-    assert e_slam < 0.1 and math.degrees(th_slam) < 2.0
+    # 0.13 m: seeds 1-8 end 0.074-0.114 m off with srt/str as C++ gmapping uses them
+    # (the report's srt 0.02 is rotation noise per metre there); 0.078-0.112 m with
+    # the former reading, which drew half that rotation noise
+    assert e_slam < 0.13 and math.degrees(th_slam) < 2.0
     # map -> odom turns the current odometry pose into the SLAM pose
     assert np.allclose(compose(slam.map_to_odom(), last_odom), slam.best_pose(), atol=1e-9)
     m = slam.occupancy_grid()

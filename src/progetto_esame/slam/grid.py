@@ -21,8 +21,10 @@ covers [cx, cx + 1) x [cy, cy + 1). Cell indices may become negative when the ma
 grows below the anchor.
 """
 import math
+from typing import Optional, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ['TiledGrids', 'Window', 'TILE', 'EMPTY']
 
@@ -34,6 +36,7 @@ EMPTY = np.complex64(1.0e9 + 1.0e9j)   # field value where no occupied cell is n
 MAX_CELLS = 8192                 # largest map side (cells) the grids may grow to
 _SAT = 60000                     # counts are halved beyond this (uint16 cells)
 _FIELDS = ('hits', 'visits', 'mean', 'field')
+_DENSE_CELLS = 1 << 24           # most window cells one integrate() pass counts densely
 _MEAN_EPS = 0.02                 # cells: smaller moves of a mean hit point leave the field be
 
 
@@ -52,11 +55,11 @@ class Window:
         self.y0 = ty0 << TILE_BITS
         self.lut = lut           # (P * wt * wt,) int64
 
-    def tile_key(self, k, ly, lx):
+    def tile_key(self, k: np.ndarray, ly: np.ndarray, lx: np.ndarray) -> np.ndarray:
         """Index into ``lut`` of window cells (k, ly, lx)."""
         return (k * self.wt + (ly >> TILE_BITS)) * self.wt + (lx >> TILE_BITS)
 
-    def flat(self, k, ly, lx):
+    def flat(self, k: np.ndarray, ly: np.ndarray, lx: np.ndarray) -> np.ndarray:
         """Pool cell index (into the flattened pool arrays) of window cells (k, ly, lx)."""
         t = self.lut[self.tile_key(k, ly, lx)]
         return (t << (2 * TILE_BITS)) + ((ly & _MASK) << TILE_BITS) + (lx & _MASK)
@@ -93,41 +96,41 @@ class TiledGrids:
 
     # ------------------------------------------------------------ geometry
     @property
-    def n_particles(self):
+    def n_particles(self) -> int:
         return self.tables.shape[0]
 
     @property
-    def shape(self):
+    def shape(self) -> Tuple[int, int]:
         """(rows, cols) of the cells the tables cover."""
         return self.tables.shape[1] * TILE, self.tables.shape[2] * TILE
 
     @property
-    def origin(self):
+    def origin(self) -> Tuple[float, float]:
         """Map-frame (x, y) of the lower-left corner of the covered area."""
         return (self.anchor[0] + self.tx0 * TILE * self.delta,
                 self.anchor[1] + self.ty0 * TILE * self.delta)
 
-    def to_cells(self, x, y):
+    def to_cells(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
         """Map-frame metres to grid coordinates (complex, cells from the anchor)."""
         inv = 1.0 / self.delta
         return ((np.asarray(x) - self.anchor[0]) * inv
                 + 1j * (np.asarray(y) - self.anchor[1]) * inv)
 
-    def tiles_in_use(self):
+    def tiles_in_use(self) -> int:
         """Number of allocated tiles (the empty tile excluded)."""
         return int(self.in_use.sum()) - 1
 
-    def memory_bytes(self):
+    def memory_bytes(self) -> int:
         """Bytes held by the pool and the tables."""
         return sum(a.nbytes for a in (self.hits, self.visits, self.mean, self.field,
                                       self.refcount, self.in_use, self.tables))
 
-    def inside_limit(self, cy, cx):
+    def inside_limit(self, cy: ArrayLike, cx: ArrayLike) -> np.ndarray:
         """True for cells within the area the grids may grow to (MAX_CELLS a side)."""
         (ly0, ly1), (lx0, lx1) = self._limit
         return (cy >= ly0) & (cy < ly1) & (cx >= lx0) & (cx < lx1)
 
-    def grow_to(self, cy_min, cy_max, cx_min, cx_max):
+    def grow_to(self, cy_min: int, cy_max: int, cx_min: int, cx_max: int) -> None:
         """Enlarges every table so cells [cy_min, cy_max] x [cx_min, cx_max] are covered.
 
         The cells must lie inside the growth limit (see :meth:`inside_limit`)."""
@@ -153,7 +156,7 @@ class TiledGrids:
         self.ty0 -= pad_r0
         self.tx0 -= pad_c0
 
-    def window(self, which, centre, radius):
+    def window(self, which: ArrayLike, centre: ArrayLike, radius: float) -> 'Window':
         """A :class:`Window` per particle ``which`` covering ``radius`` cells around
         ``centre`` (complex grid coordinates, one per particle)."""
         which = np.asarray(which, np.int64)
@@ -197,7 +200,7 @@ class TiledGrids:
         self.refcount[ids] = 0
         self._free.extend(ids.tolist())
 
-    def own(self, p, r, c):
+    def own(self, p: ArrayLike, r: ArrayLike, c: ArrayLike) -> np.ndarray:
         """Makes particle p the only owner of table entries (r, c) (unique triples).
 
         Shared tiles are copied, missing ones allocated empty. Returns the tile ids."""
@@ -228,7 +231,7 @@ class TiledGrids:
             ids[need] = new
         return ids
 
-    def copy_particles(self, sources):
+    def copy_particles(self, sources: ArrayLike) -> None:
         """Particle i takes the map of particle ``sources[i]`` (resampling): tables only."""
         self.tables = self.tables[np.asarray(sources, np.int64)]
         self.refcount = np.bincount(self.tables.reshape(-1),
@@ -260,8 +263,9 @@ class TiledGrids:
         return keys[self._scratch[keys] == idx]
 
     # ----------------------------------------------------------- updates
-    def integrate(self, which, poses, free_points, hit_points, kernel, fullness,
-                  outline=None):
+    def integrate(self, which: ArrayLike, poses: ArrayLike, free_points: ArrayLike,
+                  hit_points: ArrayLike, kernel: int, fullness: float,
+                  outline: Optional[ArrayLike] = None) -> int:
         """Writes one laser scan into the grids of particles ``which`` at ``poses``.
 
         ``free_points`` (F, 2) and ``hit_points`` (H, 2) are in the base frame (m),
@@ -303,6 +307,16 @@ class TiledGrids:
             if len(which) == 0:
                 return dropped
         self.grow_to(int(lo_y.min()), int(hi_y.max()), int(lo_x.min()), int(hi_x.max()))
+        side = (int(math.ceil(2 * radius)) >> TILE_BITS) + 2
+        per = (side * TILE) ** 2                   # dense cells per particle's window
+        if len(which) > 1 and len(which) * per > _DENSE_CELLS:
+            # long beams (an 80 m laser: windows of 3000+ cells a side): a few particles
+            # at a time, so the dense visit counts stay within _DENSE_CELLS
+            step = max(1, _DENSE_CELLS // per)
+            for i in range(0, len(which), step):
+                dropped += self.integrate(which[i:i + step], poses[i:i + step], free_points,
+                                          hit_points, kernel, fullness, outline)
+            return dropped
         win = self.window(which, centre, radius)
         P, W, wt = len(which), win.W, win.wt
         rot = np.exp(1j * poses[:, 2]).astype(np.complex64)[:, None]
@@ -398,7 +412,8 @@ class TiledGrids:
         self.refresh_field(win, chg_k, chg_y, chg_x, kernel, fullness)
         return dropped
 
-    def offer_to_field(self, win, k, ly, lx, kernel, old_mean=None):
+    def offer_to_field(self, win: 'Window', k: np.ndarray, ly: np.ndarray, lx: np.ndarray,
+                       kernel: int, old_mean: Optional[np.ndarray] = None):
         """Updates the field around window cells (k, ly, lx) whose mean hit point is
         new (they just became occupied) or moved from ``old_mean``.
 
@@ -435,7 +450,8 @@ class TiledGrids:
             return empty, empty, empty
         return tuple(np.concatenate(a) for a in zip(*redo))
 
-    def refresh_field(self, win, k, ly, lx, kernel, fullness, around=True):
+    def refresh_field(self, win: 'Window', k: np.ndarray, ly: np.ndarray, lx: np.ndarray,
+                      kernel: int, fullness: float, around: bool = True) -> None:
         """Recomputes the field of every cell within ``kernel`` of window cells (k, ly, lx)
         (``around=False``: of those cells only).
 
@@ -482,7 +498,7 @@ class TiledGrids:
         self.field.reshape(-1)[win.flat(k1, y1, x1)] = out
 
     # ----------------------------------------------------------- reading
-    def dense(self, p):
+    def dense(self, p: int) -> Tuple[np.ndarray, np.ndarray]:
         """Particle ``p``'s whole grid as dense (hits, visits) arrays, shape ``self.shape``."""
         t = self.tables[int(p)]
         th, tw = t.shape
@@ -491,7 +507,27 @@ class TiledGrids:
             return a[t].transpose(0, 2, 1, 3).reshape(th * TILE, tw * TILE)
         return unfold(self.hits), unfold(self.visits)
 
-    def dense_mean(self, p):
+    def known_dense(self, p: int) -> Tuple[np.ndarray, np.ndarray, Tuple[float, float]]:
+        """Particle ``p``'s grid over its known area only (the bounding box of the tiles
+        it has written): (hits, visits, origin (x, y) m of the box's lower-left corner).
+
+        The map gmapping publishes grows with the area seen; this keeps /map (and its
+        cost) to that size instead of the tables' whole extent (+-100 m by default)."""
+        t = self.tables[int(p)]
+        rows = np.flatnonzero(t.any(axis=1))
+        cols = np.flatnonzero(t.any(axis=0))
+        if len(rows) == 0:
+            rows = cols = np.zeros(1, np.int64)
+        t = t[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+        th, tw = t.shape
+
+        def unfold(a):
+            return a[t].transpose(0, 2, 1, 3).reshape(th * TILE, tw * TILE)
+        ox, oy = self.origin
+        origin = (ox + int(cols[0]) * TILE * self.delta, oy + int(rows[0]) * TILE * self.delta)
+        return unfold(self.hits), unfold(self.visits), origin
+
+    def dense_mean(self, p: int) -> np.ndarray:
         """Particle ``p``'s mean hit points (complex, grid cells) as a dense array."""
         t = self.tables[int(p)]
         th, tw = t.shape

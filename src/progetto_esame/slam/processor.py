@@ -23,8 +23,10 @@ gmapping's weightSum) is the one published.
 import math
 import time
 from dataclasses import dataclass
+from typing import Optional, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..common.geometry import compose, inverse, relative
 from .grid import TiledGrids
@@ -47,14 +49,15 @@ class OccupancyMap:
     origin: tuple             # map-frame (x, y) of the lower-left corner of cell (0, 0)
 
     @property
-    def shape(self):
+    def shape(self) -> tuple:
         return self.data.shape
 
 
 class GridSlamProcessor:
     """gmapping's filter: feed it scans with their odometry poses, read poses and maps."""
 
-    def __init__(self, params=None, seed=None):
+    def __init__(self, params: Optional[GMappingParams] = None,
+                 seed: Optional[int] = None) -> None:
         self.params = (params or GMappingParams()).validate()
         self.rng = np.random.default_rng(seed)
         pr = self.params
@@ -64,14 +67,15 @@ class GridSlamProcessor:
         self.reset()
 
     # ------------------------------------------------------------ set-up
-    def reset(self):
+    def reset(self) -> None:
         """Forgets everything: the next scan starts a new map."""
         pr = self.params
         self.grids = TiledGrids(self.n, pr.delta, pr.xmin, pr.ymin, pr.xmax, pr.ymax)
         self.matcher = ScanMatcher(self.grids, pr.sigma, pr.lsigma, pr.lstep, pr.astep,
                                    pr.iterations, icp_iterations=pr.icp_iterations,
                                    prior_xy=pr.odom_prior_xy, prior_theta=pr.odom_prior_theta,
-                                   fullness=FULLNESS_THRESHOLD)
+                                   fullness=FULLNESS_THRESHOLD, kernel=pr.kernelSize,
+                                   free_cell_test=pr.free_cell_test)
         self.poses = np.zeros((self.n, 3))
         self.log_weights = np.zeros(self.n)
         self.weight_sum = np.zeros(self.n)
@@ -86,9 +90,16 @@ class GridSlamProcessor:
         self.linear_distance = 0.0
         self.angular_distance = 0.0
         self.dropped_points = 0
+        # every particle's pose at each integrated scan and its parent at the scan
+        # before (gmapping's trajectory tree, kept as arrays): the best particle's
+        # whole trajectory is read back through the parents
+        self.history_stamps = []
+        self.history_poses = []
+        self.history_parents = []
         self.timing = {}               # CPU seconds of each step of the last integrated scan
 
-    def configure_laser(self, geometry, range_min, range_max):
+    def configure_laser(self, geometry: LaserGeometry, range_min: float,
+                        range_max: float) -> None:
         """Sets the laser's beams and limits; maxRange / maxUrange default from range_max."""
         if not isinstance(geometry, LaserGeometry):
             raise TypeError('geometry must be a LaserGeometry')
@@ -105,7 +116,7 @@ class GridSlamProcessor:
         self.max_urange = pr.maxUrange if pr.maxUrange is not None else self.max_range
 
     # ------------------------------------------------------------ the filter
-    def process_scan(self, ranges, odom_pose, stamp=0.0):
+    def process_scan(self, ranges: ArrayLike, odom_pose: ArrayLike, stamp: float = 0.0) -> bool:
         """Feeds one scan taken at odometry pose ``odom_pose`` (x, y, theta of the base).
 
         Returns True when the scan was integrated (the poses and maps changed)."""
@@ -127,6 +138,7 @@ class GridSlamProcessor:
             self._register(scan, np.zeros(1, np.int64))
             self.grids.copy_particles(np.zeros(self.n, np.int64))
             self.count = 1
+            self._record(stamp, np.zeros(self.n, np.int64))
             return True
         move = relative(self.last_odom, odom)
         self.linear_distance += math.hypot(move[0], move[1])
@@ -142,6 +154,7 @@ class GridSlamProcessor:
         predicted = compose(self.poses, relative(self.update_odom, odom))
         self.poses = self.motion.sample(self.poses, self.update_odom, odom, self.rng)
         p = np.arange(self.n)
+        parents = p
         pts = scan.match_points
         t1 = time.process_time()
         matched, scores = self.matcher.optimize(p, self.poses, pts, prior=predicted)
@@ -161,6 +174,7 @@ class GridSlamProcessor:
             self.weight_sum = self.weight_sum[idx]
             self.log_weights = np.zeros(self.n)
             self.grids.copy_particles(idx)
+            parents = idx
             self.resamples += 1
             # copies of one parent are identical: integrate once, then share the result
             _, first, inv = np.unique(idx, return_index=True, return_inverse=True)
@@ -175,7 +189,24 @@ class GridSlamProcessor:
         self.last_update_time = stamp
         self.linear_distance = self.angular_distance = 0.0
         self.count += 1
+        self._record(stamp, parents)
         return True
+
+    def _record(self, stamp: float, parents: np.ndarray) -> None:
+        self.history_stamps.append(stamp)
+        self.history_poses.append(self.poses.copy())
+        self.history_parents.append(np.asarray(parents, np.int32))
+
+    def trajectory(self, particle: Optional[int] = None) -> np.ndarray:
+        """(count, 4) rows stamp (s), x, y, theta (m, rad) of a particle's (default: the
+        best one's) pose at every integrated scan, from its ancestors' history."""
+        k = self.best_index() if particle is None else int(particle)
+        out = np.zeros((len(self.history_poses), 4))
+        for t in range(len(self.history_poses) - 1, -1, -1):
+            out[t, 0] = self.history_stamps[t]
+            out[t, 1:] = self.history_poses[t][k]
+            k = int(self.history_parents[t][k])
+        return out
 
     def _prepare(self, ranges):
         pr = self.params
@@ -190,39 +221,43 @@ class GridSlamProcessor:
             self.params.kernelSize, FULLNESS_THRESHOLD, outline=scan.outline)
 
     # ------------------------------------------------------------ results
-    def weights(self):
+    def weights(self) -> np.ndarray:
         """Normalised particle weights (gmapping's gain applied)."""
         return normalize_log_weights(self.log_weights, 1.0 / (self.params.ogain * self.n))
 
-    def best_index(self):
+    def best_index(self) -> int:
         """Index of the particle with the largest accumulated log-likelihood."""
         return int(np.argmax(self.weight_sum))
 
-    def best_pose(self):
+    def best_pose(self) -> np.ndarray:
         """Map-frame pose (x, y, theta) of the best particle at the last integrated scan."""
         return self.poses[self.best_index()].copy()
 
-    def map_to_odom(self):
+    def map_to_odom(self) -> np.ndarray:
         """The correction map -> odom (x, y, theta) from the best particle's pose."""
         if self.update_odom is None:
             return np.zeros(3)
         return compose(self.best_pose(), inverse(self.update_odom))
 
-    def entropy(self):
+    def entropy(self) -> float:
         """Entropy of the particle weights (slam_gmapping's ~entropy)."""
         return weight_entropy(self.weights())
 
-    def occupancy(self, particle=None):
-        """hits / visits of a particle's grid (NaN where never visited) and its origin."""
-        hits, visits = self.grids.dense(self.best_index() if particle is None else particle)
+    def occupancy(self, particle: Optional[int] = None) -> Tuple[np.ndarray, Tuple[float, float]]:
+        """hits / visits of a particle's grid over its known area (NaN where never
+        visited) and the map-frame (x, y) of its lower-left corner."""
+        hits, visits, origin = self.grids.known_dense(
+            self.best_index() if particle is None else particle)
         with np.errstate(invalid='ignore', divide='ignore'):
             occ = np.where(visits > 0, hits / np.maximum(visits, 1), np.nan)
-        return occ, self.grids.origin
+        return occ, origin
 
-    def occupancy_grid(self, particle=None):
-        """The best particle's map (or ``particle``'s) as an :class:`OccupancyMap`."""
-        occ, origin = self.occupancy(particle)
-        data = np.full(occ.shape, -1, np.int8)
-        known = np.isfinite(occ)
-        data[known] = np.where(occ[known] > self.params.occ_thresh, 100, 0)
+    def occupancy_grid(self, particle: Optional[int] = None) -> 'OccupancyMap':
+        """The best particle's map (or ``particle``'s) over its known area, as an
+        :class:`OccupancyMap` (-1 unknown, 0 free, 100 hits / visits > occ_thresh)."""
+        hits, visits, origin = self.grids.known_dense(
+            self.best_index() if particle is None else particle)
+        data = np.full(hits.shape, -1, np.int8)
+        known = visits > 0
+        data[known] = np.where(hits[known] > self.params.occ_thresh * visits[known], 100, 0)
         return OccupancyMap(data, self.params.delta, origin)
