@@ -64,7 +64,7 @@ def wait_sim(target, timeout):
     return state['t']
 
 
-def one_case(profile, hogs, warmup, sim_s, timeout):
+def one_case(profile, hogs, warmup, sim_s, timeout, extra=()):
     """Runs one case; returns (rtf, cpu s per sim s, sim s measured)."""
     port = free_port()
     env = dict(os.environ, ROS_MASTER_URI='http://localhost:%d' % port)
@@ -76,7 +76,7 @@ def one_case(profile, hogs, warmup, sim_s, timeout):
     try:
         launch = subprocess.Popen(['roslaunch', '--wait', 'progetto_esame', 'mission.launch',
                                    'profile:=%s' % profile, 'real_time_factor:=0',
-                                   'planner_required:=false'], env=env,
+                                   'planner_required:=false'] + list(extra), env=env,
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         t0 = wait_sim(warmup, timeout)
         w0, c0 = time.monotonic(), tree_cpu(launch.pid)
@@ -103,23 +103,25 @@ def main():
     ap.add_argument('--warmup', type=float, default=5.0, help='sim s before measuring')
     ap.add_argument('--sim', type=float, default=40.0, help='sim s measured')
     ap.add_argument('--timeout', type=float, default=600.0, help='wall s per wait')
+    ap.add_argument('--args', nargs='*', default=[],
+                    help='more mission.launch args, e.g. command_latency:=0.01')
     ap.add_argument('--one', nargs=2, metavar=('PROFILE', 'HOGS'), help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.one:
-        rtf, cpu, sim = one_case(a.one[0], int(a.one[1]), a.warmup, a.sim, a.timeout)
+        rtf, cpu, sim = one_case(a.one[0], int(a.one[1]), a.warmup, a.sim, a.timeout, a.args)
         print('RESULT %.4f %.4f %.2f' % (rtf, cpu, sim), flush=True)
         return
     with open('/proc/loadavg') as f:
         load = f.read().split()[0]
-    print('mission real-time factor (seed 0, lockstep, real_time_factor 0), %.0f s of sim '
+    print('mission real-time factor (seed 0, lockstep, real_time_factor 0%s), %.0f s of sim '
           'time after %.0f s; load average at the start %s on %d cores'
-          % (a.sim, a.warmup, load, os.cpu_count()))
+          % (''.join(', ' + x for x in a.args), a.sim, a.warmup, load, os.cpu_count()))
     print('%-8s %5s %8s %18s' % ('profile', 'hogs', 'RTF', 'CPU s per sim s'))
     for profile in a.profiles:
         for hogs in a.hogs:
             out = subprocess.run([sys.executable, __file__, '--one', profile, str(hogs),
                                   '--warmup', str(a.warmup), '--sim', str(a.sim),
-                                  '--timeout', str(a.timeout)],
+                                  '--timeout', str(a.timeout), '--args'] + a.args,
                                  stdout=subprocess.PIPE, text=True)
             line = [x for x in out.stdout.splitlines() if x.startswith('RESULT')]
             if not line:
