@@ -48,7 +48,9 @@ report's ``/my_robot/...`` names.
     held to ``~sync_max_lag`` s behind), ``~sync_timeout`` (wall s without an answer:
     the node is reported gone and not waited for), ``~startup_timeout`` and
     ``~startup_subscribers`` ({topic: count}: at t = 0 the bridge waits, at most that
-    long, for the answer publishers and for its inputs' subscribers).
+    long, for the answer publishers and for its inputs' subscribers), ``~startup_grace``
+    (wall s more for the optional entries), ``~command_latency`` (s of sim time after
+    its odometry stamp a stamped wheel_speeds command takes effect; 0 = next step).
     All parameters: progetto_esame.sim.params.SimBridgeParams.
 """
 import math
