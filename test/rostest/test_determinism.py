@@ -121,8 +121,8 @@ def run_mission(name, folder, hogs, gp):
     path = got['result'].get('map_path')
     if path:
         m = load_map(path)
-        got['map'] = map_agreement(m.data, m.resolution, m.origin[:2],
-                                   load_world(default_world_path())).as_dict()
+        ag = map_agreement(m.data, m.resolution, m.origin[:2], load_world(default_world_path()))
+        got['map'] = {'precision': ag.precision, 'recall': ag.recall}
     return got
 
 
