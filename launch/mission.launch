@@ -37,15 +37,13 @@
     <arg name="command_latency" value="$(arg command_latency)"/>
     <!-- every node whose output feeds back: the control's stamped wheel speeds (each
          10 ms odometry slot), the odometry's tf, the planner and the SLAM at every
-         scan, the QR node at every image (~lockstep, docs/interfaces.md); the
-         planner's force arrow is the fallback answer of a planner without ~lockstep.
-         The optional ones are waited for at most ~startup_grace at the start. -->
+         scan, the QR node at every image (~lockstep, docs/interfaces.md). The start
+         waits for all of them (a node that dies later is reported and not waited for). -->
     <arg name="sync_topics" value="[{topic: /control/wheel_speeds, input: joint_states, period: 0.01, kind: header, max_lag: $(arg command_latency)},
                                     {topic: /odom/lockstep, input: joint_states, period: 0.025},
-                                    {topic: /planner/lockstep, input: scan, optional: true},
-                                    {topic: /planner/force, input: scan, kind: header, optional: true},
-                                    {topic: /slam_gmapping/lockstep, input: scan, optional: true},
-                                    {topic: /opencv/lockstep, input: image, optional: true}]"/>
+                                    {topic: /planner/lockstep, input: scan},
+                                    {topic: /slam_gmapping/lockstep, input: scan},
+                                    {topic: /opencv/lockstep, input: image}]"/>
     <arg name="startup_subscribers" value="{joint_states: 1, scan: 2, image: 1}"/>
     <arg name="x0" value="$(arg x0)"/>
     <arg name="y0" value="$(arg y0)"/>
@@ -65,6 +63,7 @@
   <include file="$(find progetto_esame)/launch/slam.launch">
     <arg name="scan" value="/my_robot/laser/scan"/>
     <arg name="seed" value="$(arg seed)"/>
+    <arg name="tf_per_scan" value="$(arg lockstep)"/>
   </include>
 
   <include file="$(find progetto_esame)/launch/qr.launch"/>
@@ -76,6 +75,9 @@
     <arg name="map_folder" value="$(arg map_folder)"/>
     <arg name="seed" value="$(arg seed)"/>
     <arg name="required" value="$(arg planner_required)"/>
+    <!-- the SLAM's outputs a fixed 0.1 s (4 scans) after their stamps: under the lockstep
+         the planner then knows the same map at the same scan on any machine -->
+    <arg name="slam_latency" value="0.1"/>
   </include>
 
   <group if="$(arg rviz)">

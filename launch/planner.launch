@@ -13,6 +13,7 @@
   <arg name="map_folder" default="" doc="empty: the package's maps/ folder"/>
   <arg name="seed" default="0"/>
   <arg name="required" default="false" doc="end the launch when the planner exits"/>
+  <arg name="slam_latency" default="0.0" doc="s: act on the SLAM's map and map -> odom this long after their stamps (the lockstep's 0.1)"/>
 
   <node pkg="progetto_esame" type="planner" name="planner" output="screen" required="$(arg required)">
     <remap from="odom" to="/my_robot/odom"/>
@@ -25,6 +26,7 @@
     <param name="world" value="$(arg world)"/>
     <param name="mode" value="$(arg mode)"/>
     <param name="seed" value="$(arg seed)"/>
+    <param name="slam_latency" value="$(arg slam_latency)"/>
     <rosparam param="goal" subst_value="true" if="$(eval arg('goal') != '')">$(arg goal)</rosparam>
     <rosparam param="rooms" subst_value="true" if="$(eval arg('rooms') != '')">$(arg rooms)</rosparam>
     <param name="wanted_marker" value="$(arg wanted_marker)" if="$(eval arg('wanted_marker') != '')"/>

@@ -8,11 +8,13 @@
   <arg name="particles" default="" doc="overrides the file's particles when set"/>
   <arg name="seed" default="-1" doc="random seed (-1: from the system)"/>
   <arg name="output" default="screen"/>
+  <arg name="tf_per_scan" default="false" doc="map -> odom once per scan, stamped with it (the simulator's lockstep)"/>
 
   <node pkg="progetto_esame" type="slam_gmapping" name="slam_gmapping" output="$(arg output)">
     <rosparam command="load" file="$(arg params)"/>
     <param name="particles" value="$(arg particles)" if="$(eval arg('particles') != '')"/>
     <param name="seed" value="$(arg seed)"/>
+    <param name="tf_per_scan" value="$(arg tf_per_scan)"/>
     <remap from="scan" to="$(arg scan)"/>
   </node>
 </launch>

@@ -142,7 +142,11 @@ def test_slam_beats_drifting_odometry_and_maps_the_world(world):
     assert np.allclose(compose(slam.map_to_odom(), last_odom), slam.best_pose(), atol=1e-9)
     m = slam.occupancy_grid()
     agree = map_agreement(m.data, m.resolution, m.origin, world, path)
-    assert agree.precision >= 0.85 and agree.recall >= 0.85, str(agree)
+    # recall counts every wall surface in view of the true path (evaluation/scoring.py),
+    # not only next to known cells as it used to: over filter seeds 1-8 this drive gives
+    # precision 0.881-0.914 and recall 0.832-0.862 (0.885-0.908 and 0.828-0.857 with the
+    # filter before C++'s srt/str reading: the same), so 0.80 sits under that spread
+    assert agree.precision >= 0.85 and agree.recall >= 0.80, str(agree)
     assert agree.known > 20000
 
 

@@ -89,6 +89,7 @@ from progetto_esame.planning.config import PlannerNodeParams
 from progetto_esame.planning.goal_input import GoalInput
 from progetto_esame.planning.mission import GotoMission, Mission
 from progetto_esame.planning.potential_field import Scan
+from progetto_esame.planning.slam_input import pending_due
 
 
 def package_maps_folder():
@@ -152,6 +153,7 @@ class PlannerNode:
         self.pose = None                # odometry pose (odom frame)
         self.t_pose = None
         self.grid = None
+        self.pending_maps = []            # (stamp s, MapData) not yet due (~slam_latency)
         self.done = False               # result given (mission over or interrupted)
         self.goal_input = GoalInput(p.param_settle)
         self._written = None            # (x_f, y_f) this node wrote last
@@ -175,15 +177,26 @@ class PlannerNode:
         self._poller = threading.Thread(target=self._poll_params, daemon=True)
         self._poller.start()
 
-    def map_pose(self, pose):
-        """The odometry pose in the map frame: composed with the latest map -> odom of the
-        SLAM node; the odometry alone while there is none (no map yet)."""
-        try:
-            tr = self.tf_buffer.lookup_transform(self.p.map_frame, self.p.odom_frame, rospy.Time(0))
-        except (tf2_ros.LookupException, tf2_ros.ConnectivityException,
-                tf2_ros.ExtrapolationException):
-            self.frame_id = self.p.odom_frame
-            return pose
+    def map_pose(self, pose, t_scan: float):
+        """The odometry pose in the map frame: composed with the SLAM node's map -> odom
+        at ``t_scan - ~slam_latency`` (the newest with ~slam_latency 0, or when there is
+        none that old yet); the odometry alone while there is none (no map yet)."""
+        tf_errors = (tf2_ros.LookupException, tf2_ros.ConnectivityException,
+                     tf2_ros.ExtrapolationException)
+        tr = None
+        if self.p.slam_latency > 0 and t_scan > self.p.slam_latency:
+            try:
+                tr = self.tf_buffer.lookup_transform(self.p.map_frame, self.p.odom_frame,
+                                                     rospy.Time.from_sec(t_scan - self.p.slam_latency))
+            except tf_errors:
+                tr = None
+        if tr is None:
+            try:
+                tr = self.tf_buffer.lookup_transform(self.p.map_frame, self.p.odom_frame,
+                                                     rospy.Time(0))
+            except tf_errors:
+                self.frame_id = self.p.odom_frame
+                return pose
         q = tr.transform.rotation
         m_o = (tr.transform.translation.x, tr.transform.translation.y, yaw_from_quaternion(q))
         self.frame_id = self.p.map_frame
@@ -216,10 +229,23 @@ class PlannerNode:
                 self.grid = grid
             return
         with self.lock:
-            self.grid = grid
-            if not self.done:
-                self.mission.set_map(grid.data, grid.resolution, grid.origin[:2],
-                                     msg.header.stamp.to_sec())
+            if self.p.slam_latency > 0:               # applied by the scan it is due at
+                self.pending_maps.append((msg.header.stamp.to_sec(), grid))
+                return
+            self._set_map(grid, msg.header.stamp.to_sec())
+
+    def _set_map(self, grid, stamp: float) -> None:
+        """The map the mission plans on from now (the lock held)."""
+        self.grid = grid
+        if not self.done:
+            self.mission.set_map(grid.data, grid.resolution, grid.origin[:2], stamp)
+
+    def _apply_pending_map(self, t_scan: float) -> None:
+        """With ~slam_latency: the newest /map stamped at least that long before the
+        scan becomes the mission's (the lock held); older ones are dropped."""
+        due = pending_due(self.pending_maps, t_scan, self.p.slam_latency)
+        if due is not None:
+            self._set_map(due[1], due[0])
 
     def _on_qr(self, msg):
         with self.lock:
@@ -255,7 +281,8 @@ class PlannerNode:
                 return
             scan = Scan(np.asarray(msg.ranges, dtype=float), msg.angle_min, msg.angle_increment,
                         msg.range_max, self.laser_xy[0], self.laser_xy[1])
-            pose = self.map_pose(self.pose)
+            self._apply_pending_map(t)
+            pose = self.map_pose(self.pose, t)
             if self.done:
                 self._publish(planner_msg(stay_still=True))
                 return

@@ -21,7 +21,8 @@ started over.
     ``map_metadata`` (nav_msgs/MapMetaData, latched)
     ``~entropy`` (std_msgs/Float64): entropy of the particle weights, per integrated scan
     tf ``~map_frame -> ~odom_frame`` every ``~transform_publish_period`` s, stamped
-    ``~tf_delay`` s ahead so lookups at scan time succeed
+    ``~tf_delay`` s ahead so lookups at scan time succeed; with ``~tf_per_scan``
+    (the mission's lockstep) once per scan instead, stamped with the scan's stamp
 :ROS Subscribers:
     ``scan`` (sensor_msgs/LaserScan; remap it), ``/tf``, ``/tf_static``
 :ROS Parameters:
@@ -48,6 +49,7 @@ run) is warned about. Frame ids with tf1's leading slash are accepted.
 import math
 import threading
 import traceback
+from typing import Optional
 
 import numpy as np
 import rospy
@@ -127,7 +129,7 @@ class SlamGMapping:
                                               queue_size=100)
         self.sub = rospy.Subscriber('scan', LaserScan, self.on_scan, queue_size=p.scan_queue,
                                     buff_size=1 << 22)
-        if p.transform_publish_period > 0:
+        if p.transform_publish_period > 0 and not p.tf_per_scan:
             self.timer = rospy.Timer(rospy.Duration(p.transform_publish_period),
                                      self.publish_transform)
 
@@ -171,13 +173,15 @@ class SlamGMapping:
             rospy.logwarn_throttle(30.0, 'slam_gmapping: %d transforms %s -> %s from %s so far',
                                    self.foreign_map_odom, self.map_frame, self.odom_frame, caller)
 
-    def publish_transform(self, _event=None) -> None:
-        """Broadcasts map -> odom, future-dated by tf_delay like gmapping's."""
+    def publish_transform(self, _event=None, stamp: Optional[rospy.Time] = None) -> None:
+        """Broadcasts map -> odom: stamped ``stamp`` (a scan's, ~tf_per_scan), else the
+        clock future-dated by tf_delay like gmapping's."""
         with self._lock:
             x, y, th = self.map_to_odom
         t = TransformStamped()
         try:
-            t.header.stamp = rospy.Time.now() + rospy.Duration(self.tf_delay)
+            t.header.stamp = stamp if stamp is not None else \
+                rospy.Time.now() + rospy.Duration(self.tf_delay)
         except rospy.ROSInterruptException:
             return
         with self._lock:                 # tf2 warns about a repeated stamp: skip it
@@ -317,6 +321,8 @@ class SlamGMapping:
                                       traceback.format_exc())
             if self.queue.closed or rospy.is_shutdown():
                 return
+            if self.params.tf_per_scan:
+                self.publish_transform(stamp=msg.header.stamp)
             self.lockstep.answer(msg.header.stamp)
 
     def _on_scan(self, msg: LaserScan) -> None:
@@ -349,7 +355,8 @@ class SlamGMapping:
         if first:
             rospy.loginfo('slam_gmapping: map started at odometry pose (%.3f, %.3f, %.3f)',
                           *odom)
-        self.publish_transform()
+        if not self.params.tf_per_scan:
+            self.publish_transform()
         self.pub_entropy.publish(Float64(self.slam.entropy()))
         tm = self.slam.timing
         rospy.logdebug('slam_gmapping: scan %d integrated in %.0f ms, Neff %.1f, %d resamples, '

@@ -28,6 +28,11 @@ NODE_FIELDS = [
     ('map_frame', str, 'map'),
     ('odom_frame', str, 'odom'),
     ('odom_timeout', float, 1.0),        # s: older odometry at a scan stops the robot
+    # s of sim time the planner acts on the SLAM's outputs after their stamps: the map
+    # -> odom looked up at (scan stamp - slam_latency), a /map applied at the first scan
+    # that late. 0: the newest of each as it arrives. With the lockstep (mission.launch)
+    # a fixed latency makes what the planner knows at each scan the same on any machine
+    ('slam_latency', float, 0.0),
     ('param_poll', float, 0.1),          # s (wall) between looks at /x_f, /y_f
     ('param_settle', float, 0.7),        # s (wall) a new /x_f, /y_f must stand still
     ('force_arrow_scale', float, 0.05),  # m per m/s^2 of the ~force arrow

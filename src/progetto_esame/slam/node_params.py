@@ -25,6 +25,11 @@ class SlamNodeParams(GMappingParams):
     map_update_interval: float = 5.0        # s of scan time between /map publishes
     transform_publish_period: float = 0.05  # s between map -> odom broadcasts; 0: never
     tf_delay: float = -1.0                  # s the map -> odom stamp runs ahead; < 0: the period
+    # lockstep (mission.launch): map -> odom once per scan answered, stamped with the
+    # scan's stamp, before the ~lockstep answer, instead of the clock-driven broadcast
+    # (whose stamps and values depend on when the timer fired): so a node looking it
+    # up at a scan's stamp sees the same transform on any machine
+    tf_per_scan: bool = False
     tf_timeout: float = 5.0                 # s of scan time a scan may wait for its odometry tf
     scan_queue: int = 100                   # scans waiting for tf or the filter (then dropped)
     throttle_scans: int = 1                 # use one scan in throttle_scans
