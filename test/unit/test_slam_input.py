@@ -18,3 +18,30 @@ def test_zero_latency_takes_everything_up_to_now():
     pending = [(0.5, 'x'), (0.4, 'y'), (0.9, 'z')]
     assert pending_due(pending, 0.5, 0.0) == (0.5, 'x')
     assert pending == [(0.9, 'z')]
+
+
+def test_pose_history_gives_the_pose_at_the_scan_stamp():
+    from progetto_esame.planning.slam_input import PoseHistory
+    h = PoseHistory(keep=3)
+    assert h.at(1.0) is None and h.newest_stamp() is None
+    for t in (0.00, 0.01, 0.02, 0.03):
+        h.add(t, (t, 0.0, 0.0))
+    h.add(0.015, 'late and older: ignored')
+    assert h.newest_stamp() == 0.03 and len(h.items) == 3
+    assert h.at(0.025) == (0.02, (0.02, 0.0, 0.0))     # the newest at or before
+    assert h.at(0.03)[0] == 0.03 and h.at(5.0)[0] == 0.03
+    assert h.at(0.0)[0] == 0.01                          # older than kept: the oldest
+
+
+def test_pose_history_knows_when_the_pose_at_a_stamp_is_final():
+    from progetto_esame.planning.slam_input import PoseHistory
+    h = PoseHistory()
+    assert not h.complete_at(0.025)
+    h.add(0.01, 'a')
+    assert not h.complete_at(0.025)                      # no rate known yet
+    h.add(0.02, 'b')                                     # 100 Hz: the next is at 0.03
+    assert h.period() == 0.01 or abs(h.period() - 0.01) < 1e-12
+    assert h.complete_at(0.025) and h.at(0.025)[1] == 'b'
+    assert not h.complete_at(0.035)                      # 0.03 may still come
+    h.add(0.03, 'c')
+    assert h.complete_at(0.03) and h.at(0.03)[1] == 'c'

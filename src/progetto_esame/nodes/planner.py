@@ -89,7 +89,7 @@ from progetto_esame.planning.config import PlannerNodeParams
 from progetto_esame.planning.goal_input import GoalInput
 from progetto_esame.planning.mission import GotoMission, Mission
 from progetto_esame.planning.potential_field import Scan
-from progetto_esame.planning.slam_input import pending_due
+from progetto_esame.planning.slam_input import PoseHistory, pending_due
 
 
 def package_maps_folder():
@@ -152,6 +152,8 @@ class PlannerNode:
         self.lock = threading.RLock()
         self.pose = None                # odometry pose (odom frame)
         self.t_pose = None
+        self.poses = PoseHistory()      # by stamp: a scan is planned with the pose at its stamp
+        self.pose_cond = threading.Condition()
         self.grid = None
         self.pending_maps = []            # (stamp s, MapData) not yet due (~slam_latency)
         self.done = False               # result given (mission over or interrupted)
@@ -211,6 +213,9 @@ class PlannerNode:
         with self.lock:
             self.pose = pose
             self.t_pose = msg.header.stamp.to_sec()
+        with self.pose_cond:
+            self.poses.add(self.t_pose, pose)
+            self.pose_cond.notify_all()
 
     def _on_map(self, msg):
         info = msg.info
@@ -269,7 +274,15 @@ class PlannerNode:
                                    'increment %r', n, msg.angle_min, msg.angle_increment)
             self._publish(planner_msg(stay_still=True))
             return
+        # the odometry at the scan's stamp is published before the scan (the bridge's
+        # lockstep) but on another connection: wait for it a little (wall s)
+        with self.pose_cond:
+            self.pose_cond.wait_for(lambda: self.poses.complete_at(t) or rospy.is_shutdown(),
+                                    timeout=self.p.odom_wait)
+            at = self.poses.at(t)
         with self.lock:
+            if at is not None:
+                self.t_pose, self.pose = at
             if self.pose is None:
                 rospy.loginfo_throttle(10.0, 'planner: waiting for odom')
                 self._publish(planner_msg(stay_still=True))

@@ -28,6 +28,7 @@ NODE_FIELDS = [
     ('map_frame', str, 'map'),
     ('odom_frame', str, 'odom'),
     ('odom_timeout', float, 1.0),        # s: older odometry at a scan stops the robot
+    ('odom_wait', float, 0.2),           # wall s a scan waits for the odometry at its stamp
     # s of sim time the planner acts on the SLAM's outputs after their stamps: the map
     # -> odom looked up at (scan stamp - slam_latency), a /map applied at the first scan
     # that late. 0: the newest of each as it arrives. With the lockstep (mission.launch)
