@@ -131,15 +131,17 @@ class CostMap:
             return 'inflated'
         return 'unknown' if self.cls[rc] == UNKNOWN else 'free'
 
-    def mark_blocked(self, x: float, y: float, radius: float) -> None:
-        """Marks the cells within ``radius`` of (x, y) as blocked (a local minimum's cause)."""
+    def mark_blocked(self, x: float, y: float, radius: float, update: bool = True) -> None:
+        """Marks the cells within ``radius`` of (x, y) as blocked (a local minimum's cause);
+        ``update`` recomputes the costs at once (False: the caller does, after several)."""
         r0, c0 = self.cell(x, y)
         n = int(math.ceil(radius / self.resolution))
         rr, cc = np.mgrid[r0 - n:r0 + n + 1, c0 - n:c0 + n + 1]
         ok = ((rr >= 0) & (rr < self.shape[0]) & (cc >= 0) & (cc < self.shape[1])
               & (np.hypot(rr - r0, cc - c0) * self.resolution <= radius))
         self.blocked[rr[ok], cc[ok]] = True
-        self.update_costs()
+        if update:
+            self.update_costs()
 
     def graph(self) -> csr_matrix:
         """The 8-connected graph of the passable (not lethal) cells, edge weight = length x
@@ -227,13 +229,7 @@ class GlobalPlanner:
         return False
 
     def _mark(self, x, y, r):
-        cm = self.costmap
-        r0, c0 = cm.cell(x, y)
-        n = int(math.ceil(r / cm.resolution))
-        rr, cc = np.mgrid[r0 - n:r0 + n + 1, c0 - n:c0 + n + 1]
-        ok = ((rr >= 0) & (rr < cm.shape[0]) & (cc >= 0) & (cc < cm.shape[1])
-              & (np.hypot(rr - r0, cc - c0) * cm.resolution <= r))
-        cm.blocked[rr[ok], cc[ok]] = True
+        self.costmap.mark_blocked(x, y, r, update=False)
 
     def set_goal(self, goal: Optional[Sequence[float]]) -> None:
         """The goal (x, y) in the map frame, or None; plans at once when a map is there."""
