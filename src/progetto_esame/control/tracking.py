@@ -193,12 +193,12 @@ class ReferenceGenerator:
         self.p = params
         self.s = ReferenceState()
 
-    def hold(self, pose: Tuple[float, float, float], v: float = 0.0):
+    def hold(self, pose: Tuple[float, float, float], v: float = 0.0) -> None:
         """Puts the reference at ``pose`` with speed ``v`` (default at rest) along it."""
         self.s = ReferenceState(pose[0], pose[1], pose[2], v, 0.0,
                                 v * math.cos(pose[2]), v * math.sin(pose[2]))
 
-    def step_accel(self, acc_x: float, acc_y: float, dt: float):
+    def step_accel(self, acc_x: float, acc_y: float, dt: float) -> None:
         """Advances dt with the world-frame acceleration (m/s^2) of the planner."""
         p, s = self.p, self.s
         had_dir = s.vx != 0.0 or s.vy != 0.0
@@ -224,7 +224,7 @@ class ReferenceGenerator:
         speed = _clip(along, s.v - p.a_ref_max * dt, s.v + p.a_ref_max * dt)
         s.v = _clip(speed, 0.0, p.v_ref_max)
 
-    def step_turn(self, theta_acc: float, dt: float):
+    def step_turn(self, theta_acc: float, dt: float) -> None:
         """Advances dt turning in place: theta_acc (rad/s^2, capped at alpha_ref_max)
         integrated into omega_d; the desired velocity is zero."""
         p, s = self.p, self.s
@@ -232,7 +232,7 @@ class ReferenceGenerator:
         acc = _clip(theta_acc, -p.alpha_ref_max, p.alpha_ref_max)
         s.omega = _clip(s.omega + acc * dt, -p.omega_ref_max, p.omega_ref_max)
 
-    def advance(self, dt: float):
+    def advance(self, dt: float) -> None:
         """Moves the reference pose along (v, omega) for dt (after a step_* call)."""
         s = self.s
         s.x, s.y, s.theta = integrate_pose(s.x, s.y, s.theta, s.v, s.omega, dt)
@@ -293,7 +293,7 @@ class TrackingController:
         self.theta_acc = float(theta_acc)
         return True
 
-    def halt(self, soft: bool = False):
+    def halt(self, soft: bool = False) -> None:
         """Stops and holds the reference at the robot (as ``stay_still``).
 
         ``soft``: the commands ramp down to zero at the slew limits (a_max, alpha_max:

@@ -238,7 +238,7 @@ class ControlNode:
         self.pub_cmd.publish(cmd)
 
 
-def main():
+def main() -> None:
     rospy.init_node('control')
     ControlNode()
     rospy.spin()

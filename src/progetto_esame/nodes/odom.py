@@ -239,7 +239,7 @@ class OdomNode:
         self.tf.sendTransform(t)
 
 
-def main():
+def main() -> None:
     rospy.init_node('odom')
     OdomNode()
     rospy.spin()

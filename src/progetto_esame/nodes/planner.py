@@ -495,7 +495,7 @@ class PlannerNode:
             self._give_result('interrupted' if self.mode == 'mission' else None)
 
 
-def main():
+def main() -> None:
     rospy.init_node('planner')
     try:
         PlannerNode()

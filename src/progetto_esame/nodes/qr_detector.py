@@ -154,7 +154,7 @@ class QRDetectorNode:
         return 'robot at x %.2f m, y %.2f m, yaw %.2f rad (%s, t = %.2f s)' % (
             m.position.x, m.position.y, m.yaw, self.pose_topic, m.header.stamp.to_sec())
 
-    def spin(self):
+    def spin(self) -> None:
         """Decodes the newest image whenever there is one, until shutdown."""
         last_stats = time.monotonic()
         while not rospy.is_shutdown():
@@ -171,7 +171,7 @@ class QRDetectorNode:
                               sorted(self.seen) or 'none')
 
 
-def main():
+def main() -> None:
     rospy.init_node('opencv')
     # one core: the pipeline's operations are small, and OpenCV's worker threads
     # would only compete with the simulator and the other nodes

@@ -371,7 +371,7 @@ class SimBridge:
                       ', '.join('%s %d/%d' % (k, p.get_num_connections(), n)
                                 for k, (p, n) in want.items()) or 'no inputs checked')
 
-    def run(self):
+    def run(self) -> None:
         """Steps and publishes until shutdown: after each step the sensors due, then the
         lockstep wait (the nodes' answers), then the pacing to ``~real_time_factor``."""
         sim, timers, lock = self.sim, self.timers, self.lockstep
@@ -430,13 +430,13 @@ class SimBridge:
                               ('; held for ' + lock.summary()) if lock.entries else '')
                 log_wall, log_sim, cpu0 = now, t_ns * 1e-9, cpu
 
-    def close(self):
+    def close(self) -> None:
         if self.camera_worker is not None:
             self.camera_worker.close()
         self.sim.close()
 
 
-def main():
+def main() -> None:
     rospy.init_node('sim_bridge')
     bridge = SimBridge()
     try:

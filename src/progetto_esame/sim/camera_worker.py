@@ -110,7 +110,7 @@ class CameraWorker:
             raise RuntimeError('camera worker failed: %s' % info)
         return np.ndarray(self.shape, np.uint8, self._shm.buf).copy()
 
-    def close(self):
+    def close(self) -> None:
         """Stops the child and frees the shared memory."""
         try:
             self._conn.send(None)

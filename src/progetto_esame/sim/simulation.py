@@ -233,7 +233,7 @@ class Simulation:
         return ([x + ox, y + oy, height],
                 self.p.getQuaternionFromEuler([0, 0, facing]))
 
-    def place_marker(self, marker_id: str, x: float, y: float, height: float, facing: float):
+    def place_marker(self, marker_id: str, x: float, y: float, height: float, facing: float) -> None:
         """Moves marker ``marker_id``'s quad to the wall point (x, y) (m), its centre
         ``height`` m up, printed side towards ``facing`` (rad): what-if layouts for the
         detector's tests and benchmark (the markers are visual only, the laser does not
@@ -302,7 +302,7 @@ class Simulation:
         self.apply_wheel_speeds(0.0, 0.0)
 
     # --------------------------------------------------------------- actuation
-    def apply_wheel_speeds(self, left: float, right: float):
+    def apply_wheel_speeds(self, left: float, right: float) -> None:
         """Sets the wheels' velocity motor targets (rad/s); the torque limit applies."""
         self._cmd = [float(left), float(right)]
         for j, w in zip(self.wheel_joints, self._cmd):
@@ -310,7 +310,7 @@ class Simulation:
                                          targetVelocity=w, force=self.cfg.wheel_max_torque,
                                          physicsClientId=self.cid)
 
-    def set_pose(self, x: float, y: float, yaw: float):
+    def set_pose(self, x: float, y: float, yaw: float) -> None:
         """Teleports the robot (base_link on the ground at x, y, heading yaw) at rest."""
         p = self.p
         rot = _quat_to_matrix(p.getQuaternionFromEuler([0, 0, yaw]))
@@ -324,7 +324,7 @@ class Simulation:
             p.resetJointState(self.robot, j, st[0], 0.0, physicsClientId=self.cid)
 
     # ---------------------------------------------------------------- stepping
-    def step(self, n: int = 1):
+    def step(self, n: int = 1) -> None:
         """Advances the physics by ``n`` steps of ``dt``; updates encoders and contacts."""
         p, cid = self.p, self.cid
         for _ in range(n):
@@ -440,7 +440,7 @@ class Simulation:
         """An RGB frame (H x W x 3 uint8) from the camera link, looking along its x axis."""
         return self.render(*self.camera_view())
 
-    def close(self):
+    def close(self) -> None:
         """Disconnects pybullet and removes the marker textures."""
         try:
             self.p.disconnect(physicsClientId=self.cid)
