@@ -64,7 +64,7 @@ def run(path, seed, t_max, figure=None):
     r = m.result()
     path_xy = np.array(robot.path)[:, :2]
     length = float(np.hypot(*np.diff(path_xy, axis=0).T).sum())
-    agree = map_agreement(raymap.data(), raymap.resolution, raymap.origin[:2], world)
+    agree = map_agreement(raymap.data(), raymap.resolution, raymap.origin[:2], world, path_xy)
     home = math.hypot(robot.pose[0] - world.start[0], robot.pose[1] - world.start[1]) < 0.5
     exists = any(mk.id == wanted for mk in world.markers)
     return {

@@ -2,6 +2,7 @@
 import threading
 import time
 
+import rosgraph
 import rospy
 
 
@@ -59,3 +60,9 @@ def wait_sim(seconds, timeout_wall=None):
 def wait_clock(timeout_wall=60.0):
     """Waits until /clock has started (sim time > 0)."""
     return wait_for(lambda: rospy.get_time() > 0.0, timeout_wall)
+
+
+def subscribed(topic, node=None):
+    """True when the master lists a subscriber of ``topic`` (``node``'s, if given)."""
+    _, subs, _ = rosgraph.Master(rospy.get_name()).getSystemState()
+    return any(t == topic and (node is None or node in nodes) for t, nodes in subs)

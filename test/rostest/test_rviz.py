@@ -20,8 +20,7 @@ from nav_msgs.msg import OccupancyGrid
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import cv2  # noqa: E402
-import rosgraph  # noqa: E402
-from helpers import Recorder, wait_clock, wait_for  # noqa: E402
+from helpers import Recorder, subscribed, wait_clock, wait_for  # noqa: E402
 
 RVIZ = '/rviz_under_test'
 
@@ -32,12 +31,6 @@ def free_display():
         if not os.path.exists('/tmp/.X%d-lock' % n) and not os.path.exists('/tmp/.X11-unix/X%d' % n):
             return n
     raise RuntimeError('no free X display')
-
-
-def subscribes(node, topic):
-    """True when the master lists ``node`` among ``topic``'s subscribers."""
-    _, subs, _ = rosgraph.Master('/test_rviz').getSystemState()
-    return any(t == topic and node in nodes for t, nodes in subs)
 
 
 def view_of(path):
@@ -75,7 +68,7 @@ class RvizScreenshot(unittest.TestCase):
                                   'config', 'mission.rviz')
             rviz = subprocess.Popen(['rviz', '-d', config, '__name:=' + RVIZ[1:]], env=env,
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            self.assertTrue(wait_for(lambda: subscribes(RVIZ, '/map') or rviz.poll() is not None,
+            self.assertTrue(wait_for(lambda: subscribed('/map', RVIZ) or rviz.poll() is not None,
                                      120.0, poll=0.5), 'rviz never subscribed to /map')
             self.assertIsNone(rviz.poll(), 'rviz died')
             seen = maps.count

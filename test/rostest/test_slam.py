@@ -208,8 +208,11 @@ class TestSlamGMapping(unittest.TestCase):
             self.assertGreaterEqual(round(tiles), 0)
         data = np.array(m.data, np.int8).reshape(m.info.height, m.info.width)
         self.assertEqual(set(np.unique(data)) - {-1, 0, 100}, set())
+        # recall over the true walls in view of the true path (evaluation/scoring.py)
+        path = [(msg.pose.pose.position.x, msg.pose.pose.position.y)
+                for _, msg in self.truth.snapshot()]
         a = map_agreement(data, m.info.resolution,
-                          (m.info.origin.position.x, m.info.origin.position.y), self.world)
+                          (m.info.origin.position.x, m.info.origin.position.y), self.world, path)
         rospy.loginfo('test_slam: map vs the true world: %s', a)
         # kept for a look at what disagrees (ROS_HOME is .ws/ros_home under make)
         np.save(os.path.join(os.environ.get('ROS_HOME', '/tmp'), 'test_slam_map.npy'), data)

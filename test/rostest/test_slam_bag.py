@@ -29,7 +29,7 @@ from sensor_msgs.msg import LaserScan
 from tf2_msgs.msg import TFMessage
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from helpers import Recorder, wait_for  # noqa: E402
+from helpers import Recorder, subscribed, wait_for  # noqa: E402
 
 from progetto_esame.common.world import load_world  # noqa: E402
 from progetto_esame.evaluation.scoring import map_agreement, pose_error  # noqa: E402
@@ -100,7 +100,8 @@ class TestSlamBag(unittest.TestCase):
         cls.listener = tf2_ros.TransformListener(cls.tf)
         cls.maps = Recorder('/map', OccupancyGrid, queue_size=5)
         cls.log = Recorder('/rosout', Log, queue_size=1000)
-        time.sleep(2.0)                      # let slam_gmapping subscribe to /scan
+        assert wait_for(lambda: subscribed('/scan', '/slam_gmapping'), 60.0), \
+            'slam_gmapping never subscribed to /scan'
         t0 = time.monotonic()
         cls.play = subprocess.run(['rosbag', 'play', '--clock', '-q', '-r', '4', '-d', '1', bag],
                                   capture_output=True, text=True, timeout=240)
@@ -128,8 +129,10 @@ class TestSlamBag(unittest.TestCase):
         m = self.maps.last
         self.assertEqual(m.header.frame_id, 'map')
         data = np.array(m.data, np.int8).reshape(m.info.height, m.info.width)
+        # recall over the true walls in view of the drive's true path (evaluation/scoring.py)
         a = map_agreement(data, m.info.resolution,
-                          (m.info.origin.position.x, m.info.origin.position.y), self.world)
+                          (m.info.origin.position.x, m.info.origin.position.y), self.world,
+                          np.asarray(self.truth)[:, :2])
         rospy.loginfo('test_slam_bag: map vs the true world: %s', a)
         self.assertGreater(a.known, 20000)
         self.assertGreaterEqual(a.precision, 0.85)
