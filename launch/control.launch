@@ -9,6 +9,7 @@
   <arg name="y0" default=""/>
   <arg name="yaw0" default=""/>
   <arg name="planner_timeout" default="0.5" doc="s of sim time without planner_msg before the robot stops"/>
+  <arg name="planner_latency" default="0.0" doc="s of sim time after its scan a planner command takes effect, read from /planner/cmd_stamped (0: /my_robot/cmd_planner as it arrives)"/>
 
   <node pkg="progetto_esame" type="odom" name="odom" output="screen">
     <rosparam command="load" file="$(find progetto_esame)/config/odom.yaml"/>
@@ -24,8 +25,10 @@
   <node pkg="progetto_esame" type="control" name="control" output="screen">
     <rosparam command="load" file="$(find progetto_esame)/config/control.yaml"/>
     <param name="planner_timeout" value="$(arg planner_timeout)"/>
+    <param name="planner_latency" value="$(arg planner_latency)"/>
     <remap from="odom" to="/my_robot/odom"/>
     <remap from="cmd_planner" to="/my_robot/cmd_planner"/>
+    <remap from="cmd_stamped" to="/planner/cmd_stamped"/>
     <remap from="joint_left_controller/command" to="/my_robot/joint_left_controller/command"/>
     <remap from="joint_right_controller/command" to="/my_robot/joint_right_controller/command"/>
     <remap from="wheel_speeds" to="/control/wheel_speeds"/>

@@ -55,6 +55,9 @@
 
   <include file="$(find progetto_esame)/launch/control.launch">
     <arg name="world" value="$(arg world)"/>
+    <!-- the planner's command a fixed 25 ms (one scan) after its scan's stamp: under the
+         lockstep the control acts on the same command at the same step on any machine -->
+    <arg name="planner_latency" value="0.025"/>
     <arg name="x0" value="$(arg x0)"/>
     <arg name="y0" value="$(arg y0)"/>
     <arg name="yaw0" value="$(arg yaw0)"/>

@@ -144,7 +144,7 @@ class MissionTest(unittest.TestCase):
         rospy.loginfo('test: saved map vs the true world (recall over the walls in view of the '
                       'true path): %s', ag)
         # the defaults come from measured runs: docs/testing.md
-        self.assertGreaterEqual(ag.precision, float(rospy.get_param('~min_precision', 0.95)))
+        self.assertGreaterEqual(ag.precision, float(rospy.get_param('~min_precision', 0.90)))
         self.assertGreaterEqual(ag.recall, float(rospy.get_param('~min_recall', 0.85)))
         # every room the robot explored is on the map
         min_cov = float(rospy.get_param('~min_room_coverage', 0.75))

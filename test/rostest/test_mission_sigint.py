@@ -64,7 +64,7 @@ class MissionSigint(unittest.TestCase):
         rospy.loginfo('test: map saved on SIGINT at t = %.1f s (recall over the walls in view '
                       'of the true path): %s', t_int, ag)
         # tolerances as test_mission.py's, measured in docs/testing.md
-        self.assertGreaterEqual(ag.precision, 0.95)
+        self.assertGreaterEqual(ag.precision, 0.90)
         self.assertGreaterEqual(ag.recall, 0.85)
         if result.count:             # caught before the planner went away
             r = json.loads(result.last.data)

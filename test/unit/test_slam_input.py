@@ -1,5 +1,5 @@
 """The planner's fixed latency on the SLAM's maps (planning/slam_input.py)."""
-from progetto_esame.planning.slam_input import pending_due
+from progetto_esame.common.rates import pending_due
 
 
 def test_newest_due_item_is_taken_and_older_dropped():

@@ -6,9 +6,13 @@ each period slot", with stamps in integer nanoseconds so that rates are exact an
 no float drift accumulates over a mission (a 30 Hz period is not a whole number of
 1 ms steps: slot k fires on the first stamp >= k * period, as a clock would).
 """
-from typing import Optional
+from typing import Any, List, Optional, Tuple
 
-__all__ = ['RateLimiter', 'period_ns']
+__all__ = ['RateLimiter', 'period_ns', 'pending_due', 'STAMPED_COMMAND']
+
+#: the planner's command stamped with the scan it answers, as a JointState's names
+#: (position = acc_x, acc_y, theta_acc, stay_still 0/1): planner_msg has no header
+STAMPED_COMMAND = ('acc_x', 'acc_y', 'theta_acc', 'stay_still')
 
 
 def period_ns(rate_hz: float, zero: str = 'never') -> Optional[int]:
@@ -61,3 +65,20 @@ class RateLimiter:
             return False
         self.slot = slot
         return True
+
+
+def pending_due(pending: List[Tuple[float, Any]], t_now: float,
+                latency: float) -> Optional[Tuple[float, Any]]:
+    """The newest (stamp, item) of ``pending`` stamped at least ``latency`` s before
+    ``t_now``, removed from the list with every older one; None when none is due yet.
+    Items due later stay, in their order."""
+    due = None
+    keep = []
+    for stamp, item in pending:
+        if stamp <= t_now - latency:
+            if due is None or stamp >= due[0]:
+                due = (stamp, item)
+        else:
+            keep.append((stamp, item))
+    pending[:] = keep
+    return due

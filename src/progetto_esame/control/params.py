@@ -65,6 +65,11 @@ class ControlNodeParams:
     #   planner message comes (not at the next odometry step, <= 10 ms later): faster by
     #   up to 10 ms, but the instant then depends on the CPU, not on the sim time
     queue: int = 1                      # odometry subscriber queue (1: act on the newest)
+    # s of sim time after its scan's stamp the planner's command takes effect, read from
+    # the planner's stamped twin (~cmd_stamped) instead of cmd_planner; 0: cmd_planner as
+    # it arrives. Under the lockstep a fixed latency makes the command the control acts
+    # on at each odometry step the same on any machine
+    planner_latency: float = 0.0
 
     def validate(self) -> 'ControlNodeParams':
         """ParamError naming the first value out of range."""
@@ -72,4 +77,5 @@ class ControlNodeParams:
         require_number(self, 'odom_timeout', 0.0, lo_open=True)
         require_number(self, 'watchdog_rate', 0.0, 1000.0, lo_open=True)
         require_int(self, 'queue', 1, 10000)
+        require_number(self, 'planner_latency', 0.0, 1.0)
         return self

@@ -77,6 +77,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from progetto_esame.common.params import MISSING, ParamError, fill_params
+from progetto_esame.common.rates import STAMPED_COMMAND, pending_due
 from progetto_esame.common.robot_model import load_robot_model
 from progetto_esame.control.params import ControlNodeParams
 from progetto_esame.control.tracking import STAY, ControlParams, TrackingController
@@ -143,28 +144,46 @@ class ControlNode:
         self.pub_twist = rospy.Publisher('~desired_twist', TwistStamped, queue_size=20)
         self.pub_err = rospy.Publisher('~tracking_error', Vector3Stamped, queue_size=20)
         self.pub_cmd = rospy.Publisher('~cmd_vel', TwistStamped, queue_size=20)
-        rospy.Subscriber('cmd_planner', planner_msg, self._on_planner, queue_size=10)
+        self.stamped = []               # (stamp s, command) from cmd_stamped, not yet due
+        if prm.planner_latency > 0:
+            rospy.Subscriber('cmd_stamped', JointState, self._on_stamped, queue_size=50)
+        else:
+            rospy.Subscriber('cmd_planner', planner_msg, self._on_planner, queue_size=10)
         # queue 1: after a stall (a loaded machine) act on the newest pose, not on a backlog
         rospy.Subscriber('odom', odom_msg, self._on_odom, queue_size=prm.queue,
                          tcp_nodelay=True)
         self.timer = rospy.Timer(rospy.Duration(1.0 / prm.watchdog_rate), self._watchdog)
 
     # ------------------------------------------------------------- callbacks
+    def _on_stamped(self, msg):
+        if list(msg.name) != list(STAMPED_COMMAND) or len(msg.position) != 4:
+            rospy.logwarn_throttle(5.0, 'control: stamped command ignored: names %s, %d values',
+                                   list(msg.name), len(msg.position))
+            return
+        ax, ay, th, still = msg.position
+        cmd = planner_msg(acc_x=ax, acc_y=ay, theta_acc=th, stay_still=still > 0.5)
+        with self.lock:
+            self.stamped.append((msg.header.stamp.to_sec(), cmd))
+
     def _on_planner(self, msg):
         with self.lock:
-            if not self.ctl.set_command(msg.acc_x, msg.acc_y, msg.theta_acc, msg.stay_still):
-                rospy.logwarn_throttle(2.0, 'control: planner message ignored, not finite: '
-                                       'acc (%r, %r) theta_acc %r', msg.acc_x, msg.acc_y,
-                                       msg.theta_acc)
-                return
-            first = self.last_planner is None
-            self.last_planner = rospy.get_time()
-            if self.stale or first:
-                rospy.loginfo('control: planner messages %s', 'back' if self.stale else 'arrive')
-                self.stale = False
-            if (msg.stay_still and self.moving and not self.ctl.p.stay_still_ramp
-                    and self.prm.stop_on_stay_still_message):
-                self._send_wheels(0.0, 0.0, rospy.Time.now())   # at once, not at the next odometry
+            self._apply_planner(msg)
+
+    def _apply_planner(self, msg):
+        """A planner command into the law (the lock held)."""
+        if not self.ctl.set_command(msg.acc_x, msg.acc_y, msg.theta_acc, msg.stay_still):
+            rospy.logwarn_throttle(2.0, 'control: planner message ignored, not finite: '
+                                   'acc (%r, %r) theta_acc %r', msg.acc_x, msg.acc_y,
+                                   msg.theta_acc)
+            return
+        first = self.last_planner is None
+        self.last_planner = rospy.get_time()
+        if self.stale or first:
+            rospy.loginfo('control: planner messages %s', 'back' if self.stale else 'arrive')
+            self.stale = False
+        if (msg.stay_still and self.moving and not self.ctl.p.stay_still_ramp
+                and self.prm.stop_on_stay_still_message):
+            self._send_wheels(0.0, 0.0, rospy.Time.now())   # at once, not at the next odometry
 
     def _on_odom(self, msg):
         pose = (msg.position.x, msg.position.y, msg.yaw)
@@ -175,6 +194,10 @@ class ControlNode:
             self.lockstep.answer(msg.header.stamp)   # answered: nothing to do for it
             return
         with self.lock:
+            if self.prm.planner_latency > 0:
+                due = pending_due(self.stamped, t, self.prm.planner_latency)
+                if due is not None:
+                    self._apply_planner(due[1])
             now = rospy.get_time()
             self.last_odom = now
             self.frame_id = msg.header.frame_id or 'odom'

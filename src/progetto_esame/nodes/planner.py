@@ -75,13 +75,14 @@ import rospy
 import tf2_ros
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import OccupancyGrid, Path
-from sensor_msgs.msg import LaserScan
+from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker
 
 from progetto_esame.common.geometry import compose, yaw_from_quaternion
 from progetto_esame.common.map_io import MapData, save_map_with_fallback
 from progetto_esame.common.paths import package_path
+from progetto_esame.common.rates import STAMPED_COMMAND, pending_due
 from progetto_esame.common.robot_model import load_robot_model
 from progetto_esame.msg import odom_msg, planner_msg
 from progetto_esame.nodes.common import LockstepAnswer, read_params, world_from_param
@@ -89,7 +90,7 @@ from progetto_esame.planning.config import PlannerNodeParams
 from progetto_esame.planning.goal_input import GoalInput
 from progetto_esame.planning.mission import GotoMission, Mission
 from progetto_esame.planning.potential_field import Scan
-from progetto_esame.planning.slam_input import PoseHistory, pending_due
+from progetto_esame.planning.slam_input import PoseHistory
 
 
 def package_maps_folder():
@@ -166,6 +167,10 @@ class PlannerNode:
         self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         self.lockstep = LockstepAnswer()
         self.pub_cmd = rospy.Publisher('cmd_planner', planner_msg, queue_size=5)
+        # the same command stamped with the scan it answers (planner_msg, the report's,
+        # has no header): the control applies it by stamp under the lockstep
+        self.pub_cmd_stamped = rospy.Publisher('~cmd_stamped', JointState, queue_size=5)
+        self._scan_stamp = None
         self.pub_force = rospy.Publisher('~force', Marker, queue_size=5)
         self.pub_goal = rospy.Publisher('~goal', Marker, queue_size=5)
         self.pub_path = rospy.Publisher('~path', Path, queue_size=2)
@@ -260,6 +265,7 @@ class PlannerNode:
             self._log_events()
 
     def _on_scan(self, msg):
+        self._scan_stamp = msg.header.stamp
         try:
             self._answer_scan(msg)
         finally:
@@ -324,6 +330,10 @@ class PlannerNode:
     def _publish(self, m):
         try:
             self.pub_cmd.publish(m)
+            js = JointState(name=list(STAMPED_COMMAND),
+                            position=[m.acc_x, m.acc_y, m.theta_acc, 1.0 if m.stay_still else 0.0])
+            js.header.stamp = self._scan_stamp if self._scan_stamp is not None else rospy.Time.now()
+            self.pub_cmd_stamped.publish(js)
         except rospy.ROSException:
             pass                                        # shutting down
 
