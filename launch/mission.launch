@@ -55,9 +55,9 @@
 
   <include file="$(find progetto_esame)/launch/control.launch">
     <arg name="world" value="$(arg world)"/>
-    <!-- the planner's command a fixed 25 ms (one scan) after its scan's stamp: under the
-         lockstep the control acts on the same command at the same step on any machine -->
-    <arg name="planner_latency" value="0.025"/>
+    <!-- planner_latency (the planner's stamped command applied a fixed time after its
+         scan) stays 0 here: 0.025 s did not make the determinism runs agree and is not
+         run by the mission rostests yet -->
     <arg name="x0" value="$(arg x0)"/>
     <arg name="y0" value="$(arg y0)"/>
     <arg name="yaw0" value="$(arg yaw0)"/>
@@ -78,8 +78,9 @@
     <arg name="map_folder" value="$(arg map_folder)"/>
     <arg name="seed" value="$(arg seed)"/>
     <arg name="required" value="$(arg planner_required)"/>
-    <!-- the SLAM's outputs a fixed 0.1 s (4 scans) after their stamps: under the lockstep
-         the planner then knows the same map at the same scan on any machine -->
+    <!-- the SLAM's outputs a fixed 0.1 s (4 scans) after their stamps, so that under the
+         lockstep the planner knows the same map at the same scan on any machine (0.5 s
+         was tried and did not make the runs agree either: docs/interfaces.md) -->
     <arg name="slam_latency" value="0.1"/>
   </include>
 
