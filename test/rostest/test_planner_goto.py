@@ -21,11 +21,12 @@ from visualization_msgs.msg import Marker
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_clock, wait_for  # noqa: E402
 
+from progetto_esame.common.robot_model import load_robot_model  # noqa: E402
 from progetto_esame.msg import planner_msg  # noqa: E402
 
 GOAL_1 = (3.3, 1.7)
 GOAL_2 = (3.5, 4.3)          # behind the start room's north wall (y = 3, x 2..5)
-ROBOT_RADIUS = 0.165
+ROBOT_RADIUS = load_robot_model().base_radius   # m (the URDF's chassis)
 
 
 def rosparam_set(name, value):

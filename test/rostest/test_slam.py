@@ -31,6 +31,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from helpers import Recorder, wait_clock, wait_for, wait_sim  # noqa: E402
 
 from progetto_esame.common.geometry import yaw_from_quaternion  # noqa: E402
+from progetto_esame.common.robot_model import load_robot_model  # noqa: E402
 from progetto_esame.common.world import load_world  # noqa: E402
 from progetto_esame.evaluation.scoring import interpolate_poses, map_agreement, pose_error  # noqa: E402
 from progetto_esame.slam.synthetic import RouteFollower  # noqa: E402
@@ -38,7 +39,7 @@ from progetto_esame.slam.synthetic import RouteFollower  # noqa: E402
 START = (5.5, 1.5, math.pi / 2)
 WAYPOINTS = [(6.2, 3.5), (8.6, 4.6), (10.9, 5.3)]  # out of the start room, into room 3
 RHO, D = 0.033, 0.24                                # wheel radius, separation (m)
-ROBOT_RADIUS = 0.165
+ROBOT_RADIUS = load_robot_model().base_radius   # m (the URDF's chassis)
 V, W_MAX = 0.2, 0.6                                 # m/s, rad/s
 
 

@@ -10,11 +10,12 @@ import math
 
 import numpy as np
 
+from progetto_esame.common.robot_model import load_robot_model
 from progetto_esame.planning.potential_field import Scan
 
 V_MAX = 0.066
 OMEGA_MAX = 0.275
-ROBOT_RADIUS = 0.165
+ROBOT_RADIUS = load_robot_model().base_radius   # m (the URDF's chassis)
 LASER_X = 0.1
 LASER_Z = 0.1505
 N_RAYS = 360
