@@ -13,6 +13,8 @@ add_message_files(
   FILES
   odom_msg.msg
   planner_msg.msg
+  qr_verdict.msg
+  slam_scan.msg
 )
 
 generate_messages(

@@ -9,7 +9,7 @@
   <arg name="y0" default=""/>
   <arg name="yaw0" default=""/>
   <arg name="planner_timeout" default="0.5" doc="s of sim time without planner_msg before the robot stops"/>
-  <arg name="planner_latency" default="0.0" doc="s of sim time after its scan a planner command takes effect, read from /planner/cmd_stamped (0: /my_robot/cmd_planner as it arrives)"/>
+  <arg name="planner_latency" default="0.0" doc="s of sim time after its scan a planner command takes effect, read from /planner/cmd_stamped and waited for (at least the scan period, 0.025; 0: /my_robot/cmd_planner as it arrives)"/>
 
   <node pkg="progetto_esame" type="odom" name="odom" output="screen">
     <rosparam command="load" file="$(find progetto_esame)/config/odom.yaml"/>

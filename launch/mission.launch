@@ -55,9 +55,10 @@
 
   <include file="$(find progetto_esame)/launch/control.launch">
     <arg name="world" value="$(arg world)"/>
-    <!-- planner_latency (the planner's stamped command applied a fixed time after its
-         scan) stays 0 here: 0.025 s did not make the determinism runs agree and is not
-         run by the mission rostests yet -->
+    <!-- with the lockstep every input a node uses is taken by its stamp and waited for
+         (docs/interfaces.md): the planner's stamped command one scan period (25 ms)
+         after its scan -->
+    <arg name="planner_latency" value="0.025" if="$(arg lockstep)"/>
     <arg name="x0" value="$(arg x0)"/>
     <arg name="y0" value="$(arg y0)"/>
     <arg name="yaw0" value="$(arg yaw0)"/>
@@ -78,10 +79,12 @@
     <arg name="map_folder" value="$(arg map_folder)"/>
     <arg name="seed" value="$(arg seed)"/>
     <arg name="required" value="$(arg planner_required)"/>
-    <!-- the SLAM's outputs a fixed 0.1 s (4 scans) after their stamps, so that under the
-         lockstep the planner knows the same map at the same scan on any machine (0.5 s
-         was tried and did not make the runs agree either: docs/interfaces.md) -->
-    <arg name="slam_latency" value="0.1"/>
+    <!-- the SLAM's map -> odom and /map 0.1 s (4 scans) after their scan, the QR
+         verdicts 0.65 s after their frame (> the camera's 0.1 s latency + the fast
+         profile's 0.5 s frame period), each waited for until it is in: the planner knows
+         the same at the same scan on any machine -->
+    <arg name="slam_latency" value="0.1" if="$(arg lockstep)"/>
+    <arg name="qr_latency" value="0.65" if="$(arg lockstep)"/>
   </include>
 
   <group if="$(arg rviz)">

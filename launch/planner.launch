@@ -13,12 +13,15 @@
   <arg name="map_folder" default="" doc="empty: the package's maps/ folder"/>
   <arg name="seed" default="0"/>
   <arg name="required" default="false" doc="end the launch when the planner exits"/>
-  <arg name="slam_latency" default="0.0" doc="s: act on the SLAM's map and map -> odom this long after their stamps (the lockstep's 0.1)"/>
+  <arg name="slam_latency" default="0.0" doc="s: act on the SLAM's map and map -> odom this long after their stamps, from its per-scan /slam_gmapping/scan_state (the lockstep's 0.1; 0: as they arrive)"/>
+  <arg name="qr_latency" default="0.0" doc="s: act on the QR node's per-frame verdicts (/opencv/verdict) this long after their frame (the lockstep's 0.65 at the fast profile's 2 Hz; 0: /opencv/qr_data as it arrives)"/>
 
   <node pkg="progetto_esame" type="planner" name="planner" output="screen" required="$(arg required)">
     <remap from="odom" to="/my_robot/odom"/>
     <remap from="scan" to="/my_robot/laser/scan"/>
     <remap from="qr_data" to="/opencv/qr_data"/>
+    <remap from="qr_verdict" to="/opencv/verdict"/>
+    <remap from="slam_state" to="/slam_gmapping/scan_state"/>
     <remap from="map" to="/map"/>
     <remap from="cmd_planner" to="/my_robot/cmd_planner"/>
     <rosparam command="load" file="$(find progetto_esame)/config/planner.yaml"/>
@@ -27,6 +30,7 @@
     <param name="mode" value="$(arg mode)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="slam_latency" value="$(arg slam_latency)"/>
+    <param name="qr_latency" value="$(arg qr_latency)"/>
     <rosparam param="goal" subst_value="true" if="$(eval arg('goal') != '')">$(arg goal)</rosparam>
     <rosparam param="rooms" subst_value="true" if="$(eval arg('rooms') != '')">$(arg rooms)</rosparam>
     <param name="wanted_marker" value="$(arg wanted_marker)" if="$(eval arg('wanted_marker') != '')"/>

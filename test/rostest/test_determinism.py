@@ -34,6 +34,9 @@ from progetto_esame.common.paths import package_path
 from progetto_esame.common.world import default_world_path, load_world
 from progetto_esame.evaluation.scoring import map_agreement
 
+#: every node's output that feeds back, compared message by message between the runs
+COMPARED = ('/control/wheel_speeds', '/planner/cmd_stamped', '/opencv/verdict',
+            '/slam_gmapping/scan_state', '/map')
 MARKER_DT = 0.5          # s: the issue's tolerance on the marker times
 PRECISION_DELTA = 0.005  # the issue's tolerance on the saved map's precision
 
@@ -92,8 +95,8 @@ def run_mission(name, folder, hogs, gp):
             stderr=subprocess.STDOUT)
         procs.append(launch)
         bag = os.path.join(out, 'run.bag')
-        rec = subprocess.Popen(['rosbag', 'record', '-O', bag, '/control/wheel_speeds',
-                                '/opencv/qr_data', '/planner/status', '__name:=det_record'],
+        rec = subprocess.Popen(['rosbag', 'record', '-O', bag] + list(COMPARED) +
+                               ['/opencv/qr_data', '/planner/status', '__name:=det_record'],
                                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         procs.append(rec)
         js = os.path.join(out, 'summary.json')
@@ -131,6 +134,36 @@ def wheel_speeds(bag_path):
     with rosbag.Bag(bag_path) as b:
         return [(m.header.stamp.to_nsec(), m.velocity[0], m.velocity[1])
                 for _, m, _ in b.read_messages(topics=['/control/wheel_speeds'])]
+
+
+def _content(topic, m):
+    """What of a message must agree between the runs (stamp first)."""
+    st = m.header.stamp.to_nsec()
+    if topic == '/control/wheel_speeds':
+        return (st, tuple(m.velocity))
+    if topic == '/planner/cmd_stamped':
+        return (st, tuple(m.position))
+    if topic == '/opencv/verdict':
+        return (st, tuple(m.symbols))
+    if topic == '/slam_gmapping/scan_state':
+        return (st, m.x, m.y, m.yaw, m.map_stamp.to_nsec(), m.integrated)
+    if topic == '/map':
+        return (st, m.info.width, m.info.height, hash(bytes(bytearray(
+            (v + 256) % 256 for v in m.data))))
+    return (st,)
+
+
+def first_differences(bag_a, bag_b):
+    """{topic: (index, a, b) of the first message that differs, or None; counts}."""
+    out = {}
+    for topic in COMPARED:
+        seqs = []
+        for path in (bag_a, bag_b):
+            with rosbag.Bag(path) as b:
+                seqs.append([_content(topic, m) for _, m, _ in b.read_messages(topics=[topic])])
+        first = next(((i, x, y) for i, (x, y) in enumerate(zip(*seqs)) if x != y), None)
+        out[topic] = (first, len(seqs[0]), len(seqs[1]))
+    return out
 
 
 class DeterminismTest(unittest.TestCase):
@@ -182,6 +215,11 @@ class DeterminismTest(unittest.TestCase):
                       'identical over the common length' if first is None else
                       'first difference at %.3f s: %s vs %s' % (first[0][0] * 1e-9, first[0],
                                                                 first[1]))
+        for topic, (diff, na, nb) in first_differences(*(r['bag'] for r in self.runs)).items():
+            rospy.loginfo('determinism: %s: %d and %d messages; %s', topic, na, nb,
+                          'identical over the common length' if diff is None else
+                          'first difference at message %d: %s vs %s' % (
+                              diff[0], str(diff[1])[:200], str(diff[2])[:200]))
 
 
 if __name__ == '__main__':

@@ -70,6 +70,12 @@ class ControlNodeParams:
     # it arrives. Under the lockstep a fixed latency makes the command the control acts
     # on at each odometry step the same on any machine
     planner_latency: float = 0.0
+    #   with planner_latency > 0, the control waits (condition variable, at most
+    #   planner_wait wall s, then a warning and no waiting until the next command) until
+    #   the command for that instant is in; planner_latency must be at least the scan
+    #   period (0.025 s) so that the command it waits for was published before the
+    #   odometry step it answers (docs/interfaces.md, "The lockstep")
+    planner_wait: float = 5.0
 
     def validate(self) -> 'ControlNodeParams':
         """ParamError naming the first value out of range."""
@@ -78,4 +84,5 @@ class ControlNodeParams:
         require_number(self, 'watchdog_rate', 0.0, 1000.0, lo_open=True)
         require_int(self, 'queue', 1, 10000)
         require_number(self, 'planner_latency', 0.0, 1.0)
+        require_number(self, 'planner_wait', 0.0, 600.0)
         return self

@@ -77,12 +77,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from progetto_esame.common.params import MISSING, ParamError, fill_params
-from progetto_esame.common.rates import STAMPED_COMMAND, pending_due
+from progetto_esame.common.rates import STAMPED_COMMAND
 from progetto_esame.common.robot_model import load_robot_model
 from progetto_esame.control.params import ControlNodeParams
 from progetto_esame.control.tracking import STAY, ControlParams, TrackingController
 from progetto_esame.msg import odom_msg, planner_msg
 from progetto_esame.nodes.common import LockstepAnswer, private_lookup, read_params
+from progetto_esame.sim.stamped import StampedStream
 
 
 def _sync_publisher(topic, msg_type, **kw):
@@ -129,6 +130,7 @@ class ControlNode:
         self.frame_id = 'odom'
         self.stale = False
         self.moving = False
+        self._now = None                # the odometry stamp (s) in use (stamped commands)
         rospy.loginfo('control: v_max %.3f m/s, omega_max %.3f rad/s, xi %.2f, b %.1f, '
                       'reference caps %.4f m/s %.4f rad/s, rho %.4f, D %.4f',
                       p.v_max, p.omega_max, p.xi, p.b, p.v_ref_max, p.omega_ref_max,
@@ -144,9 +146,14 @@ class ControlNode:
         self.pub_twist = rospy.Publisher('~desired_twist', TwistStamped, queue_size=20)
         self.pub_err = rospy.Publisher('~tracking_error', Vector3Stamped, queue_size=20)
         self.pub_cmd = rospy.Publisher('~cmd_vel', TwistStamped, queue_size=20)
-        self.stamped = []               # (stamp s, command) from cmd_stamped, not yet due
+        # the planner's stamped commands by stamp (~planner_latency > 0)
+        self.stamped = StampedStream()
+        self._applied_ns = None          # stamp of the stamped command applied last
+        self._latency_ns = int(round(prm.planner_latency * 1e9))
+        self.sub_stamped = None
         if prm.planner_latency > 0:
-            rospy.Subscriber('cmd_stamped', JointState, self._on_stamped, queue_size=50)
+            self.sub_stamped = rospy.Subscriber('cmd_stamped', JointState, self._on_stamped,
+                                                queue_size=100, tcp_nodelay=True)
         else:
             rospy.Subscriber('cmd_planner', planner_msg, self._on_planner, queue_size=10)
         # queue 1: after a stall (a loaded machine) act on the newest pose, not on a backlog
@@ -162,8 +169,29 @@ class ControlNode:
             return
         ax, ay, th, still = msg.position
         cmd = planner_msg(acc_x=ax, acc_y=ay, theta_acc=th, stay_still=still > 0.5)
-        with self.lock:
-            self.stamped.append((msg.header.stamp.to_sec(), cmd))
+        self.stamped.add(msg.header.stamp.to_nsec(), cmd)
+
+    def _stamped_due(self, t_ns):
+        """The planner's stamped command due at the odometry stamp ``t_ns`` (the newest
+        stamped at or before t - ~planner_latency), once the control knows it has it
+        (waiting for it: under the lockstep it was published before this odometry
+        step); None when it was applied already or there is none."""
+        target = t_ns - self._latency_ns
+        if target < 0:
+            return None
+        connected = self.sub_stamped.get_num_connections() > 0
+        if connected or self.stamped.received == 0:
+            was_gone = self.stamped.gone
+            if not self.stamped.wait_complete(target, self.prm.planner_wait, rospy.is_shutdown):
+                if not was_gone and not rospy.is_shutdown():
+                    rospy.logwarn('control: no stamped planner command up to %.3f s within '
+                                  '%.1f s wall (~planner_wait): not waited for until the next',
+                                  target * 1e-9, self.prm.planner_wait)
+        due = self.stamped.at(target)
+        if due is None or (self._applied_ns is not None and due[0] <= self._applied_ns):
+            return None
+        self._applied_ns = due[0]
+        return due[1]
 
     def _on_planner(self, msg):
         with self.lock:
@@ -177,7 +205,7 @@ class ControlNode:
                                    msg.theta_acc)
             return
         first = self.last_planner is None
-        self.last_planner = rospy.get_time()
+        self.last_planner = self._now if self.sub_stamped is not None else rospy.get_time()
         if self.stale or first:
             rospy.loginfo('control: planner messages %s', 'back' if self.stale else 'arrive')
             self.stale = False
@@ -193,12 +221,16 @@ class ControlNode:
                                    pose, t)
             self.lockstep.answer(msg.header.stamp)   # answered: nothing to do for it
             return
+        due = self._stamped_due(msg.header.stamp.to_nsec()) if self.sub_stamped else None
         with self.lock:
-            if self.prm.planner_latency > 0:
-                due = pending_due(self.stamped, t, self.prm.planner_latency)
+            if self.sub_stamped is not None:
+                # by stamps only: the same on any machine
+                self._now = t
                 if due is not None:
-                    self._apply_planner(due[1])
-            now = rospy.get_time()
+                    self._apply_planner(due)
+                now = t
+            else:
+                now = rospy.get_time()
             self.last_odom = now
             self.frame_id = msg.header.frame_id or 'odom'
             if (self.last_planner is not None and not self.stale

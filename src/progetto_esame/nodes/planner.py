@@ -82,15 +82,16 @@ from visualization_msgs.msg import Marker
 from progetto_esame.common.geometry import compose, yaw_from_quaternion
 from progetto_esame.common.map_io import MapData, save_map_with_fallback
 from progetto_esame.common.paths import package_path
-from progetto_esame.common.rates import STAMPED_COMMAND, pending_due
+from progetto_esame.common.rates import STAMPED_COMMAND
 from progetto_esame.common.robot_model import load_robot_model
-from progetto_esame.msg import odom_msg, planner_msg
+from progetto_esame.msg import odom_msg, planner_msg, qr_verdict, slam_scan
 from progetto_esame.nodes.common import LockstepAnswer, read_params, world_from_param
 from progetto_esame.planning.config import PlannerNodeParams
 from progetto_esame.planning.goal_input import GoalInput
 from progetto_esame.planning.mission import GotoMission, Mission
 from progetto_esame.planning.potential_field import Scan
 from progetto_esame.planning.slam_input import PoseHistory
+from progetto_esame.sim.stamped import StampedStream
 
 
 def package_maps_folder():
@@ -153,10 +154,17 @@ class PlannerNode:
         self.lock = threading.RLock()
         self.pose = None                # odometry pose (odom frame)
         self.t_pose = None
-        self.poses = PoseHistory()      # by stamp: a scan is planned with the pose at its stamp
+        # by stamp: a scan is planned with the pose at its stamp (2.5 s kept: a QR verdict
+        # is placed at its frame's, ~qr_latency back)
+        self.poses = PoseHistory(keep=256)
         self.pose_cond = threading.Condition()
         self.grid = None
-        self.pending_maps = []            # (stamp s, MapData) not yet due (~slam_latency)
+        # the stamped inputs used by stamp (~slam_latency, ~qr_latency > 0)
+        self.slam_states = StampedStream()    # (map -> odom, /map stamp ns) per SLAM scan
+        self.maps = StampedStream(keep=4)     # MapData by its stamp
+        self.verdicts = StampedStream()       # [symbols] per camera frame
+        self._map_ns = None                   # stamp of the /map in use
+        self._warned = set()
         self.done = False               # result given (mission over or interrupted)
         self.goal_input = GoalInput(p.param_settle)
         self._written = None            # (x_f, y_f) this node wrote last
@@ -169,7 +177,7 @@ class PlannerNode:
         self.pub_cmd = rospy.Publisher('cmd_planner', planner_msg, queue_size=5)
         # the same command stamped with the scan it answers (planner_msg, the report's,
         # has no header): the control applies it by stamp under the lockstep
-        self.pub_cmd_stamped = rospy.Publisher('~cmd_stamped', JointState, queue_size=5)
+        self.pub_cmd_stamped = rospy.Publisher('~cmd_stamped', JointState, queue_size=100)
         self._scan_stamp = None
         self.pub_force = rospy.Publisher('~force', Marker, queue_size=5)
         self.pub_goal = rospy.Publisher('~goal', Marker, queue_size=5)
@@ -178,8 +186,18 @@ class PlannerNode:
         self.pub_result = rospy.Publisher('~result', String, queue_size=1, latch=True)
         rospy.Subscriber('odom', odom_msg, self._on_odom, queue_size=5, tcp_nodelay=True)
         rospy.Subscriber('scan', LaserScan, self._on_scan, queue_size=3)
-        rospy.Subscriber('qr_data', String, self._on_qr, queue_size=50)
-        rospy.Subscriber('map', OccupancyGrid, self._on_map, queue_size=1)
+        self.sub_verdict = self.sub_state = None
+        if p.qr_latency > 0:
+            self.sub_verdict = rospy.Subscriber('qr_verdict', qr_verdict, self._on_verdict,
+                                                queue_size=100, tcp_nodelay=True)
+        else:
+            rospy.Subscriber('qr_data', String, self._on_qr, queue_size=50)
+        if p.slam_latency > 0:
+            self.sub_state = rospy.Subscriber('slam_state', slam_scan, self._on_slam_state,
+                                              queue_size=100, tcp_nodelay=True)
+        self.sub_map = rospy.Subscriber('map', OccupancyGrid, self._on_map,
+                                        queue_size=4 if p.slam_latency > 0 else 1,
+                                        buff_size=1 << 24)
         rospy.on_shutdown(self._on_shutdown)
         self._poller = threading.Thread(target=self._poll_params, daemon=True)
         self._poller.start()
@@ -238,10 +256,10 @@ class PlannerNode:
             with self.lock:
                 self.grid = grid
             return
+        if self.p.slam_latency > 0:                   # applied by the scan it is due at
+            self.maps.add(msg.header.stamp.to_nsec(), grid)
+            return
         with self.lock:
-            if self.p.slam_latency > 0:               # applied by the scan it is due at
-                self.pending_maps.append((msg.header.stamp.to_sec(), grid))
-                return
             self._set_map(grid, msg.header.stamp.to_sec())
 
     def _set_map(self, grid, stamp: float) -> None:
@@ -250,12 +268,52 @@ class PlannerNode:
         if not self.done:
             self.mission.set_map(grid.data, grid.resolution, grid.origin[:2], stamp)
 
-    def _apply_pending_map(self, t_scan: float) -> None:
-        """With ~slam_latency: the newest /map stamped at least that long before the
-        scan becomes the mission's (the lock held); older ones are dropped."""
-        due = pending_due(self.pending_maps, t_scan, self.p.slam_latency)
-        if due is not None:
-            self._set_map(due[1], due[0])
+    def _on_slam_state(self, msg):
+        self.slam_states.add(msg.header.stamp.to_nsec(),
+                             ((msg.x, msg.y, msg.yaw), msg.map_stamp.to_nsec()))
+
+    def _on_verdict(self, msg):
+        self.verdicts.add(msg.header.stamp.to_nsec(), list(msg.symbols))
+
+    def _wait_stream(self, stream, target_ns: int, sub, what: str, use_period: bool = True) -> None:
+        """Waits until ``stream`` is complete at ``target_ns`` (its producer connected, or
+        nothing from it yet); a timeout is a warning, once until it comes back."""
+        if target_ns < 0:
+            return
+        if sub.get_num_connections() == 0 and stream.received > 0:
+            return                                      # the producer is gone
+        was_gone = stream.gone
+        ok = stream.wait_complete(target_ns, self.p.input_wait, rospy.is_shutdown, use_period)
+        if not ok and not was_gone and not rospy.is_shutdown():
+            rospy.logwarn('planner: no %s up to %.3f s within %.1f s wall (~input_wait): '
+                          'not waited for until it comes', what, target_ns * 1e-9,
+                          self.p.input_wait)
+
+    def _slam_at(self, t_ns: int):
+        """With ~slam_latency: (map -> odom, MapData or None) as the SLAM had them after
+        its newest scan at or before t - ~slam_latency, waited for until in; (None,
+        None) before its first scan."""
+        target = t_ns - int(round(self.p.slam_latency * 1e9))
+        self._wait_stream(self.slam_states, target, self.sub_state, 'slam_gmapping scan state')
+        st = self.slam_states.at(target)
+        if st is None:
+            return None, None
+        m_o, map_ns = st[1]
+        grid = None
+        if map_ns > 0 and map_ns != self._map_ns:
+            self._wait_stream(self.maps, map_ns, self.sub_map, '/map', use_period=False)
+            got = self.maps.at(map_ns)
+            if got is not None and got[0] != self._map_ns:
+                self._map_ns = got[0]
+                grid = got[1]
+        return m_o, grid
+
+    def _verdicts_due(self, t_ns: int):
+        """With ~qr_latency: every QR verdict of a frame stamped at or before t -
+        ~qr_latency not acted on yet, oldest first, waited for until in."""
+        target = t_ns - int(round(self.p.qr_latency * 1e9))
+        self._wait_stream(self.verdicts, target, self.sub_verdict, 'QR verdict')
+        return self.verdicts.take_until(target) if target >= 0 else []
 
     def _on_qr(self, msg):
         with self.lock:
@@ -286,6 +344,11 @@ class PlannerNode:
             self.pose_cond.wait_for(lambda: self.poses.complete_at(t) or rospy.is_shutdown(),
                                     timeout=self.p.odom_wait)
             at = self.poses.at(t)
+        # the SLAM's state and the QR verdicts by their stamps, waited for (no lock held:
+        # their callbacks only fill their streams)
+        t_ns = msg.header.stamp.to_nsec()
+        m_o, grid = self._slam_at(t_ns) if self.p.slam_latency > 0 else (None, None)
+        verdicts = self._verdicts_due(t_ns) if self.p.qr_latency > 0 else []
         with self.lock:
             if at is not None:
                 self.t_pose, self.pose = at
@@ -300,8 +363,24 @@ class PlannerNode:
                 return
             scan = Scan(np.asarray(msg.ranges, dtype=float), msg.angle_min, msg.angle_increment,
                         msg.range_max, self.laser_xy[0], self.laser_xy[1])
-            self._apply_pending_map(t)
-            pose = self.map_pose(self.pose, t)
+            if self.p.slam_latency > 0:
+                if grid is not None:
+                    self._set_map(grid, self._map_ns * 1e-9)
+                if m_o is None:
+                    self.frame_id = self.p.odom_frame
+                    pose = self.pose
+                else:
+                    self.frame_id = self.p.map_frame
+                    pose = tuple(compose(m_o, self.pose))
+            else:
+                pose = self.map_pose(self.pose, t)
+            if not self.done:
+                for stamp_ns, symbols in verdicts:
+                    seen = self.poses.at(stamp_ns * 1e-9)
+                    for text in symbols:
+                        self.mission.on_marker(stamp_ns * 1e-9, text,
+                                               seen[1] if seen is not None else self.pose)
+                self._log_events()
             if self.done:
                 self._publish(planner_msg(stay_still=True))
                 return

@@ -14,6 +14,8 @@ queue_size=1 image subscriber lag).
 :ROS Publishers:
     ``qr_data`` (std_msgs/String; launch/qr.launch remaps it to ``/opencv/qr_data``):
     one message per decoded symbol, ``data`` = the symbol's text
+    ``~verdict`` (progetto_esame/qr_verdict): one per image, stamped with it, its
+    decoded texts (empty: none), before the ``~lockstep`` answer
     ``~lockstep`` (std_msgs/Time): the stamp of each image answered (its symbols
     published, or none found, or skipped as unusable), for the bridge's lockstep
 :ROS Subscribers:
@@ -36,6 +38,7 @@ import rospy
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
+from progetto_esame.msg import qr_verdict
 from progetto_esame.nodes.common import LockstepAnswer, read_params
 from progetto_esame.perception.detector import LatestFrame, QRDetector, QRParams
 from progetto_esame.perception.stages import (
@@ -94,6 +97,8 @@ class QRDetectorNode:
         self.processed = 0
         self.cpu_time = 0.0
         self.pub = rospy.Publisher('qr_data', String, queue_size=20)
+        # one per frame, marker or none, stamped with it (the lockstep's consumers)
+        self.pub_verdict = rospy.Publisher('~verdict', qr_verdict, queue_size=100)
         self.lockstep = LockstepAnswer()
         self.sub = rospy.Subscriber('image', Image, self.frames.put,
                                     queue_size=1, buff_size=1 << 24, tcp_nodelay=True)
@@ -129,6 +134,9 @@ class QRDetectorNode:
                 # the pose lookup waits for a message: not on the decoding thread
                 threading.Thread(target=self.log_first_sighting, daemon=True,
                                  args=(s, msg.header.stamp.to_sec())).start()
+        v = qr_verdict(symbols=[s.data for s in symbols])
+        v.header.stamp, v.header.frame_id = msg.header.stamp, msg.header.frame_id
+        self.pub_verdict.publish(v)
         self.lockstep.answer(msg.header.stamp)
         return symbols
 

@@ -23,6 +23,8 @@ started over.
     tf ``~map_frame -> ~odom_frame`` every ``~transform_publish_period`` s, stamped
     ``~tf_delay`` s ahead so lookups at scan time succeed; with ``~tf_per_scan``
     (the mission's lockstep) once per scan instead, stamped with the scan's stamp
+    ``~scan_state`` (progetto_esame/slam_scan): one per answered scan, before its
+    ``~lockstep`` answer: map -> odom after it, the current /map's stamp
 :ROS Subscribers:
     ``scan`` (sensor_msgs/LaserScan; remap it), ``/tf``, ``/tf_static``
 :ROS Parameters:
@@ -62,6 +64,7 @@ from std_msgs.msg import Float64
 from tf2_msgs.msg import TFMessage
 
 from progetto_esame.common.geometry import yaw_from_quaternion
+from progetto_esame.msg import slam_scan
 from progetto_esame.nodes.common import LockstepAnswer, read_params
 from progetto_esame.slam import GridSlamProcessor, LaserGeometry
 from progetto_esame.slam.node_params import SlamNodeParams, strip_slash
@@ -101,6 +104,10 @@ class SlamGMapping:
         self.pub_meta = rospy.Publisher('map_metadata', MapMetaData, queue_size=1, latch=True)
         self.pub_entropy = rospy.Publisher('~entropy', Float64, queue_size=10)
         self.lockstep = LockstepAnswer()
+        # one per answered scan, before its ~lockstep answer: map -> odom after it and
+        # which /map is current (the planner reads them by the scan's stamp)
+        self.pub_scan_state = rospy.Publisher('~scan_state', slam_scan, queue_size=100)
+        self._integrated = False
 
         self._lock = threading.Lock()
         self.map_to_odom = np.zeros(3)
@@ -323,6 +330,7 @@ class SlamGMapping:
                 return
             if self.params.tf_per_scan:
                 self.publish_transform(stamp=msg.header.stamp)
+            self.publish_scan_state(msg.header.stamp)
             self.lockstep.answer(msg.header.stamp)
 
     def _on_scan(self, msg: LaserScan) -> None:
@@ -342,6 +350,7 @@ class SlamGMapping:
         if odom is None:
             return
         first = self.slam.count == 0
+        self._integrated = False
         try:
             integrated = self.slam.process_scan(np.asarray(msg.ranges, dtype=float), odom,
                                                 stamp.to_sec())
@@ -350,6 +359,7 @@ class SlamGMapping:
             return
         if not integrated:
             return
+        self._integrated = True
         with self._lock:
             self.map_to_odom = self.slam.map_to_odom()
         if first:
@@ -367,6 +377,19 @@ class SlamGMapping:
                 >= self.params.map_update_interval):
             self.publish_map(stamp)
             self.last_map_stamp = stamp
+
+    def publish_scan_state(self, stamp: rospy.Time) -> None:
+        """The per-scan word for the lockstep's consumers (``~scan_state``): map -> odom
+        as it is after the scan ``stamp``, the current /map's stamp, integrated or not."""
+        m = slam_scan()
+        m.header.stamp, m.header.frame_id = stamp, self.map_frame
+        m.child_frame_id = self.odom_frame
+        with self._lock:
+            m.x, m.y, m.yaw = (float(v) for v in self.map_to_odom)
+        m.map_stamp = self.last_map_stamp if self.last_map_stamp is not None else rospy.Time()
+        m.integrated = self._integrated
+        self._integrated = False
+        self.pub_scan_state.publish(m)
 
     def publish_map(self, stamp: rospy.Time) -> None:
         """Publishes the best particle's map (its known area) on ``map`` and

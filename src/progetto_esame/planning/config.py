@@ -34,6 +34,14 @@ NODE_FIELDS = [
     # that late. 0: the newest of each as it arrives. With the lockstep (mission.launch)
     # a fixed latency makes what the planner knows at each scan the same on any machine
     ('slam_latency', float, 0.0),
+    #   with slam_latency > 0 both come from slam_gmapping's per-scan ~scan_state (the
+    #   newest at or before that instant, waited for until it is in) and the /map it
+    #   names; it must be at least the scan period (0.025 s)
+    # s of sim time after its frame's stamp a QR verdict (the QR node's ~verdict, one
+    # per frame) is acted on, waited for until it is in; 0: qr_data as it arrives. It
+    # must exceed the camera's latency (0.1 s) plus its frame period (0.5 s at 2 Hz)
+    ('qr_latency', float, 0.0),
+    ('input_wait', float, 5.0),          # wall s a scan waits for a stamped input, then warns
     ('param_poll', float, 0.1),          # s (wall) between looks at /x_f, /y_f
     ('param_settle', float, 0.7),        # s (wall) a new /x_f, /y_f must stand still
     ('force_arrow_scale', float, 0.05),  # m per m/s^2 of the ~force arrow
