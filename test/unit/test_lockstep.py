@@ -176,6 +176,28 @@ def test_a_silent_node_is_dropped_once_after_the_timeout_then_taken_back():
     assert not lock.entries[0].dropped and 'again' in logs[1]
 
 
+def test_a_first_answer_gets_the_longer_first_timeout():
+    # slam_gmapping's first scan took 5.1 s wall beside a hog: dropped there, the
+    # simulation ran 50 ms on without it and the run was no longer the same
+    clock = FakeClock()
+    lock, logs = make([SyncSpec('/slam_gmapping/lockstep', 'scan')], timeout_s=1.0,
+                      conns=[1], clock=clock, first_timeout_s=10.0)
+    lock.published('scan', 1 * MS)
+    waited = []
+
+    def shutdown():
+        clock.t += 0.5
+        waited.append(clock.t)
+        if len(waited) == 6:                       # 3 s: past timeout_s, not first_timeout_s
+            lock.answer(0, 1 * MS)
+        return False
+    assert lock.wait(2 * MS, shutdown, slice_s=0.001)
+    assert not lock.entries[0].dropped and logs == []
+    lock.published('scan', 26 * MS)                # answered once: now timeout_s
+    assert lock.wait(27 * MS, shutdown, slice_s=0.001)
+    assert lock.entries[0].dropped and 'no answer' in logs[0]
+
+
 def test_a_node_whose_publisher_is_gone_is_dropped_at_once():
     conns = [1]
     lock, logs = make([SyncSpec('/opencv/lockstep', 'image')], timeout_s=100.0, conns=conns)

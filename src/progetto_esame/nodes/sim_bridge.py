@@ -46,7 +46,8 @@ report's ``/my_robot/...`` names.
     ``~lockstep`` answers the bridge waits for: each ``{topic, input: joint_states |
     scan | image | step, period, max_lag, kind}``, or a plain header-stamped topic
     held to ``~sync_max_lag`` s behind), ``~sync_timeout`` (wall s without an answer:
-    the node is reported gone and not waited for), ``~startup_timeout`` and
+    the node is reported gone and not waited for; a node's first answer gets
+    ``~startup_timeout``), ``~startup_timeout`` and
     ``~startup_subscribers`` ({topic: count}: at t = 0 the bridge waits, at most that
     long, for the answer publishers and for its inputs' subscribers), ``~startup_grace``
     (wall s more for the optional entries), ``~command_latency`` (s of sim time after
@@ -168,7 +169,8 @@ class SimBridge:
         # lockstep: do not run ahead of the nodes that close the control loop
         self._sync_subs = []
         self.lockstep = Lockstep(prm.sync, cfg.dt, prm.sync_timeout,
-                                 connections=self._answer_publishers, log=rospy.logwarn)
+                                 connections=self._answer_publishers, log=rospy.logwarn,
+                                 first_timeout_s=max(prm.sync_timeout, prm.startup_timeout))
         # the control's stamped wheel speeds are commands and answer in one message:
         # one subscription, so the two can never cross
         wheels = rospy.resolve_name('wheel_speeds')

@@ -165,10 +165,15 @@ class Lockstep:
     def __init__(self, specs: Sequence[SyncSpec], step_s: float, timeout_s: float = 5.0,
                  connections: Optional[Callable[[int], Optional[int]]] = None,
                  log: Callable[[str], None] = print,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 first_timeout_s: Optional[float] = None) -> None:
         self.step_ns = int(round(step_s * 1e9))
         self.entries = [_Entry(s) for s in specs]
         self.timeout = float(timeout_s)
+        # a node's first answer may take much longer (imports, first-call setup on a
+        # loaded machine): it gets this long before it is reported gone
+        self.first_timeout = float(first_timeout_s if first_timeout_s is not None
+                                   else timeout_s)
         self.connections = connections or (lambda i: None)
         self.log = log
         self.clock = clock
@@ -249,10 +254,13 @@ class Lockstep:
                         n = self.connections(self.entries.index(e))
                         if n == 0 and e.ever_connected:
                             self._drop(e, 'has no publisher any more')
-                        elif now - max(start, e.answer_wall or start) > self.timeout:
+                        elif now - max(start, e.answer_wall or start) > (
+                                self.timeout if e.answer_wall is not None
+                                else self.first_timeout):
                             self._drop(e, 'gave no answer for %.1f s of wall time (waiting '
                                        'for its answer to %.3f s)'
-                                       % (self.timeout, e.required(t_ns) * 1e-9))
+                                       % (now - max(start, e.answer_wall or start),
+                                          e.required(t_ns) * 1e-9))
                     late = self._late(t_ns)
         finally:
             waited = self.clock() - start
