@@ -74,6 +74,7 @@ from progetto_esame.sim.camera_worker import CameraWorker
 from progetto_esame.sim.lockstep import CommandSchedule, Lockstep, Pacer, stamp_from_raw
 from progetto_esame.sim.params import SimBridgeParams
 from progetto_esame.sim.simulation import Simulation, default_urdf_path
+from progetto_esame.sim.static_frames import fixed_joints
 
 
 def _sync_publisher(topic, msg_type):
@@ -159,13 +160,27 @@ class SimBridge:
                          self._on_command, callback_args=0, queue_size=10)
         rospy.Subscriber('joint_right_controller/command', Float64,
                          self._on_command, callback_args=1, queue_size=10)
+        self._static = tf2_ros.StaticTransformBroadcaster()
+        static = []
         if prm.publish_world_frame:
             # the mission anchors map (and odom at start) to the world frame
-            self._static = tf2_ros.StaticTransformBroadcaster()
             t = TransformStamped()
             t.header.frame_id, t.child_frame_id = prm.world_frame, prm.map_frame
             t.transform.rotation.w = 1.0
-            self._static.sendTransform(t)
+            static.append(t)
+        # the URDF's fixed joints (laser, camera mounts) at t = 0: robot_state_publisher
+        # sends them only 50 ms of sim time after it starts, and the SLAM needs the
+        # laser's at the first scan (sim/static_frames.py)
+        for j in fixed_joints(prm.urdf or default_urdf_path()):
+            t = TransformStamped()
+            t.header.frame_id, t.child_frame_id = j.parent, j.child
+            (t.transform.translation.x, t.transform.translation.y,
+             t.transform.translation.z) = j.xyz
+            (t.transform.rotation.x, t.transform.rotation.y, t.transform.rotation.z,
+             t.transform.rotation.w) = j.quaternion
+            static.append(t)
+        if static:
+            self._static.sendTransform(static)     # one latched message: all of them
         # lockstep: do not run ahead of the nodes that close the control loop
         self._sync_subs = []
         self.lockstep = Lockstep(prm.sync, cfg.dt, prm.sync_timeout,
