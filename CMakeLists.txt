@@ -13,6 +13,7 @@ add_message_files(
   FILES
   odom_msg.msg
   planner_msg.msg
+  planner_stamped.msg
   qr_verdict.msg
   slam_scan.msg
 )

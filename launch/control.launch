@@ -9,7 +9,8 @@
   <arg name="y0" default=""/>
   <arg name="yaw0" default=""/>
   <arg name="planner_timeout" default="0.5" doc="s of sim time without planner_msg before the robot stops"/>
-  <arg name="planner_latency" default="0.0" doc="s of sim time after its scan a planner command takes effect, read from /planner/cmd_stamped and waited for (at least the scan period, 0.025; 0: /my_robot/cmd_planner as it arrives)"/>
+  <arg name="planner_stamped" default="false" doc="true: the planner's command from /planner/cmd_stamped by stamp, waited for (the lockstep); false: /my_robot/cmd_planner as it arrives"/>
+  <arg name="planner_latency" default="0.0" doc="with planner_stamped: s of sim time after its scan a planner command takes effect (at least the odometry period, 0.01)"/>
 
   <node pkg="progetto_esame" type="odom" name="odom" output="screen">
     <rosparam command="load" file="$(find progetto_esame)/config/odom.yaml"/>
@@ -26,6 +27,7 @@
     <rosparam command="load" file="$(find progetto_esame)/config/control.yaml"/>
     <param name="planner_timeout" value="$(arg planner_timeout)"/>
     <param name="planner_latency" value="$(arg planner_latency)"/>
+    <param name="planner_stamped" value="$(arg planner_stamped)"/>
     <remap from="odom" to="/my_robot/odom"/>
     <remap from="cmd_planner" to="/my_robot/cmd_planner"/>
     <remap from="cmd_stamped" to="/planner/cmd_stamped"/>

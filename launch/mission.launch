@@ -56,9 +56,10 @@
   <include file="$(find progetto_esame)/launch/control.launch">
     <arg name="world" value="$(arg world)"/>
     <!-- with the lockstep every input a node uses is taken by its stamp and waited for
-         (docs/interfaces.md): the planner's stamped command one scan period (25 ms)
+         (docs/interfaces.md): the planner's stamped command 10 ms (one odometry period)
          after its scan -->
-    <arg name="planner_latency" value="0.025" if="$(arg lockstep)"/>
+    <arg name="planner_stamped" value="$(arg lockstep)"/>
+    <arg name="planner_latency" value="0.01" if="$(arg lockstep)"/>
     <arg name="x0" value="$(arg x0)"/>
     <arg name="y0" value="$(arg y0)"/>
     <arg name="yaw0" value="$(arg yaw0)"/>

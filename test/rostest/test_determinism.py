@@ -142,7 +142,7 @@ def _content(topic, m):
     if topic == '/control/wheel_speeds':
         return (st, tuple(m.velocity))
     if topic == '/planner/cmd_stamped':
-        return (st, tuple(m.position))
+        return (st, m.acc_x, m.acc_y, m.theta_acc, m.stay_still)
     if topic == '/opencv/verdict':
         return (st, tuple(m.symbols))
     if topic == '/slam_gmapping/scan_state':

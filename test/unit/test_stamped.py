@@ -76,3 +76,13 @@ def test_keep_bounds_the_items():
     for k in range(10):
         s.add(k, k)
     assert [st for st, _ in s.items] == [7, 8, 9]
+
+
+def test_the_producers_word_on_its_next_stamp_completes_the_stream_from_the_first_item():
+    s = StampedStream()
+    s.add(1 * MS, 'cmd0', next_ns=25 * MS)          # the planner: scans every 25 ms
+    assert s.complete_at(25 * MS) and not s.complete_at(26 * MS)
+    s.add(26 * MS, 'cmd1', next_ns=25 * MS)
+    assert s.complete_at(50 * MS) and s.at(50 * MS)[1] == 'cmd1'
+    s.add(51 * MS, 'cmd2')                           # no word: the stamps' period again
+    assert s.complete_at(75 * MS) and not s.complete_at(76 * MS)

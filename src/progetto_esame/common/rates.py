@@ -8,11 +8,7 @@ no float drift accumulates over a mission (a 30 Hz period is not a whole number 
 """
 from typing import Any, List, Optional, Tuple
 
-__all__ = ['RateLimiter', 'period_ns', 'pending_due', 'STAMPED_COMMAND']
-
-#: the planner's command stamped with the scan it answers, as a JointState's names
-#: (position = acc_x, acc_y, theta_acc, stay_still 0/1): planner_msg has no header
-STAMPED_COMMAND = ('acc_x', 'acc_y', 'theta_acc', 'stay_still')
+__all__ = ['RateLimiter', 'period_ns', 'pending_due']
 
 
 def period_ns(rate_hz: float, zero: str = 'never') -> Optional[int]:

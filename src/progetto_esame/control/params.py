@@ -70,11 +70,14 @@ class ControlNodeParams:
     # it arrives. Under the lockstep a fixed latency makes the command the control acts
     # on at each odometry step the same on any machine
     planner_latency: float = 0.0
-    #   with planner_latency > 0, the control waits (condition variable, at most
-    #   planner_wait wall s, then a warning and no waiting until the next command) until
-    #   the command for that instant is in; planner_latency must be at least the scan
-    #   period (0.025 s) so that the command it waits for was published before the
-    #   odometry step it answers (docs/interfaces.md, "The lockstep")
+    # true: the planner's stamped command (~cmd_stamped, progetto_esame/planner_stamped)
+    #   by stamp, under the lockstep: at each odometry step t the newest stamped at or
+    #   before t - planner_latency, waited for (condition variable, at most planner_wait
+    #   wall s, then a warning and no waiting until the next command) until the control
+    #   knows it has it; planner_latency must be at least the odometry period (0.01 s)
+    #   so that the command waited for was published before the step (the scan at t
+    #   itself goes out after it); false: cmd_planner as it arrives
+    planner_stamped: bool = False
     planner_wait: float = 5.0
 
     def validate(self) -> 'ControlNodeParams':

@@ -77,11 +77,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from progetto_esame.common.params import MISSING, ParamError, fill_params
-from progetto_esame.common.rates import STAMPED_COMMAND
 from progetto_esame.common.robot_model import load_robot_model
 from progetto_esame.control.params import ControlNodeParams
 from progetto_esame.control.tracking import STAY, ControlParams, TrackingController
-from progetto_esame.msg import odom_msg, planner_msg
+from progetto_esame.msg import odom_msg, planner_msg, planner_stamped
 from progetto_esame.nodes.common import LockstepAnswer, private_lookup, read_params
 from progetto_esame.sim.stamped import StampedStream
 
@@ -149,10 +148,10 @@ class ControlNode:
         # the planner's stamped commands by stamp (~planner_latency > 0)
         self.stamped = StampedStream()
         self._applied_ns = None          # stamp of the stamped command applied last
-        self._latency_ns = int(round(prm.planner_latency * 1e9))
+        self._latency_ns = max(1, int(round(prm.planner_latency * 1e9)))
         self.sub_stamped = None
-        if prm.planner_latency > 0:
-            self.sub_stamped = rospy.Subscriber('cmd_stamped', JointState, self._on_stamped,
+        if prm.planner_stamped:
+            self.sub_stamped = rospy.Subscriber('cmd_stamped', planner_stamped, self._on_stamped,
                                                 queue_size=100, tcp_nodelay=True)
         else:
             rospy.Subscriber('cmd_planner', planner_msg, self._on_planner, queue_size=10)
@@ -163,19 +162,15 @@ class ControlNode:
 
     # ------------------------------------------------------------- callbacks
     def _on_stamped(self, msg):
-        if list(msg.name) != list(STAMPED_COMMAND) or len(msg.position) != 4:
-            rospy.logwarn_throttle(5.0, 'control: stamped command ignored: names %s, %d values',
-                                   list(msg.name), len(msg.position))
-            return
-        ax, ay, th, still = msg.position
-        cmd = planner_msg(acc_x=ax, acc_y=ay, theta_acc=th, stay_still=still > 0.5)
-        self.stamped.add(msg.header.stamp.to_nsec(), cmd)
+        cmd = planner_msg(acc_x=msg.acc_x, acc_y=msg.acc_y, theta_acc=msg.theta_acc,
+                          stay_still=msg.stay_still)
+        self.stamped.add(msg.header.stamp.to_nsec(), cmd, msg.period.to_nsec())
 
     def _stamped_due(self, t_ns):
         """The planner's stamped command due at the odometry stamp ``t_ns`` (the newest
-        stamped at or before t - ~planner_latency), once the control knows it has it
-        (waiting for it: under the lockstep it was published before this odometry
-        step); None when it was applied already or there is none."""
+        stamped at least ~planner_latency before t), once the control knows
+        it has it (waiting for it: under the lockstep it was published before this
+        odometry step); None when it was applied already or there is none."""
         target = t_ns - self._latency_ns
         if target < 0:
             return None
@@ -221,7 +216,8 @@ class ControlNode:
                                    pose, t)
             self.lockstep.answer(msg.header.stamp)   # answered: nothing to do for it
             return
-        due = self._stamped_due(msg.header.stamp.to_nsec()) if self.sub_stamped else None
+        due = (self._stamped_due(msg.header.stamp.to_nsec()) if self.sub_stamped is not None
+               else None)
         with self.lock:
             if self.sub_stamped is not None:
                 # by stamps only: the same on any machine

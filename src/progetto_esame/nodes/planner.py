@@ -75,16 +75,15 @@ import rospy
 import tf2_ros
 from geometry_msgs.msg import Point, PoseStamped
 from nav_msgs.msg import OccupancyGrid, Path
-from sensor_msgs.msg import JointState, LaserScan
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker
 
 from progetto_esame.common.geometry import compose, yaw_from_quaternion
 from progetto_esame.common.map_io import MapData, save_map_with_fallback
 from progetto_esame.common.paths import package_path
-from progetto_esame.common.rates import STAMPED_COMMAND
 from progetto_esame.common.robot_model import load_robot_model
-from progetto_esame.msg import odom_msg, planner_msg, qr_verdict, slam_scan
+from progetto_esame.msg import odom_msg, planner_msg, planner_stamped, qr_verdict, slam_scan
 from progetto_esame.nodes.common import LockstepAnswer, read_params, world_from_param
 from progetto_esame.planning.config import PlannerNodeParams
 from progetto_esame.planning.goal_input import GoalInput
@@ -177,8 +176,10 @@ class PlannerNode:
         self.pub_cmd = rospy.Publisher('cmd_planner', planner_msg, queue_size=5)
         # the same command stamped with the scan it answers (planner_msg, the report's,
         # has no header): the control applies it by stamp under the lockstep
-        self.pub_cmd_stamped = rospy.Publisher('~cmd_stamped', JointState, queue_size=100)
+        self.pub_cmd_stamped = rospy.Publisher('~cmd_stamped', planner_stamped, queue_size=100)
         self._scan_stamp = None
+        self._scan_time = 0.0
+        self._scan_gaps = []            # ns between the last scans: the period promised
         self.pub_force = rospy.Publisher('~force', Marker, queue_size=5)
         self.pub_goal = rospy.Publisher('~goal', Marker, queue_size=5)
         self.pub_path = rospy.Publisher('~path', Path, queue_size=2)
@@ -323,7 +324,10 @@ class PlannerNode:
             self._log_events()
 
     def _on_scan(self, msg):
+        if self._scan_stamp is not None and msg.header.stamp > self._scan_stamp:
+            self._scan_gaps = (self._scan_gaps + [(msg.header.stamp - self._scan_stamp).to_nsec()])[-8:]
         self._scan_stamp = msg.header.stamp
+        self._scan_time = msg.scan_time
         try:
             self._answer_scan(msg)
         finally:
@@ -409,9 +413,15 @@ class PlannerNode:
     def _publish(self, m):
         try:
             self.pub_cmd.publish(m)
-            js = JointState(name=list(STAMPED_COMMAND),
-                            position=[m.acc_x, m.acc_y, m.theta_acc, 1.0 if m.stay_still else 0.0])
+            js = planner_stamped(acc_x=m.acc_x, acc_y=m.acc_y, theta_acc=m.theta_acc,
+                                 stay_still=m.stay_still)
             js.header.stamp = self._scan_stamp if self._scan_stamp is not None else rospy.Time.now()
+            # the next command comes a scan period later: the scans' shortest gap, else
+            # the laser's scan_time (the first scan); promised 10 % short, as the
+            # simulator's first scan comes one physics step into its period
+            gap = min(self._scan_gaps) * 1e-9 if self._scan_gaps else self._scan_time
+            if math.isfinite(gap) and gap > 0:
+                js.period = rospy.Duration.from_sec(0.9 * gap)
             self.pub_cmd_stamped.publish(js)
         except rospy.ROSException:
             pass                                        # shutting down

@@ -36,11 +36,14 @@ class StampedStream:
         self.received = 0
         self.gone = False           # a wait timed out: not waited for until the next item
         self._gaps: List[int] = []  # the last gaps between stamps (ns)
+        self._next: Optional[int] = None   # the producer's word on the next stamp's gap
 
-    def add(self, stamp_ns: int, item: Any) -> None:
-        """Records ``item`` at ``stamp_ns``; one older than the newest is ignored (a
-        stamp going back is a restarted producer: the stream starts over)."""
+    def add(self, stamp_ns: int, item: Any, next_ns: Optional[int] = None) -> None:
+        """Records ``item`` at ``stamp_ns``; a stamp going back is a restarted producer
+        (the stream starts over). ``next_ns`` > 0: the producer's word that its next item
+        is stamped at least that much later (known from the first item on)."""
         with self.cond:
+            self._next = next_ns if next_ns is not None and next_ns > 0 else None
             if self.items and stamp_ns < self.items[-1][0]:
                 self.items, self._gaps = [], []
             if self.items and stamp_ns > self.items[-1][0]:
@@ -70,6 +73,8 @@ class StampedStream:
                 return False
             newest = self.items[-1][0]
             period = min(self._gaps) if self._gaps and use_period else None
+            if self._next is not None and use_period:
+                period = self._next
             return newest >= stamp_ns or (period is not None and newest + period > stamp_ns)
 
     def wait_complete(self, stamp_ns: int, timeout: float,
