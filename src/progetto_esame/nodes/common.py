@@ -53,4 +53,7 @@ class LockstepAnswer:
         if self._last is not None and stamp <= self._last:
             return
         self._last = stamp
-        self._pub.publish(Time(data=stamp))
+        try:
+            self._pub.publish(Time(data=stamp))
+        except rospy.ROSException:
+            pass                        # shutting down: nobody waits any more
