@@ -21,4 +21,5 @@ max_dt: 0.5               # s: longest control interval integrated at once (= od
 planner_timeout: 0.5      # s of sim time without planner_msg: stop the robot
 odom_timeout: 0.5         # s of sim time without odometry: stop the robot
 watchdog_rate: 10.0       # Hz of sim time of the odometry timeout check
+planner_wait: 5.0         # wall s the control waits for the planner's stamped command (planner_stamped: true in mission.launch, with planner_latency 0.01) before one warning
 stop_on_stay_still_message: false  # false: stay_still zeroes the wheels at the next odometry step (<= 10 ms, the same sim instant on any machine)

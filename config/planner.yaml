@@ -77,3 +77,4 @@ view_range: 2.5            # m: a surface this near in the camera's view counts 
 camera_half_fov: 0.6       # rad (the camera's HFOV is 1.39 rad)
 
 seed: 0                    # random choices (escape goals, left/right): same seed, same run
+input_wait: 5.0           # wall s a scan waits for a stamped input (the SLAM's scan state, /map, a QR verdict: slam_latency, qr_latency set by mission.launch) before one warning

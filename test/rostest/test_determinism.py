@@ -177,9 +177,9 @@ class DeterminismTest(unittest.TestCase):
                     run_mission('hog', folder, int(gp('~hog_processes', 2)), gp)]
         for name, r in zip(('quiet', 'hog'), cls.runs):
             res = r['result']
-            rospy.loginfo('determinism %s: outcome %s, sim %.1f s in %.1f s wall, markers %s, '
-                          'contacts %s, map %s', name, res.get('outcome'),
-                          (res.get('sim_time') or 0) - (res.get('t_start') or 0), r['wall'],
+            rospy.loginfo('determinism %s: outcome %s, mission %.3f-%.3f s sim in %.1f s wall, '
+                          'markers %s, contacts %s, map %s', name, res.get('outcome'),
+                          res.get('t_start') or 0, res.get('t_end') or 0, r['wall'],
                           [(m['id'], m['t']) for m in res.get('markers', [])], r['contacts'],
                           r.get('map'))
 
@@ -202,6 +202,18 @@ class DeterminismTest(unittest.TestCase):
     def test_same_map_precision(self):
         pa, pb = (r['map']['precision'] for r in self.runs)
         self.assertLessEqual(abs(pa - pb), PRECISION_DELTA, (pa, pb))
+
+    def test_fed_back_outputs_identical(self):
+        # stricter than the criteria: every output that feeds back into the
+        # simulation is the same message by message, up to where the shorter recording
+        # stops (the recorder is stopped at a different point of the shutdown). Three
+        # consecutive runs gave identical streams (README, "Same seed, same run")
+        diffs = first_differences(*(r['bag'] for r in self.runs))
+        for topic, (diff, na, nb) in diffs.items():
+            self.assertGreater(min(na, nb), 0, topic)
+            self.assertIsNone(diff, '%s differs first at message %s' % (
+                topic, diff and '%d: %s vs %s' % (diff[0], str(diff[1])[:200],
+                                                  str(diff[2])[:200])))
 
     def test_wheel_speeds_compared(self):
         a, b = (wheel_speeds(r['bag']) for r in self.runs)
