@@ -40,10 +40,31 @@ def test_zxing_stage_reads_what_the_threshold_50_cannot(condition, texture):
 
 @pytest.mark.parametrize('texture,distance,angle,seed', [('QR_3', 3.5, 30, 2),
                                                          ('QR_5', 3.5, 45, 1),
-                                                         ('QR_5', 3.5, 45, 2)])
-def test_grid_stage_reads_far_oblique_markers_zxing_misses(texture, distance, angle, seed):
+                                                         ('QR_1', 4.0, 15, 2)])
+def test_zoom_stage_reads_far_markers_zxing_misses_whole(texture, distance, angle, seed):
+    """A far marker's 1.5-2 px modules: zxing-cpp misses it on the whole frame and reads
+    it on the region enlarged 2x; the default stops there (no grid fit)."""
     f = frame('clean', texture, distance, angle, seed)
     assert read(['zxing'], f) == []
+    assert read(['zoom'], f) == [f.text]
+    found = QRDetector().detect_grey(f.grey)
+    assert [(s.data, s.stage) for s in found] == [(f.text, 'zoom')]
+    # the outline mapped back to frame pixels: its centre within 0.15-0.68 px of the
+    # rendered marker's (these three; a marker ~28 px wide); 1.5 px allowed
+    x, y = found[0].centre
+    cx, cy = f.corners.mean(axis=0)
+    assert abs(x - cx) < 1.5 and abs(y - cy) < 1.5
+
+
+@pytest.mark.parametrize('texture,distance,angle,seed', [('QR_5', 3.5, 45, 2),
+                                                         ('QR_5', 3.0, 45, 2),
+                                                         ('qrcode v2-L', 3.5, 30, 1),
+                                                         ('qrcode v2-L', 4.0, 15, 3)])
+def test_grid_stage_reads_far_oblique_markers_no_decoder_reads(texture, distance, angle, seed):
+    """What neither zxing-cpp nor zxing-cpp on the enlarged region reads, the module grid
+    does."""
+    f = frame('clean', texture, distance, angle, seed)
+    assert read(['zxing'], f) == [] and read(['zoom'], f) == []
     assert read(['grid'], f) == [f.text]
     found = QRDetector().detect_grey(f.grey)
     assert [(s.data, s.stage) for s in found] == [(f.text, 'grid')]

@@ -23,23 +23,32 @@ from .stages import (
     marker_quad,
     rectify,
     zbar_decode,
+    zoom_region,
     zxing_decode,
 )
 
 __all__ = ['STAGES', 'DEFAULT_STAGES', 'QRDetector', 'QRParams', 'LatestFrame', 'parse_stages',
            'ImageFormatError', 'Symbol', 'REPORT_THRESHOLD']
 
-STAGES = ('zxing', 'binary', 'grid', 'rectified', 'grey', 'upscaled')
+STAGES = ('zxing', 'zoom', 'binary', 'grid', 'rectified', 'grey', 'upscaled')
 # the node's default: zxing-cpp on the whole frame, then on the regions it did not read
-# the report's stage and the module grid (bench/bench_qr.py: rectified, upscaled and grey
-# after them decode no frame more)
-DEFAULT_STAGES = ('zxing', 'grid')
+# zxing-cpp on the region enlarged and the module grid (bench/bench_qr.py: binary,
+# rectified, upscaled and grey after them decode no frame more)
+DEFAULT_STAGES = ('zxing', 'zoom', 'grid')
 
 
 def _symbols(decoded, stage, offset=(0, 0), to_region=None) -> List[Symbol]:
-    """:class:`Symbol` records from pyzbar's, outlines moved to frame pixels."""
+    """:class:`Symbol` records from pyzbar's (or (text, corners) pairs), outlines moved
+    to frame pixels."""
     out = []
     for d in decoded:
+        if not hasattr(d, 'polygon'):     # zxing_decode's (text, corners)
+            pts = np.array(d[1], dtype=float).reshape(-1, 2)
+            if to_region is not None and len(pts):
+                pts = to_region(pts)
+            pts = pts + np.asarray(offset, dtype=float)
+            out.append(Symbol(d[0], tuple((int(round(x)), int(round(y))) for x, y in pts), stage))
+            continue
         pts = np.array([(p.x, p.y) for p in d.polygon], dtype=float).reshape(-1, 2)
         if to_region is not None and len(pts):
             pts = to_region(pts)
@@ -130,7 +139,7 @@ class QRDetector:
             return found
         h, w = binary.shape
         centres = [k.centre for k in known]
-        grids = 0
+        grids = zooms = 0
         for x0, y0, x1, y1 in candidate_regions(binary, max_regions=self.max_regions):
             if any(x0 <= cx <= x1 and y0 <= cy <= y1 for cx, cy in centres):
                 continue
@@ -150,6 +159,10 @@ class QRDetector:
                     if grids >= _GRID_REGIONS:
                         continue
                     grids += 1
+                elif stage == 'zoom':
+                    if zooms >= _ZOOM_REGIONS:
+                        continue
+                    zooms += 1
                 try:
                     got = self._stage(stage, grey[y0:y1, x0:x1], region)
                 except Exception as e:   # one stage failing on one region: the next one tries
@@ -179,6 +192,12 @@ class QRDetector:
                 return None
             up = cv2.resize(grey, None, fx=f, fy=f, interpolation=cv2.INTER_CUBIC)
             decoded, back = zbar_decode(up), (lambda p: p / f)
+        elif stage == 'zoom':
+            up, f = zoom_region(grey, _ZOOM_MAX_PX, _ZOOM_PAD_PX)
+            if up is None:
+                return None
+            decoded = zxing_decode(up)
+            back = (lambda p: (p - _ZOOM_PAD_PX + 0.5) / f - 0.5)
         elif stage == 'grid':
             quad, paper = marker_outline(grey, self.threshold)
             large = max(grey.shape) > _GRID_LARGE_SIDE_PX
@@ -207,7 +226,15 @@ class QRDetector:
 
 
 _WHOLE_FRAME = ('binary', 'grey')      # stages that can scan a whole frame
-_REGIONAL = ('grid', 'rectified', 'upscaled')   # stages that need a region
+_REGIONAL = ('zoom', 'grid', 'rectified', 'upscaled')   # stages that need a region
+# zoom: regions a frame tries (the ones with most dark cells; bench/bench_qr.py foreign
+# frames, seeds 1 and 3: 1 region reads 32 of the 200 frames zxing-cpp misses whole, 2
+# read 33, 8 read 35 at 5.7 ms on an empty cluttered frame), the enlarged side's bound
+# (300 px: 2x up to 150 px regions; 800 px read no frame more at 2.8 ms on an empty frame
+# against 1.2) and the border around it
+_ZOOM_REGIONS = 2
+_ZOOM_MAX_PX = 300
+_ZOOM_PAD_PX = 8
 _UPSCALED_MAX = 400                     # px, longer side of an upscaled region
 _REGION_SIDE_PX = (16, 400)             # px, side of a region a marker can fill (4 m: ~40 px)
 _GRID_REGIONS = 1                       # regions a frame's module-grid stage tries, at most

@@ -133,6 +133,15 @@ def _template(dark: np.ndarray, known: np.ndarray):
     return img, msk, small, small_mask, gx.astype(np.float32), gy.astype(np.float32)
 
 
+@functools.lru_cache(maxsize=8)
+def _correlation_template(version: int):
+    """The small template of ``version``, its mask and its known pixels less their mean,
+    of unit norm (the vector the version and orientation search correlates with)."""
+    small, small_mask = _grid_template(version)[2:4]
+    t = small[small_mask] - small[small_mask].mean()
+    return small, small_mask, t / np.linalg.norm(t)
+
+
 def _module_to_template(version: int) -> np.ndarray:
     """3 x 3: module coordinates -> template pixels (pixel centres on integers)."""
     s, m = float(_GRID_PPM), _GRID_MARGIN
@@ -288,28 +297,30 @@ def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
         return cv2.getPerspectiveTransform(corners_img, corners)
 
     # the symbol's corner without a finder pattern is the one the quad may miss: the
-    # dark modules' hull need not reach it (then it is completed as a parallelogram)
-    outlines = []
-    for rot in range(4):
-        r = np.roll(q, rot, axis=0)
-        outlines.append(r)
-        if not paper:
-            outlines.append(np.float32([r[0], r[1], r[1] + r[3] - r[0], r[3]]))
+    # dark modules' hull need not reach it (then it is completed as a parallelogram).
+    # Outline (quad, rotations): the quad read from each of its 4 corners is one warp
+    # rotated by 90 deg steps (np.rot90: corner k at the top-left), so 4 orientations
+    # cost one warp a version
+    outlines = [(q, 4)]
+    if not paper:
+        for rot in range(4):
+            r = np.roll(q, rot, axis=0)
+            outlines.append((np.float32([r[0], r[1], r[1] + r[3] - r[0], r[3]]), 1))
     # version and orientation: the best correlation on the known modules, the crop
     # rectified onto the small template
     given = 1 if paper else 0
     best = None
     for v in versions:
-        small, small_mask = _grid_template(v)[2:4]
-        t = small[small_mask] - small[small_mask].mean()
-        t /= np.linalg.norm(t)
-        for corners_img in outlines:
-            rect = cv2.warpPerspective(g, shrink @ start(corners_img, v, given), small.shape[::-1],
-                                       flags=cv2.INTER_LINEAR, borderValue=0.5)[small_mask]
-            rect = rect - rect.mean()
-            score = float(rect @ t) / max(1e-9, float(np.linalg.norm(rect)))   # correlation
-            if best is None or score > best[0]:
-                best = (score, v, corners_img)
+        small, small_mask, t = _correlation_template(v)
+        for quad_img, turns in outlines:
+            warped = cv2.warpPerspective(g, shrink @ start(quad_img, v, given), small.shape[::-1],
+                                         flags=cv2.INTER_LINEAR, borderValue=0.5)
+            for rot in range(turns):
+                rect = np.rot90(warped, rot)[small_mask]
+                rect = rect - rect.mean()
+                score = float(rect @ t) / max(1e-9, float(np.linalg.norm(rect)))  # correlation
+                if best is None or score > best[0]:
+                    best = (score, v, np.roll(quad_img, -rot, axis=0))
     global last_correlation
     last_correlation = None if best is None else best[0]
     if best is None or best[0] < min_correlation:
@@ -386,20 +397,28 @@ def read_modules(grey: np.ndarray, grid: ModuleGrid, footprint: float = 1.5,
                            rcond=None)[0]                  # grey = a + b reflectance
     if gain[1] <= 1e-3:
         return _centre_read(g, grid)
-    # normal equations of the weights matrix, from its subsample pairs (it is sparse)
+    # normal equations of the weights matrix (pixels x unknown modules, the share of
+    # each pixel's subsamples on each module): sparse, a few modules a pixel, so they
+    # are built and solved sparse (a dense Cholesky of a version 4's ~850 unknowns cost
+    # 10-70 ms a read, bench/bench_qr_foreign.py; this one ~1 ms)
+    from scipy import sparse
+    from scipy.sparse.linalg import spsolve
     rows = ~pure
     c = col[rows]
-    pairs = (c[:, :, None] >= 0) & (c[:, None, :] >= 0)
-    ij = (c[:, :, None] * nd + c[:, None, :])[pairs]
-    lhs = np.bincount(ij, minlength=nd * nd).reshape(nd, nd) / float(k2 * k2)
+    on = c >= 0
+    pixel = np.broadcast_to(np.arange(c.shape[0])[:, None], c.shape)[on]
+    weights = sparse.csr_matrix((np.full(pixel.size, 1.0 / k2), (pixel, c[on])),
+                                shape=(c.shape[0], nd))      # duplicates are summed
+    lhs = (weights.T @ weights + prior * sparse.identity(nd, format='csr')).tocsc()
     resid = ((y - gain[0]) / gain[1] - predicted)[rows]
-    rhs = np.bincount(c[c >= 0], weights=np.repeat(resid, k2)[(c >= 0).ravel()],
-                      minlength=nd) / float(k2)
-    lhs[np.diag_indices(nd)] += prior
-    ok, solution = cv2.solve(lhs, (rhs + prior * 0.5).reshape(-1, 1), flags=cv2.DECOMP_CHOLESKY)
-    if not ok:
+    rhs = weights.T @ resid
+    try:
+        solution = spsolve(lhs, rhs + prior * 0.5)
+    except RuntimeError:        # a singular system (cannot be with prior > 0, but guarded)
         return _centre_read(g, grid)
-    reflectance[~fixed] = solution.ravel()
+    if not np.all(np.isfinite(solution)):
+        return _centre_read(g, grid)
+    reflectance[~fixed] = solution
     return np.where(known, dark_fp, reflectance[:-1].reshape(n, n) < 0.5)
 
 

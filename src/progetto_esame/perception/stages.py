@@ -13,7 +13,7 @@ import numpy as np
 __all__ = ['REPORT_THRESHOLD', 'SUPPORTED_ENCODINGS', 'ImageFormatError', 'Symbol',
            'bytes_per_pixel', 'grey_image', 'binarize', 'zbar_decode', 'candidate_regions',
            'marker_quad', 'marker_outline', 'percentile_u8', 'order_corners', 'rectify', 'zxing_decode',
-           'zxing_available']
+           'zxing_available', 'zoom_region']
 
 REPORT_THRESHOLD = 50
 # the sensor_msgs encodings the detector takes, and their bytes per pixel
@@ -240,17 +240,20 @@ def zxing_available() -> bool:
     return True
 
 
-def zxing_decode(grey: np.ndarray) -> List[Tuple[str, Tuple[Tuple[int, int], ...]]]:
+def zxing_decode(grey: np.ndarray, try_downscale: bool = True
+                 ) -> List[Tuple[str, Tuple[Tuple[int, int], ...]]]:
     """zxing-cpp's QR symbols in a grey image: (text, outline corners in pixels) for each
-    one it decoded (its local-average binarisation, downscaled and inverted tries
-    included; Reed-Solomon checked); [] when zxing-cpp is not installed."""
+    one it decoded (its local-average binarisation, inverted tries and, with
+    ``try_downscale``, downscaled ones included; Reed-Solomon checked); [] when zxing-cpp
+    is not installed."""
     try:
         import zxingcpp
     except ImportError:
         return []
     out = []
     for r in zxingcpp.read_barcodes(np.ascontiguousarray(grey),
-                                    formats=zxingcpp.BarcodeFormat.QRCode):
+                                    formats=zxingcpp.BarcodeFormat.QRCode,
+                                    try_downscale=try_downscale):
         if not r.valid:
             continue
         p = r.position
@@ -258,3 +261,18 @@ def zxing_decode(grey: np.ndarray) -> List[Tuple[str, Tuple[Tuple[int, int], ...
                                                        p.bottom_right, p.bottom_left))
         out.append((r.text, corners))
     return out
+
+
+def zoom_region(crop: np.ndarray, max_side: int = 300, pad: int = 8):
+    """The grey ``crop`` enlarged for zxing-cpp: 2x by bicubic interpolation (at most to
+    ``max_side`` px), inside a ``pad`` px replicated border (the quiet zone of a symbol
+    at the crop's edge). A far marker's modules of 1.5-2 px become 3-4 px, enough for
+    zxing-cpp's sampling (bench/bench_qr.py: it then reads a sixth of the frames zxing-cpp
+    misses whole). Returns the image and the scale, or (None, 1) for a crop already
+    large enough (under 1.25x): zxing-cpp read or missed it on the whole frame."""
+    import cv2
+    f = min(2.0, max_side / float(max(crop.shape)))
+    if f < 1.25:
+        return None, 1.0
+    up = cv2.resize(crop, None, fx=f, fy=f, interpolation=cv2.INTER_CUBIC)
+    return cv2.copyMakeBorder(up, pad, pad, pad, pad, cv2.BORDER_REPLICATE), f
