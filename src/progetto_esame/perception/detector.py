@@ -99,7 +99,8 @@ class QRDetector:
         stages = self.stages
         if 'zxing' in stages:
             found = self._guarded('zxing', lambda: [Symbol(t, c, 'zxing')
-                                                    for t, c in zxing_decode(grey)]) or []
+                                                    for t, c in zxing_decode(
+                                                        grey, try_downscale=False)]) or []
             stages = tuple(x for x in stages if x != 'zxing')
             if found or not stages:     # zxing reads every symbol it finds in the frame
                 return found
@@ -196,7 +197,7 @@ class QRDetector:
             up, f = zoom_region(grey, _ZOOM_MAX_PX, _ZOOM_PAD_PX)
             if up is None:
                 return None
-            decoded = zxing_decode(up)
+            decoded = zxing_decode(up, try_downscale=False)
             back = (lambda p: (p - _ZOOM_PAD_PX + 0.5) / f - 0.5)
         elif stage == 'grid':
             quad, paper = marker_outline(grey, self.threshold)
@@ -226,6 +227,9 @@ class QRDetector:
 
 
 _WHOLE_FRAME = ('binary', 'grey')      # stages that can scan a whole frame
+# zxing-cpp's downscaled tries (try_downscale) are off: on the foreign frames (seeds 1, 3:
+# 232 of 432 decoded either way) and the simulator's (bench_qr.py --part sim, 3 a cell:
+# 68 of 150 either way) they read no frame more, at 1.78 against 1.45 ms a frame
 _REGIONAL = ('zoom', 'grid', 'rectified', 'upscaled')   # stages that need a region
 # zoom: regions a frame tries (the ones with most dark cells; bench/bench_qr.py foreign
 # frames, seeds 1 and 3: 1 region reads 32 of the 200 frames zxing-cpp misses whole, 2

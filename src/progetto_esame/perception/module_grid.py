@@ -14,6 +14,8 @@ from dataclasses import dataclass
 from typing import Optional, Sequence, Tuple
 
 import numpy as np
+from scipy import sparse  # imported with the module: its first import costs ~0.2 s
+from scipy.sparse.linalg import spsolve
 
 __all__ = ['GRID_VERSIONS', 'ModuleGrid', 'qr_function_patterns', 'fit_module_grid',
            'read_modules', 'refit_module_grid', 'module_image']
@@ -28,6 +30,9 @@ _GRID_SHARP = 3.0              # px per module from which a module is read at it
 _GRID_ITERATIONS = 6           # Gauss-Newton steps of the grid fit, at most
 last_correlation = None        # the last fit's best function-pattern correlation (-1..1)
 _GRID_STEP_TOL = 1e-3          # ... until no parameter moves more than this (normalised)
+_GRID_COARSE_STEP = 3          # the first steps on one pixel in this many (regions of 4096+ px)
+_GRID_COARSE_TOL = 3e-3        # ... until no parameter moves more than this
+_GRID_FINE_ITERATIONS = 2      # then at most this many steps on every pixel
 
 
 def qr_function_patterns(version: int) -> Tuple[np.ndarray, np.ndarray]:
@@ -135,11 +140,15 @@ def _template(dark: np.ndarray, known: np.ndarray):
 
 @functools.lru_cache(maxsize=8)
 def _correlation_template(version: int):
-    """The small template of ``version``, its mask and its known pixels less their mean,
-    of unit norm (the vector the version and orientation search correlates with)."""
+    """The small template of ``version``, its known pixels less their mean, of unit norm
+    (the vector the version and orientation search correlates with), and for each of
+    the 4 rotations k the flat indices of the warped crop's pixels that np.rot90(warped,
+    k)[mask] takes (4 x K): the 4 orientations' samples in one gather."""
     small, small_mask = _grid_template(version)[2:4]
     t = small[small_mask] - small[small_mask].mean()
-    return small, small_mask, t / np.linalg.norm(t)
+    flat = np.arange(small.size).reshape(small.shape)
+    turns = np.stack([np.rot90(flat, k)[small_mask] for k in range(4)])
+    return small, t / np.linalg.norm(t), turns
 
 
 def _module_to_template(version: int) -> np.ndarray:
@@ -172,7 +181,8 @@ def _unit_grey(grey: np.ndarray) -> np.ndarray:
 
 def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray, interpolation: int) -> np.ndarray:
     """``img`` at the points (x, y) (pixels, any number of them: cv2.remap takes maps of
-    under 32767 columns, so they are folded into rows)."""
+    under 32767 columns, so they are folded into rows): N values, N x channels for a
+    multi-channel ``img``."""
     import cv2
     n = x.size
     if n == 0:      # cv2.remap asserts on an empty map (!_map1.empty()): nothing to sample
@@ -184,7 +194,7 @@ def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray, interpolation: int) -
     mx[:n], my[:n] = x.ravel(), y.ravel()
     out = cv2.remap(img, mx.reshape(rows, cols), my.reshape(rows, cols), interpolation,
                     borderMode=cv2.BORDER_REPLICATE)
-    return out.ravel()[:n]
+    return out.ravel()[:n] if out.ndim == 2 else out.reshape(rows * cols, -1)[:n]
 
 
 def _refine_homography(g: np.ndarray, h_ct: np.ndarray, template, damping: float = 1e-3,
@@ -217,6 +227,29 @@ def _refine_homography(g: np.ndarray, h_ct: np.ndarray, template, damping: float
     y = g[ys, xs].ravel().astype(np.float64)
     delta = np.eye(3)
     gain = np.array([0.0, 1.0])              # grey = gain[0] + gain[1] * template
+    levels = cv2.merge([img, gx, gy])
+    # coarse to fine: the first steps on a subset of the pixels (one in _GRID_COARSE_STEP),
+    # to a looser tolerance, then the last ones on all of them
+    coarse = slice(None, None, _GRID_COARSE_STEP) if xn.shape[0] >= 4096 else slice(None)
+    for sel, n_iter, tol in ((coarse, iterations, _GRID_COARSE_TOL),
+                             (slice(None), _GRID_FINE_ITERATIONS, _GRID_STEP_TOL)):
+        got = _gauss_newton(xn[sel], y[sel], delta, gain, template, levels, s, c, damping,
+                            n_iter, tol)
+        if got is None:
+            return None
+        delta, gain = got
+    return np.linalg.inv(norm) @ delta @ norm @ h_ct
+
+
+def _gauss_newton(xn, y, delta, gain, template, levels, s, c, damping, iterations, tol):
+    """Up to ``iterations`` damped Gauss-Newton steps of :func:`_refine_homography` on
+    the pixels ``xn`` (normalised template coordinates at the start, N x 2) of grey
+    levels ``y``, from ``delta`` and ``gain``, until no parameter moves more than
+    ``tol``; (delta, gain), or None when the fit degenerates. ``levels``: the template
+    and its x and y gradients as one 3-channel image."""
+    import cv2
+    msk = template[1]
+    side = msk.shape[0]
     for _ in range(iterations):
         xh = xn @ delta[:2, :2].T + delta[:2, 2]
         den = xn @ delta[2, :2] + 1.0
@@ -228,16 +261,19 @@ def _refine_homography(g: np.ndarray, h_ct: np.ndarray, template, damping: float
         if known.sum() < 32:
             return None
         mu, mv = mu[known], mv[known]
-        t = _sample(img, mu, mv, cv2.INTER_LINEAR).astype(np.float64)
-        tu = s * _sample(gx, mu, mv, cv2.INTER_LINEAR)     # d template / d u
-        tv = s * _sample(gy, mu, mv, cv2.INTER_LINEAR)
+        # the template and its two gradients in one remap
+        tg = _sample(levels, mu, mv, cv2.INTER_LINEAR).reshape(-1, 3).astype(np.float64)
+        t, tu, tv = tg[:, 0], s * tg[:, 1], s * tg[:, 2]    # d template / d u, d v
         sel = np.flatnonzero(inside)[known]
-        xa, ya, d, uu, vv = xn[sel, 0], xn[sel, 1], den[sel], u[sel], v[sel]
+        xa, ya, uu, vv = xn[sel, 0], xn[sel, 1], u[sel], v[sel]
         b = gain[1]
-        jac = np.stack([b * tu * xa / d, b * tu * ya / d, b * tu / d,
-                        b * tv * xa / d, b * tv * ya / d, b * tv / d,
-                        -b * (tu * uu + tv * vv) * xa / d, -b * (tu * uu + tv * vv) * ya / d,
-                        np.ones_like(t), t], axis=1)
+        w = b / den[sel]
+        pu, pv = w * tu, w * tv
+        q = -(pu * uu + pv * vv)
+        jac = np.empty((t.size, 10))
+        jac[:, 0], jac[:, 1], jac[:, 2] = pu * xa, pu * ya, pu
+        jac[:, 3], jac[:, 4], jac[:, 5] = pv * xa, pv * ya, pv
+        jac[:, 6], jac[:, 7], jac[:, 8], jac[:, 9] = q * xa, q * ya, 1.0, t
         r = gain[0] + b * t - y[sel]
         jtj = jac.T @ jac
         jtj[np.diag_indices(10)] *= 1.0 + damping
@@ -251,9 +287,9 @@ def _refine_homography(g: np.ndarray, h_ct: np.ndarray, template, damping: float
         gain = gain + step[8:]
         if not np.all(np.isfinite(delta)) or gain[1] <= 0:
             return None
-        if np.abs(step[:8]).max() < _GRID_STEP_TOL:
+        if np.abs(step[:8]).max() < tol:
             break
-    return np.linalg.inv(norm) @ delta @ norm @ h_ct
+    return delta, gain
 
 
 def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
@@ -311,16 +347,17 @@ def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
     given = 1 if paper else 0
     best = None
     for v in versions:
-        small, small_mask, t = _correlation_template(v)
+        small, t, rotations = _correlation_template(v)
         for quad_img, turns in outlines:
             warped = cv2.warpPerspective(g, shrink @ start(quad_img, v, given), small.shape[::-1],
                                          flags=cv2.INTER_LINEAR, borderValue=0.5)
-            for rot in range(turns):
-                rect = np.rot90(warped, rot)[small_mask]
-                rect = rect - rect.mean()
-                score = float(rect @ t) / max(1e-9, float(np.linalg.norm(rect)))  # correlation
-                if best is None or score > best[0]:
-                    best = (score, v, np.roll(quad_img, -rot, axis=0))
+            rect = warped.ravel()[rotations[:turns]]          # turns x K
+            rect = rect - rect.mean(axis=1, keepdims=True)
+            # correlations of the 4 orientations (or the one of a completed outline)
+            scores = (rect @ t) / np.maximum(1e-9, np.sqrt(np.einsum('ij,ij->i', rect, rect)))
+            rot = int(np.argmax(scores))
+            if best is None or scores[rot] > best[0]:
+                best = (float(scores[rot]), v, np.roll(quad_img, -rot, axis=0))
     global last_correlation
     last_correlation = None if best is None else best[0]
     if best is None or best[0] < min_correlation:
@@ -401,8 +438,6 @@ def read_modules(grey: np.ndarray, grid: ModuleGrid, footprint: float = 1.5,
     # each pixel's subsamples on each module): sparse, a few modules a pixel, so they
     # are built and solved sparse (a dense Cholesky of a version 4's ~850 unknowns cost
     # 10-70 ms a read, bench/bench_qr_foreign.py; this one ~1 ms)
-    from scipy import sparse
-    from scipy.sparse.linalg import spsolve
     rows = ~pure
     c = col[rows]
     on = c >= 0
