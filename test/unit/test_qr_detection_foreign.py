@@ -26,16 +26,25 @@ def read(stages, f, **kw):
     return [s.data for s in QRDetector(stages=stages, **kw).detect_grey(f.grey)]
 
 
-@pytest.mark.parametrize('condition,texture', [('low contrast', 'qrcode v2-Q'),
-                                               ('inverted', 'QR_4')])
-def test_zxing_stage_reads_what_the_threshold_50_cannot(condition, texture):
-    """Dark grey ink on mid grey paper (no pixel <= 50) and a light-on-dark symbol: the
-    report's stage and the grid read nothing, zxing (and so the default) reads them."""
+def test_zxing_stage_reads_what_the_threshold_50_cannot():
+    """Dark grey ink on mid grey paper (no pixel <= 50): the report's stage and the grid
+    read nothing, zxing (and so the default) reads it."""
     for seed in range(3):
-        f = frame(condition, texture, 2.0, 15 if condition == 'low contrast' else 0, seed)
+        f = frame('low contrast', 'qrcode v2-Q', 2.0, 15, seed)
         assert read(['binary'], f, roi=False) == [] and read(['binary', 'grid'], f) == []
         assert read(['zxing'], f) == [f.text]
         assert read(list(QRDetector().stages), f) == [f.text]
+
+
+def test_zoom_stage_reads_an_inverted_symbol():
+    """A light-on-dark symbol: the report's stage, the grid and the whole-frame zxing
+    stage (its inverted pass is off: it doubled its cost on every frame it reads
+    nothing in) read nothing; zxing-cpp on the region (its inverted pass on) reads it."""
+    for seed in range(3):
+        f = frame('inverted', 'QR_4', 2.0, 0, seed)
+        assert read(['binary'], f, roi=False) == [] and read(['binary', 'grid'], f) == []
+        assert read(['zxing'], f) == []
+        assert [(s.data, s.stage) for s in QRDetector().detect_grey(f.grey)] == [(f.text, 'zoom')]
 
 
 @pytest.mark.parametrize('texture,distance,angle,seed', [('QR_3', 3.5, 30, 2),

@@ -100,12 +100,13 @@ class QRDetector:
         if 'zxing' in stages:
             found = self._guarded('zxing', lambda: [Symbol(t, c, 'zxing')
                                                     for t, c in zxing_decode(
-                                                        grey, try_downscale=False)]) or []
+                                                        grey, try_downscale=False,
+                                                        try_invert=_WHOLE_INVERT)]) or []
             stages = tuple(x for x in stages if x != 'zxing')
             if found or not stages:     # zxing reads every symbol it finds in the frame
                 return found
         binary = binarize(grey, self.threshold)
-        too_dark = np.count_nonzero(binary == 0) > self.max_dark_fraction * binary.size
+        too_dark = binary.size - _count_nonzero(binary) > self.max_dark_fraction * binary.size
         if self.roi and not too_dark:
             return found + self._regions(grey, binary, stages, found)
         if not found:
@@ -227,9 +228,14 @@ class QRDetector:
 
 
 _WHOLE_FRAME = ('binary', 'grey')      # stages that can scan a whole frame
-# zxing-cpp's downscaled tries (try_downscale) are off: on the foreign frames (seeds 1, 3:
-# 232 of 432 decoded either way) and the simulator's (bench_qr.py --part sim, 3 a cell:
-# 68 of 150 either way) they read no frame more, at 1.78 against 1.45 ms a frame
+# zxing-cpp's downscaled tries (try_downscale) are off on the whole frame: on the foreign
+# frames (seeds 1, 3: 232 of 432 decoded either way) and the simulator's (bench_qr.py
+# --part sim, 3 a cell: 68 of 150 either way) they read no frame more, at 1.78 against
+# 1.45 ms a frame. So are its inverted tries there: a second pass over every frame it
+# reads nothing in (0.91 against 1.45 ms a frame); the zoom stage reads light-on-dark
+# symbols on their regions (foreign frames seeds 1, 3: inverted 29 of 48 against
+# zxing-cpp's 26 with its whole-frame inverted pass; every other class the same)
+_WHOLE_INVERT = False
 _REGIONAL = ('zoom', 'grid', 'rectified', 'upscaled')   # stages that need a region
 # zoom: regions a frame tries (the ones with most dark cells; bench/bench_qr.py foreign
 # frames, seeds 1 and 3: 1 region reads 32 of the 200 frames zxing-cpp misses whole, 2
@@ -256,6 +262,13 @@ _GRID_MIN_CORRELATION_LARGE = 0.8
 # grids that decoded had 0-0.041 (foreign frames, seeds 1 and 3, 20 decodes) and 0.094
 # (the unit test's QR_5 at 3.5 m, 45 deg), many that did not 0.07-0.115
 _GRID_READ_MAX_ERROR = 0.1
+
+
+def _count_nonzero(img: np.ndarray) -> int:
+    """Non-zero pixels of a single-channel image (cv2.countNonZero: a tenth of numpy's
+    count of a comparison on a 1280 x 720 frame)."""
+    import cv2
+    return int(cv2.countNonZero(img))
 
 
 class LatestFrame:

@@ -292,6 +292,23 @@ def _gauss_newton(xn, y, delta, gain, template, levels, s, c, damping, iteration
     return delta, gain
 
 
+def _best_outline(g, shrink, start, v, quad_img, turns, given, best):
+    """``best`` (score, version, outline) or, when better, the correlation of the
+    version ``v`` template with the crop ``g`` rectified through ``quad_img`` read from
+    each of its first ``turns`` corners."""
+    import cv2
+    small, t, rotations = _correlation_template(v)
+    warped = cv2.warpPerspective(g, shrink @ start(quad_img, v, given), small.shape[::-1],
+                                 flags=cv2.INTER_LINEAR, borderValue=0.5)
+    rect = warped.ravel()[rotations[:turns]]          # turns x K
+    rect = rect - rect.mean(axis=1, keepdims=True)
+    scores = (rect @ t) / np.maximum(1e-9, np.sqrt(np.einsum('ij,ij->i', rect, rect)))
+    rot = int(np.argmax(scores))
+    if best is None or scores[rot] > best[0]:
+        return float(scores[rot]), v, np.roll(quad_img, -rot, axis=0)
+    return best
+
+
 def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
                     versions: Sequence[int] = GRID_VERSIONS,
                     min_correlation: float = -1.0) -> Optional[ModuleGrid]:
@@ -337,27 +354,22 @@ def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
     # Outline (quad, rotations): the quad read from each of its 4 corners is one warp
     # rotated by 90 deg steps (np.rot90: corner k at the top-left), so 4 orientations
     # cost one warp a version
-    outlines = [(q, 4)]
+    completed = []
     if not paper:
         for rot in range(4):
             r = np.roll(q, rot, axis=0)
-            outlines.append((np.float32([r[0], r[1], r[1] + r[3] - r[0], r[3]]), 1))
+            completed.append(np.float32([r[0], r[1], r[1] + r[3] - r[0], r[3]]))
     # version and orientation: the best correlation on the known modules, the crop
-    # rectified onto the small template
+    # rectified onto the small template; the completed outlines only for the version
+    # the quad itself correlates best with (a cluttered region's dark hull costs 8
+    # warps, not 20)
     given = 1 if paper else 0
     best = None
     for v in versions:
-        small, t, rotations = _correlation_template(v)
-        for quad_img, turns in outlines:
-            warped = cv2.warpPerspective(g, shrink @ start(quad_img, v, given), small.shape[::-1],
-                                         flags=cv2.INTER_LINEAR, borderValue=0.5)
-            rect = warped.ravel()[rotations[:turns]]          # turns x K
-            rect = rect - rect.mean(axis=1, keepdims=True)
-            # correlations of the 4 orientations (or the one of a completed outline)
-            scores = (rect @ t) / np.maximum(1e-9, np.sqrt(np.einsum('ij,ij->i', rect, rect)))
-            rot = int(np.argmax(scores))
-            if best is None or scores[rot] > best[0]:
-                best = (float(scores[rot]), v, np.roll(quad_img, -rot, axis=0))
+        best = _best_outline(g, shrink, start, v, q, 4, given, best)
+    if completed:
+        for quad_img in completed:
+            best = _best_outline(g, shrink, start, best[1], quad_img, 1, given, best)
     global last_correlation
     last_correlation = None if best is None else best[0]
     if best is None or best[0] < min_correlation:

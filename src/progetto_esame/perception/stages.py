@@ -240,12 +240,12 @@ def zxing_available() -> bool:
     return True
 
 
-def zxing_decode(grey: np.ndarray, try_downscale: bool = True
+def zxing_decode(grey: np.ndarray, try_downscale: bool = True, try_invert: bool = True
                  ) -> List[Tuple[str, Tuple[Tuple[int, int], ...]]]:
     """zxing-cpp's QR symbols in a grey image: (text, outline corners in pixels) for each
-    one it decoded (its local-average binarisation, inverted tries and, with
-    ``try_downscale``, downscaled ones included; Reed-Solomon checked); [] when zxing-cpp
-    is not installed."""
+    one it decoded (its local-average binarisation; with ``try_invert`` a second pass
+    on the inverted image when the first reads nothing, with ``try_downscale``
+    downscaled tries; Reed-Solomon checked); [] when zxing-cpp is not installed."""
     try:
         import zxingcpp
     except ImportError:
@@ -253,7 +253,7 @@ def zxing_decode(grey: np.ndarray, try_downscale: bool = True
     out = []
     for r in zxingcpp.read_barcodes(np.ascontiguousarray(grey),
                                     formats=zxingcpp.BarcodeFormat.QRCode,
-                                    try_downscale=try_downscale):
+                                    try_downscale=try_downscale, try_invert=try_invert):
         if not r.valid:
             continue
         p = r.position
