@@ -203,6 +203,11 @@ class QRDetector:
         elif stage == 'grid':
             quad, paper = marker_outline(grey, self.threshold)
             large = max(grey.shape) > _GRID_LARGE_SIDE_PX
+            # a large region without a light paper's outline (its dark hull only) is
+            # clutter: the grid read none on the foreign frames (seeds 1, 3), and a
+            # cluttered empty frame's correlation there cost ~1.2 ms
+            if large and not paper:
+                return None
             grid = None if quad is None else fit_module_grid(
                 grey, quad, paper,
                 min_correlation=_GRID_MIN_CORRELATION_LARGE if large else _GRID_MIN_CORRELATION)
