@@ -63,8 +63,15 @@ def _methods(zxingcpp, before=''):
         old_det = old.QRDetector()
         out.append(('before: %s default' % os.path.basename(before),
                     lambda g: [s.data for s in old_det.detect_grey(g)]))
-    out += [('binary + grid on ROI, no zxing', ours(stages=['binary', 'grid'])),
+    def zxing_one_pass(g):
+        return [r.text for r in zxingcpp.read_barcodes(g, formats=zxingcpp.BarcodeFormat.QRCode,
+                                                       try_downscale=False, try_invert=False)]
+
+    out += [('zxing-cpp, one pass (no downscaled or inverted tries)', zxing_one_pass),
+            ('binary + grid on ROI, no zxing', ours(stages=['binary', 'grid'])),
             ('zxing + binary', ours(stages=['zxing', 'binary'])),
+            ('zxing + zoom, no grid', ours(stages=['zxing', 'zoom'])),
+            ('zxing + grid, no zoom', ours(stages=['zxing', 'grid'])),
             ('detector (default: %s)' % ', '.join(QRDetector().stages), ours())]
     return out
 
@@ -175,6 +182,13 @@ def main(argv=None):
         print('| %s | %.1f | %.1f | %.1f | %s |' % (
             name, t.mean(), np.percentile(t, 95), np.mean(e['all']),
             ' | '.join('%.1f' % max(e[b]) if e[b] else '-' for b in bgs)))
+    anchor = [n for n, _ in methods if n.startswith('zxing-cpp ')]
+    if anchor and ms[anchor[0]]:
+        z = np.mean(ms[anchor[0]])
+        print()
+        print('CPU per frame with a marker against %s (mean %.2f ms): %s' % (
+            anchor[0], z, ', '.join('%s %.2fx' % (n, np.mean(ms[n]) / z) for n, _ in methods
+                                   if n.startswith(('detector', 'zxing +')))))
     for name, _ in methods:
         if wrong_examples[name]:
             print('wrong reads or errors of %s: %s' % (name, '; '.join(wrong_examples[name][:5])))

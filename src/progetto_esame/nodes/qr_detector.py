@@ -84,9 +84,11 @@ class QRDetectorNode:
         self.pose_topic = p.pose_topic
         self.pose_timeout = p.pose_timeout
         self.stats_period = p.stats_period
-        if 'zxing' in p.stages and not zxing_available():
-            rospy.logwarn('opencv: stage zxing asked for but zxing-cpp is not installed '
-                          '(scripts/setup.sh installs it from PyPI): it decodes nothing')
+        for stage in ('zxing', 'zoom'):
+            if stage in p.stages and not zxing_available():
+                rospy.logwarn('opencv: stage %s asked for but zxing-cpp is not installed '
+                              '(scripts/setup.sh installs it from PyPI): it decodes nothing'
+                              % stage)
         from cv_bridge import CvBridge
         self.bridge = CvBridge()
         self.seen = set()
