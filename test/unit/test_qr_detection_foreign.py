@@ -91,3 +91,24 @@ def test_no_marker_no_symbol_whatever_the_background(background):
     det = QRDetector(stages=['zxing', 'binary', 'grid', 'rectified', 'upscaled', 'grey'])
     for _ in range(3):
         assert det.detect_grey(qr_frames.empty_frame(rng, background).grey) == []
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_zoom_reads_an_inverted_symbol_merged_into_a_dark_area(seed):
+    """A light-on-dark symbol inside a larger dark area (a dark panel): its dark paper
+    merges with it, no region of a marker's size is left (or the frame is too dark for
+    regions), and the zoom stage's inverted pass over the whole frame reads it, as
+    zxing-cpp's own whole-frame inverted pass does."""
+    import cv2
+    rng = np.random.default_rng(seed)
+    img = qr_frames.background(rng, 'plain')
+    corners = qr_frames.marker_corners(2.0, 0.0, rng)
+    x0, y0 = corners.min(0).astype(int) - 250
+    x1, y1 = corners.max(0).astype(int) + 250
+    cv2.rectangle(img, (int(x0), int(y0)), (int(x1), int(y1)), 30.0, -1)
+    qr_frames.paste_marker(img, 255 - TEXTURES['QR_4'].image, corners, 25.0, 220.0)
+    f = qr_frames.Frame(qr_frames._finish(rng, img, 'clean'), 'inverted', 'id4')
+    assert read(['zxing'], f) == []
+    det = QRDetector()
+    assert [(s.data, s.stage) for s in det.detect_grey(f.grey)] == [('id4', 'zoom')]
+    assert det._sized_regions == 0

@@ -85,6 +85,7 @@ class QRDetector:
         self.max_dark_fraction = float(max_dark_fraction)
         self.max_regions = int(max_regions)
         self.stage_errors = 0           # stages that raised on a region (and were skipped)
+        self._sized_regions = 0         # regions of a marker's size the last frame had
         self.last_stage_error = ''
 
     def detect(self, image: np.ndarray, encoding: str = 'rgb8') -> List[Symbol]:
@@ -97,6 +98,7 @@ class QRDetector:
         """Like :meth:`detect`, from the 8-bit grey image."""
         found: List[Symbol] = []
         stages = self.stages
+        self._sized_regions = 0
         if 'zxing' in stages:
             found = self._guarded('zxing', lambda: [Symbol(t, c, 'zxing')
                                                     for t, c in zxing_decode(
@@ -108,7 +110,10 @@ class QRDetector:
         binary = binarize(grey, self.threshold)
         too_dark = binary.size - _count_nonzero(binary) > self.max_dark_fraction * binary.size
         if self.roi and not too_dark:
-            return found + self._regions(grey, binary, stages, found)
+            found = found + self._regions(grey, binary, stages, found)
+            if not found and 'zoom' in stages and self._sized_regions == 0:
+                found = self._inverted_frame(grey)
+            return found
         if not found:
             for stage in stages:
                 if stage in _WHOLE_FRAME:
@@ -116,9 +121,21 @@ class QRDetector:
                         zbar_decode(binary if stage == 'binary' else grey), stage))
                     if got:
                         return got
+        if too_dark and not found and 'zoom' in stages:
+            found = self._inverted_frame(grey)
         if too_dark or found:    # no useful regions in a frame this dark
             return found
         return self._regions(grey, binary, [s for s in stages if s in _REGIONAL])
+
+    def _inverted_frame(self, grey) -> List[Symbol]:
+        """zxing-cpp's inverted pass on the whole frame (the zoom stage's, for a frame
+        without a region of a marker's size, or too dark for regions): a light-on-dark
+        symbol's dark paper may have merged into a larger dark area (a poster, a dark
+        panel), where no region holds it; the zxing stage's whole-frame pass is
+        dark-on-light only."""
+        return self._guarded('zoom', lambda: [
+            Symbol(t, c, 'zoom') for t, c in zxing_decode(
+                255 - grey, try_downscale=False, try_invert=False)]) or []
 
     def _guarded(self, stage, fn):
         """``fn()``, or None (counted, the reason kept) when it raises: one stage failing
@@ -137,6 +154,7 @@ class QRDetector:
         :data:`_GRID_REGIONS` of them (the ones with most dark cells): a cluttered
         frame costs little more than a plain one."""
         found: List[Symbol] = []
+        self._sized_regions = 0
         if not stages:
             return found
         h, w = binary.shape
@@ -148,6 +166,7 @@ class QRDetector:
             side = max(x1 - x0, y1 - y0)
             if not _REGION_SIDE_PX[0] <= side <= _REGION_SIDE_PX[1] and stages != ('binary',):
                 continue
+            self._sized_regions += 1
             region = binary[y0:y1, x0:x1]
             # dark modules on the frame's edge: the symbol is cut (the camera is too
             # close); only the cheap report stage tries it
@@ -196,9 +215,11 @@ class QRDetector:
             decoded, back = zbar_decode(up), (lambda p: p / f)
         elif stage == 'zoom':
             up, f = zoom_region(grey, _ZOOM_MAX_PX, _ZOOM_PAD_PX)
-            if up is None:
-                return None
-            decoded = zxing_decode(up, try_downscale=False)
+            if f > 1.0:     # both polarities on the enlarged region
+                decoded = zxing_decode(up, try_downscale=False)
+            else:           # a large region: its modules are large, only a light-on-dark
+                # symbol can be there unread (the whole-frame pass is dark-on-light only)
+                decoded = zxing_decode(255 - up, try_downscale=False, try_invert=False)
             back = (lambda p: (p - _ZOOM_PAD_PX + 0.5) / f - 0.5)
         elif stage == 'grid':
             quad, paper = marker_outline(grey, self.threshold)

@@ -268,11 +268,13 @@ def zoom_region(crop: np.ndarray, max_side: int = 300, pad: int = 8):
     ``max_side`` px), inside a ``pad`` px replicated border (the quiet zone of a symbol
     at the crop's edge). A far marker's modules of 1.5-2 px become 3-4 px, enough for
     zxing-cpp's sampling (bench/bench_qr.py: it then reads a sixth of the frames zxing-cpp
-    misses whole). Returns the image and the scale, or (None, 1) for a crop already
-    large enough (under 1.25x): zxing-cpp read or missed it on the whole frame."""
+    misses whole). Returns the image and the scale; a crop already large enough (under
+    1.25x) is returned at scale 1, for its inverted pass (its normal one already failed
+    on the whole frame)."""
     import cv2
     f = min(2.0, max_side / float(max(crop.shape)))
     if f < 1.25:
-        return None, 1.0
-    up = cv2.resize(crop, None, fx=f, fy=f, interpolation=cv2.INTER_CUBIC)
+        f, up = 1.0, crop
+    else:
+        up = cv2.resize(crop, None, fx=f, fy=f, interpolation=cv2.INTER_CUBIC)
     return cv2.copyMakeBorder(up, pad, pad, pad, pad, cv2.BORDER_REPLICATE), f
