@@ -101,7 +101,8 @@ def main(argv=None):
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--quick', action='store_true', help='12 frames a condition, 5 a background')
     ap.add_argument('--zxing-path', default='', help='a folder holding another zxingcpp')
-    ap.add_argument('--only', default='', help='measure only the methods containing this')
+    ap.add_argument('--only', default='',
+                    help='measure only the methods containing one of these (comma-separated)')
     ap.add_argument('--before', default='', help='an earlier qr_detection.py to measure too')
     a = ap.parse_args(argv)
     import cv2
@@ -111,7 +112,8 @@ def main(argv=None):
     n_c, n_b = (12, 5) if a.quick else (a.per_condition, a.per_background)
     t0 = time.monotonic()
     frames = qr_frames.frames(n_c, n_b, a.seed)
-    methods = [m for m in _methods(zx, a.before) if a.only in m[0]]
+    only = a.only.split(',')
+    methods = [m for m in _methods(zx, a.before) if any(o in m[0] for o in only)]
     ok = defaultdict(lambda: defaultdict(int))
     total = defaultdict(int)
     wrong = defaultdict(int)

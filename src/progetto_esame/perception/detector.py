@@ -222,18 +222,27 @@ class QRDetector:
                 decoded = zxing_decode(255 - up, try_downscale=False, try_invert=False)
             back = (lambda p: (p - _ZOOM_PAD_PX + 0.5) / f - 0.5)
         elif stage == 'grid':
-            quad, paper = marker_outline(grey, self.threshold)
             large = max(grey.shape) > _GRID_LARGE_SIDE_PX
+            # a large region's outline and grid are found on a copy of at most
+            # _GRID_WORK_PX a side (its modules are large), its modules read on the crop
+            f = min(1.0, _GRID_WORK_PX / float(max(grey.shape)))
+            work = grey if f >= 1.0 else cv2.resize(grey, None, fx=f, fy=f,
+                                                    interpolation=cv2.INTER_AREA)
+            quad, paper = marker_outline(work, self.threshold)
             # a large region without a light paper's outline (its dark hull only) is
             # clutter: the grid read none on the foreign frames (seeds 1, 3), and a
             # cluttered empty frame's correlation there cost ~1.2 ms
             if large and not paper:
                 return None
             grid = None if quad is None else fit_module_grid(
-                grey, quad, paper,
+                work, quad, paper,
                 min_correlation=_GRID_MIN_CORRELATION_LARGE if large else _GRID_MIN_CORRELATION)
             if grid is None or grid.function_error > _GRID_READ_MAX_ERROR:
                 return None
+            if f < 1.0:     # crop pixels -> work pixels -> modules
+                fx, fy = work.shape[1] / grey.shape[1], work.shape[0] / grey.shape[0]
+                grid.homography = grid.homography @ np.array(
+                    [[fx, 0, 0.5 * fx - 0.5], [0, fy, 0.5 * fy - 0.5], [0, 0, 1]])
             ppm, quiet = 3, 4      # px per module, quiet-zone modules of the clean symbol
             dark = read_modules(grey, grid)
             decoded = zbar_decode(module_image(dark, ppm, quiet))
@@ -284,6 +293,10 @@ _GRID_MIN_CORRELATION = 0.45
 # module symbols at 0.89-0.90; clutter's large regions are not refined
 _GRID_LARGE_SIDE_PX = 150
 _GRID_MIN_CORRELATION_LARGE = 0.8
+# a region over this side (px) has its outline and grid found on a copy this size (a
+# near marker: its modules stay over 4 px): the foreign frames (seeds 1, 3, 5) and the
+# simulator's decode the same, a sheet of barcodes' worst empty frame 3.0 -> 2.7 ms
+_GRID_WORK_PX = 200
 # function-pattern modules read wrong above which the grid's modules are not read: the
 # grids that decoded had 0-0.041 (foreign frames, seeds 1 and 3, 20 decodes) and 0.094
 # (the unit test's QR_5 at 3.5 m, 45 deg), many that did not 0.07-0.115
