@@ -63,8 +63,15 @@ def _methods(zxingcpp, before=''):
         old_det = old.QRDetector()
         out.append(('before: %s default' % os.path.basename(before),
                     lambda g: [s.data for s in old_det.detect_grey(g)]))
-    out += [('binary + grid on ROI, no zxing', ours(stages=['binary', 'grid'])),
+    def zxing_one_pass(g):
+        return [r.text for r in zxingcpp.read_barcodes(g, formats=zxingcpp.BarcodeFormat.QRCode,
+                                                       try_downscale=False, try_invert=False)]
+
+    out += [('zxing-cpp, one pass (no downscaled or inverted tries)', zxing_one_pass),
+            ('binary + grid on ROI, no zxing', ours(stages=['binary', 'grid'])),
             ('zxing + binary', ours(stages=['zxing', 'binary'])),
+            ('zxing + zoom, no grid', ours(stages=['zxing', 'zoom'])),
+            ('zxing + grid, no zoom', ours(stages=['zxing', 'grid'])),
             ('detector (default: %s)' % ', '.join(QRDetector().stages), ours())]
     return out
 
@@ -94,7 +101,8 @@ def main(argv=None):
     ap.add_argument('--seed', type=int, default=1)
     ap.add_argument('--quick', action='store_true', help='12 frames a condition, 5 a background')
     ap.add_argument('--zxing-path', default='', help='a folder holding another zxingcpp')
-    ap.add_argument('--only', default='', help='measure only the methods containing this')
+    ap.add_argument('--only', default='',
+                    help='measure only the methods containing one of these (comma-separated)')
     ap.add_argument('--before', default='', help='an earlier qr_detection.py to measure too')
     a = ap.parse_args(argv)
     import cv2
@@ -104,7 +112,8 @@ def main(argv=None):
     n_c, n_b = (12, 5) if a.quick else (a.per_condition, a.per_background)
     t0 = time.monotonic()
     frames = qr_frames.frames(n_c, n_b, a.seed)
-    methods = [m for m in _methods(zx, a.before) if a.only in m[0]]
+    only = a.only.split(',')
+    methods = [m for m in _methods(zx, a.before) if any(o in m[0] for o in only)]
     ok = defaultdict(lambda: defaultdict(int))
     total = defaultdict(int)
     wrong = defaultdict(int)
@@ -175,6 +184,13 @@ def main(argv=None):
         print('| %s | %.1f | %.1f | %.1f | %s |' % (
             name, t.mean(), np.percentile(t, 95), np.mean(e['all']),
             ' | '.join('%.1f' % max(e[b]) if e[b] else '-' for b in bgs)))
+    anchor = [n for n, _ in methods if n.startswith('zxing-cpp ')]
+    if anchor and ms[anchor[0]]:
+        z = np.mean(ms[anchor[0]])
+        print()
+        print('CPU per frame with a marker against %s (mean %.2f ms): %s' % (
+            anchor[0], z, ', '.join('%s %.2fx' % (n, np.mean(ms[n]) / z) for n, _ in methods
+                                   if n.startswith(('detector', 'zxing +')))))
     for name, _ in methods:
         if wrong_examples[name]:
             print('wrong reads or errors of %s: %s' % (name, '; '.join(wrong_examples[name][:5])))

@@ -26,24 +26,54 @@ def read(stages, f, **kw):
     return [s.data for s in QRDetector(stages=stages, **kw).detect_grey(f.grey)]
 
 
-@pytest.mark.parametrize('condition,texture', [('low contrast', 'qrcode v2-Q'),
-                                               ('inverted', 'QR_4')])
-def test_zxing_stage_reads_what_the_threshold_50_cannot(condition, texture):
-    """Dark grey ink on mid grey paper (no pixel <= 50) and a light-on-dark symbol: the
-    report's stage and the grid read nothing, zxing (and so the default) reads them."""
+def test_zxing_stage_reads_what_the_threshold_50_cannot():
+    """Dark grey ink on mid grey paper (no pixel <= 50): the report's stage and the grid
+    read nothing, zxing (and so the default) reads it."""
     for seed in range(3):
-        f = frame(condition, texture, 2.0, 15 if condition == 'low contrast' else 0, seed)
+        f = frame('low contrast', 'qrcode v2-Q', 2.0, 15, seed)
         assert read(['binary'], f, roi=False) == [] and read(['binary', 'grid'], f) == []
         assert read(['zxing'], f) == [f.text]
         assert read(list(QRDetector().stages), f) == [f.text]
 
 
+def test_zoom_stage_reads_an_inverted_symbol():
+    """A light-on-dark symbol: the report's stage, the grid and the whole-frame zxing
+    stage (its inverted pass is off: it doubled its cost on every frame it reads
+    nothing in) read nothing; zxing-cpp on the region (its inverted pass on) reads it."""
+    for seed in range(3):
+        f = frame('inverted', 'QR_4', 2.0, 0, seed)
+        assert read(['binary'], f, roi=False) == [] and read(['binary', 'grid'], f) == []
+        assert read(['zxing'], f) == []
+        assert [(s.data, s.stage) for s in QRDetector().detect_grey(f.grey)] == [(f.text, 'zoom')]
+
+
 @pytest.mark.parametrize('texture,distance,angle,seed', [('QR_3', 3.5, 30, 2),
                                                          ('QR_5', 3.5, 45, 1),
-                                                         ('QR_5', 3.5, 45, 2)])
-def test_grid_stage_reads_far_oblique_markers_zxing_misses(texture, distance, angle, seed):
+                                                         ('QR_1', 4.0, 15, 2)])
+def test_zoom_stage_reads_far_markers_zxing_misses_whole(texture, distance, angle, seed):
+    """A far marker's 1.5-2 px modules: zxing-cpp misses it on the whole frame and reads
+    it on the region enlarged 2x; the default stops there (no grid fit)."""
     f = frame('clean', texture, distance, angle, seed)
     assert read(['zxing'], f) == []
+    assert read(['zoom'], f) == [f.text]
+    found = QRDetector().detect_grey(f.grey)
+    assert [(s.data, s.stage) for s in found] == [(f.text, 'zoom')]
+    # the outline mapped back to frame pixels: its centre within 0.15-0.68 px of the
+    # rendered marker's (these three; a marker ~28 px wide); 1.5 px allowed
+    x, y = found[0].centre
+    cx, cy = f.corners.mean(axis=0)
+    assert abs(x - cx) < 1.5 and abs(y - cy) < 1.5
+
+
+@pytest.mark.parametrize('texture,distance,angle,seed', [('QR_5', 3.5, 45, 2),
+                                                         ('QR_5', 3.0, 45, 2),
+                                                         ('qrcode v2-L', 3.5, 30, 1),
+                                                         ('qrcode v2-L', 4.0, 15, 3)])
+def test_grid_stage_reads_far_oblique_markers_no_decoder_reads(texture, distance, angle, seed):
+    """What neither zxing-cpp nor zxing-cpp on the enlarged region reads, the module grid
+    does."""
+    f = frame('clean', texture, distance, angle, seed)
+    assert read(['zxing'], f) == [] and read(['zoom'], f) == []
     assert read(['grid'], f) == [f.text]
     found = QRDetector().detect_grey(f.grey)
     assert [(s.data, s.stage) for s in found] == [(f.text, 'grid')]
@@ -61,3 +91,24 @@ def test_no_marker_no_symbol_whatever_the_background(background):
     det = QRDetector(stages=['zxing', 'binary', 'grid', 'rectified', 'upscaled', 'grey'])
     for _ in range(3):
         assert det.detect_grey(qr_frames.empty_frame(rng, background).grey) == []
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_zoom_reads_an_inverted_symbol_merged_into_a_dark_area(seed):
+    """A light-on-dark symbol inside a larger dark area (a dark panel): its dark paper
+    merges with it, no region of a marker's size is left (or the frame is too dark for
+    regions), and the zoom stage's inverted pass over the whole frame reads it, as
+    zxing-cpp's own whole-frame inverted pass does."""
+    import cv2
+    rng = np.random.default_rng(seed)
+    img = qr_frames.background(rng, 'plain')
+    corners = qr_frames.marker_corners(2.0, 0.0, rng)
+    x0, y0 = corners.min(0).astype(int) - 250
+    x1, y1 = corners.max(0).astype(int) + 250
+    cv2.rectangle(img, (int(x0), int(y0)), (int(x1), int(y1)), 30.0, -1)
+    qr_frames.paste_marker(img, 255 - TEXTURES['QR_4'].image, corners, 25.0, 220.0)
+    f = qr_frames.Frame(qr_frames._finish(rng, img, 'clean'), 'inverted', 'id4')
+    assert read(['zxing'], f) == []
+    det = QRDetector()
+    assert [(s.data, s.stage) for s in det.detect_grey(f.grey)] == [('id4', 'zoom')]
+    assert det._sized_regions == 0

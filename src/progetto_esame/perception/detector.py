@@ -23,23 +23,32 @@ from .stages import (
     marker_quad,
     rectify,
     zbar_decode,
+    zoom_region,
     zxing_decode,
 )
 
 __all__ = ['STAGES', 'DEFAULT_STAGES', 'QRDetector', 'QRParams', 'LatestFrame', 'parse_stages',
            'ImageFormatError', 'Symbol', 'REPORT_THRESHOLD']
 
-STAGES = ('zxing', 'binary', 'grid', 'rectified', 'grey', 'upscaled')
+STAGES = ('zxing', 'zoom', 'binary', 'grid', 'rectified', 'grey', 'upscaled')
 # the node's default: zxing-cpp on the whole frame, then on the regions it did not read
-# the report's stage and the module grid (bench/bench_qr.py: rectified, upscaled and grey
-# after them decode no frame more)
-DEFAULT_STAGES = ('zxing', 'grid')
+# zxing-cpp on the region enlarged and the module grid (bench/bench_qr.py: binary,
+# rectified, upscaled and grey after them decode no frame more)
+DEFAULT_STAGES = ('zxing', 'zoom', 'grid')
 
 
 def _symbols(decoded, stage, offset=(0, 0), to_region=None) -> List[Symbol]:
-    """:class:`Symbol` records from pyzbar's, outlines moved to frame pixels."""
+    """:class:`Symbol` records from pyzbar's (or (text, corners) pairs), outlines moved
+    to frame pixels."""
     out = []
     for d in decoded:
+        if not hasattr(d, 'polygon'):     # zxing_decode's (text, corners)
+            pts = np.array(d[1], dtype=float).reshape(-1, 2)
+            if to_region is not None and len(pts):
+                pts = to_region(pts)
+            pts = pts + np.asarray(offset, dtype=float)
+            out.append(Symbol(d[0], tuple((int(round(x)), int(round(y))) for x, y in pts), stage))
+            continue
         pts = np.array([(p.x, p.y) for p in d.polygon], dtype=float).reshape(-1, 2)
         if to_region is not None and len(pts):
             pts = to_region(pts)
@@ -76,6 +85,7 @@ class QRDetector:
         self.max_dark_fraction = float(max_dark_fraction)
         self.max_regions = int(max_regions)
         self.stage_errors = 0           # stages that raised on a region (and were skipped)
+        self._sized_regions = 0         # regions of a marker's size the last frame had
         self.last_stage_error = ''
 
     def detect(self, image: np.ndarray, encoding: str = 'rgb8') -> List[Symbol]:
@@ -88,16 +98,22 @@ class QRDetector:
         """Like :meth:`detect`, from the 8-bit grey image."""
         found: List[Symbol] = []
         stages = self.stages
+        self._sized_regions = 0
         if 'zxing' in stages:
             found = self._guarded('zxing', lambda: [Symbol(t, c, 'zxing')
-                                                    for t, c in zxing_decode(grey)]) or []
+                                                    for t, c in zxing_decode(
+                                                        grey, try_downscale=False,
+                                                        try_invert=_WHOLE_INVERT)]) or []
             stages = tuple(x for x in stages if x != 'zxing')
             if found or not stages:     # zxing reads every symbol it finds in the frame
                 return found
         binary = binarize(grey, self.threshold)
-        too_dark = np.count_nonzero(binary == 0) > self.max_dark_fraction * binary.size
+        too_dark = binary.size - _count_nonzero(binary) > self.max_dark_fraction * binary.size
         if self.roi and not too_dark:
-            return found + self._regions(grey, binary, stages, found)
+            found = found + self._regions(grey, binary, stages, found)
+            if not found and 'zoom' in stages and self._sized_regions == 0:
+                found = self._inverted_frame(grey)
+            return found
         if not found:
             for stage in stages:
                 if stage in _WHOLE_FRAME:
@@ -105,9 +121,21 @@ class QRDetector:
                         zbar_decode(binary if stage == 'binary' else grey), stage))
                     if got:
                         return got
+        if too_dark and not found and 'zoom' in stages:
+            found = self._inverted_frame(grey)
         if too_dark or found:    # no useful regions in a frame this dark
             return found
         return self._regions(grey, binary, [s for s in stages if s in _REGIONAL])
+
+    def _inverted_frame(self, grey) -> List[Symbol]:
+        """zxing-cpp's inverted pass on the whole frame (the zoom stage's, for a frame
+        without a region of a marker's size, or too dark for regions): a light-on-dark
+        symbol's dark paper may have merged into a larger dark area (a poster, a dark
+        panel), where no region holds it; the zxing stage's whole-frame pass is
+        dark-on-light only."""
+        return self._guarded('zoom', lambda: [
+            Symbol(t, c, 'zoom') for t, c in zxing_decode(
+                255 - grey, try_downscale=False, try_invert=False)]) or []
 
     def _guarded(self, stage, fn):
         """``fn()``, or None (counted, the reason kept) when it raises: one stage failing
@@ -126,17 +154,19 @@ class QRDetector:
         :data:`_GRID_REGIONS` of them (the ones with most dark cells): a cluttered
         frame costs little more than a plain one."""
         found: List[Symbol] = []
+        self._sized_regions = 0
         if not stages:
             return found
         h, w = binary.shape
         centres = [k.centre for k in known]
-        grids = 0
+        grids = zooms = 0
         for x0, y0, x1, y1 in candidate_regions(binary, max_regions=self.max_regions):
             if any(x0 <= cx <= x1 and y0 <= cy <= y1 for cx, cy in centres):
                 continue
             side = max(x1 - x0, y1 - y0)
             if not _REGION_SIDE_PX[0] <= side <= _REGION_SIDE_PX[1] and stages != ('binary',):
                 continue
+            self._sized_regions += 1
             region = binary[y0:y1, x0:x1]
             # dark modules on the frame's edge: the symbol is cut (the camera is too
             # close); only the cheap report stage tries it
@@ -150,6 +180,10 @@ class QRDetector:
                     if grids >= _GRID_REGIONS:
                         continue
                     grids += 1
+                elif stage == 'zoom':
+                    if zooms >= _ZOOM_REGIONS:
+                        continue
+                    zooms += 1
                 try:
                     got = self._stage(stage, grey[y0:y1, x0:x1], region)
                 except Exception as e:   # one stage failing on one region: the next one tries
@@ -179,14 +213,36 @@ class QRDetector:
                 return None
             up = cv2.resize(grey, None, fx=f, fy=f, interpolation=cv2.INTER_CUBIC)
             decoded, back = zbar_decode(up), (lambda p: p / f)
+        elif stage == 'zoom':
+            up, f = zoom_region(grey, _ZOOM_MAX_PX, _ZOOM_PAD_PX)
+            if f > 1.0:     # both polarities on the enlarged region
+                decoded = zxing_decode(up, try_downscale=False)
+            else:           # a large region: its modules are large, only a light-on-dark
+                # symbol can be there unread (the whole-frame pass is dark-on-light only)
+                decoded = zxing_decode(255 - up, try_downscale=False, try_invert=False)
+            back = (lambda p: (p - _ZOOM_PAD_PX + 0.5) / f - 0.5)
         elif stage == 'grid':
-            quad, paper = marker_outline(grey, self.threshold)
             large = max(grey.shape) > _GRID_LARGE_SIDE_PX
+            # a large region's outline and grid are found on a copy of at most
+            # _GRID_WORK_PX a side (its modules are large), its modules read on the crop
+            f = min(1.0, _GRID_WORK_PX / float(max(grey.shape)))
+            work = grey if f >= 1.0 else cv2.resize(grey, None, fx=f, fy=f,
+                                                    interpolation=cv2.INTER_AREA)
+            quad, paper = marker_outline(work, self.threshold)
+            # a large region without a light paper's outline (its dark hull only) is
+            # clutter: the grid read none on the foreign frames (seeds 1, 3), and a
+            # cluttered empty frame's correlation there cost ~1.2 ms
+            if large and not paper:
+                return None
             grid = None if quad is None else fit_module_grid(
-                grey, quad, paper,
+                work, quad, paper,
                 min_correlation=_GRID_MIN_CORRELATION_LARGE if large else _GRID_MIN_CORRELATION)
             if grid is None or grid.function_error > _GRID_READ_MAX_ERROR:
                 return None
+            if f < 1.0:     # crop pixels -> work pixels -> modules
+                fx, fy = work.shape[1] / grey.shape[1], work.shape[0] / grey.shape[0]
+                grid.homography = grid.homography @ np.array(
+                    [[fx, 0, 0.5 * fx - 0.5], [0, fy, 0.5 * fy - 0.5], [0, 0, 1]])
             ppm, quiet = 3, 4      # px per module, quiet-zone modules of the clean symbol
             dark = read_modules(grey, grid)
             decoded = zbar_decode(module_image(dark, ppm, quiet))
@@ -207,7 +263,23 @@ class QRDetector:
 
 
 _WHOLE_FRAME = ('binary', 'grey')      # stages that can scan a whole frame
-_REGIONAL = ('grid', 'rectified', 'upscaled')   # stages that need a region
+# zxing-cpp's downscaled tries (try_downscale) are off on the whole frame: on the foreign
+# frames (seeds 1, 3: 232 of 432 decoded either way) and the simulator's (bench_qr.py
+# --part sim, 3 a cell: 68 of 150 either way) they read no frame more, at 1.78 against
+# 1.45 ms a frame. So are its inverted tries there: a second pass over every frame it
+# reads nothing in (0.91 against 1.45 ms a frame); the zoom stage reads light-on-dark
+# symbols on their regions (foreign frames seeds 1, 3: inverted 29 of 48 against
+# zxing-cpp's 26 with its whole-frame inverted pass; every other class the same)
+_WHOLE_INVERT = False
+_REGIONAL = ('zoom', 'grid', 'rectified', 'upscaled')   # stages that need a region
+# zoom: regions a frame tries (the ones with most dark cells; bench/bench_qr.py foreign
+# frames, seeds 1 and 3: 1 region reads 32 of the 200 frames zxing-cpp misses whole, 2
+# read 33, 8 read 35 at 5.7 ms on an empty cluttered frame), the enlarged side's bound
+# (300 px: 2x up to 150 px regions; 800 px read no frame more at 2.8 ms on an empty frame
+# against 1.2) and the border around it
+_ZOOM_REGIONS = 2
+_ZOOM_MAX_PX = 300
+_ZOOM_PAD_PX = 8
 _UPSCALED_MAX = 400                     # px, longer side of an upscaled region
 _REGION_SIDE_PX = (16, 400)             # px, side of a region a marker can fill (4 m: ~40 px)
 _GRID_REGIONS = 1                       # regions a frame's module-grid stage tries, at most
@@ -221,10 +293,21 @@ _GRID_MIN_CORRELATION = 0.45
 # module symbols at 0.89-0.90; clutter's large regions are not refined
 _GRID_LARGE_SIDE_PX = 150
 _GRID_MIN_CORRELATION_LARGE = 0.8
+# a region over this side (px) has its outline and grid found on a copy this size (a
+# near marker: its modules stay over 4 px): the foreign frames (seeds 1, 3, 5) and the
+# simulator's decode the same, a sheet of barcodes' worst empty frame 3.0 -> 2.7 ms
+_GRID_WORK_PX = 200
 # function-pattern modules read wrong above which the grid's modules are not read: the
 # grids that decoded had 0-0.041 (foreign frames, seeds 1 and 3, 20 decodes) and 0.094
 # (the unit test's QR_5 at 3.5 m, 45 deg), many that did not 0.07-0.115
 _GRID_READ_MAX_ERROR = 0.1
+
+
+def _count_nonzero(img: np.ndarray) -> int:
+    """Non-zero pixels of a single-channel image (cv2.countNonZero: a tenth of numpy's
+    count of a comparison on a 1280 x 720 frame)."""
+    import cv2
+    return int(cv2.countNonZero(img))
 
 
 class LatestFrame:
