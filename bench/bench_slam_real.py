@@ -4,13 +4,18 @@
 For every data set of ../shared/data/slam (the CARMEN logs converted by
 ../shared/tools/carmen_to_bag.py with drifting odometry, one bag per seed; the
 turtlebot bag as shipped) and every parameter set (``defaults``: nothing set, as
-C++'s "defaults"; ``p80``: config/gmapping.yaml, the mission's, as C++'s "p80"),
-runs ``slam_gmapping_replay`` in its own process (``--seed 0``, so its peak memory
-is its own) and scores the map and the best particle's trajectory with
+C++'s "defaults"; ``report``: config/gmapping_report.yaml, the report's values with
+the extensions off, exactly what C++'s "p80" rows ran; ``mission``:
+config/gmapping.yaml, the report's values plus the extensions the simulator mission
+turns on, beside the same C++ "p80" row), runs ``slam_gmapping_replay`` in its
+own process (filter ``--seed 0``; its own process, so its peak memory is its own)
+and scores the map and the best particle's trajectory with
 ../shared/tools/slam_score.py. Prints one table row per run: updates, filter CPU ms
 per update, max RSS of the process, map precision / recall (known), ATE RMS / max of
 the trajectory, the raw odometry's ATE, and C++'s row for the same data set and
-parameters (read from the data README, seed 0 bags) beside it.
+parameters (read from the data README, seed 0 bags) beside it. Seeds are the outer
+loop (every data set at seed 0 first), and each row is also appended as JSON to
+``--jsonl`` so that an interrupted run keeps what it measured.
 
 The full table is long (freiburg-079 alone has 4791 scans): ``--datasets orebro
 aces``, ``--seeds 0``, ``--params defaults``, ``--max_scans N`` select a subset;
@@ -31,7 +36,10 @@ DATA = os.environ.get('SLAM_DATA', os.path.join(ROOT, '..', '..', 'shared', 'dat
 TOOLS = os.environ.get('SLAM_TOOLS', os.path.join(ROOT, '..', '..', 'shared', 'tools'))
 CARMEN = ['orebro', 'aces', 'csail', 'fhw', 'freiburg-079']
 TURTLEBOT = 'turtlebot'
-PARAMS = {'defaults': None, 'p80': os.path.join(ROOT, 'config', 'gmapping.yaml')}
+PARAMS = {'defaults': None, 'report': os.path.join(ROOT, 'config', 'gmapping_report.yaml'),
+          'mission': os.path.join(ROOT, 'config', 'gmapping.yaml')}
+# which of C++'s rows (data README) each parameter set is compared with
+CPP_ROW = {'defaults': 'defaults', 'report': 'p80', 'mission': 'p80'}
 PY = '/usr/bin/python3'
 
 
@@ -49,7 +57,7 @@ def cpp_rows(readme: str) -> dict:
     with open(readme) as f:
         for line in f:
             cells = [c.strip() for c in line.strip().strip('|').split('|')]
-            if len(cells) == 9 and cells[1] in PARAMS and cells[2].isdigit():
+            if len(cells) == 9 and cells[1] in CPP_ROW.values() and cells[2].isdigit():
                 rows[(cells[0], cells[1])] = {
                     'updates': cells[2], 'ms': cells[3], 'rss': cells[4], 'precision': cells[5],
                     'recall': cells[6], 'ate': cells[7], 'odom_ate': cells[8]}
@@ -105,6 +113,7 @@ def main() -> None:
     ap.add_argument('--params', nargs='+', default=list(PARAMS), choices=list(PARAMS))
     ap.add_argument('--max_scans', type=int, default=0, help='first N scans only (0: all)')
     ap.add_argument('--work', default='/tmp/bench_slam_real')
+    ap.add_argument('--jsonl', default=None, help='append each row as JSON here')
     a = ap.parse_args()
     data = find_data()
     os.makedirs(a.work, exist_ok=True)
@@ -114,10 +123,11 @@ def main() -> None:
             'ATE |')
     print(head)
     print('|' + '---|' * 11)
-    for name in a.datasets:
-        for pname in a.params:
-            seeds = [0] if name == TURTLEBOT else a.seeds
-            for seed in seeds:
+    for seed in a.seeds:
+        for name in a.datasets:
+            if name == TURTLEBOT and seed != a.seeds[0]:
+                continue                     # as shipped: one bag, no odometry seed
+            for pname in a.params:
                 if name == TURTLEBOT:
                     bag, poses = os.path.join(data, 'test_turtlebot.bag'), None
                 else:
@@ -125,11 +135,12 @@ def main() -> None:
                 prefix = os.path.join(a.work, '%s_s%d_%s' % (name, seed, pname))
                 r = run_replay(bag, PARAMS[pname], prefix, a.max_scans)
                 if not r['ok']:
-                    print('| %s | %d | %s | failed: %s |' % (name, seed, pname, r['line']))
+                    print('| %s | %d | %s | failed: %s |' % (name, seed, pname, r['line']),
+                          flush=True)
                     continue
                 sc = score(bag, poses, prefix) if poses else {}
                 ate, oate = sc.get('ate', {}), sc.get('odom_ate', {})
-                c = cpp.get((name, pname)) if seed == 0 else None
+                c = cpp.get((name, CPP_ROW[pname])) if seed == 0 else None
                 cs = ('%s, %s, %s, %s, %s, %s' % (c['updates'], c['ms'], c['rss'], c['precision'],
                                                   c['recall'], c['ate'])) if c else ''
                 print('| %s | %d | %s | %d | %d | %d | %s | %s | %s | %s | %s |' % (
@@ -137,7 +148,10 @@ def main() -> None:
                     sc.get('precision', '-'), sc.get('recall_known', '-'),
                     ('%.3f / %.2f' % (ate['rms_m'], ate['max_m'])) if ate else '-',
                     ('%.2f' % oate['rms_m']) if oate else '-', cs), flush=True)
-
+                if a.jsonl:
+                    with open(a.jsonl, 'a') as f:
+                        f.write(json.dumps({'data': name, 'seed': seed, 'params': pname,
+                                            'replay': r, 'score': sc, 'cpp': c}) + '\n')
 
 if __name__ == '__main__':
     main()
