@@ -72,3 +72,8 @@ odom_prior_theta: 0.0         # rad (0: none)
 # the best particle from switching to one a few cm off (mission_id1's saved map:
 # precision 0.868 without it, docs/slam.md); on real data it is harmful (two-cell walls)
 free_cell_test: true
+# the particles' maps count free-space visits and /map is the best particle's own
+# map (this port's former way; gmapping's particle maps hold end points only and
+# its /map is ray-cast from the best trajectory, the default): kept for the mission,
+# whose figures (docs/slam.md) were measured so
+particle_free_space: true

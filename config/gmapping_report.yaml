@@ -54,3 +54,4 @@ icp_iterations: 0
 odom_prior_xy: 0.0
 odom_prior_theta: 0.0
 free_cell_test: false
+particle_free_space: false

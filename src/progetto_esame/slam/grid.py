@@ -412,6 +412,79 @@ class TiledGrids:
         self.refresh_field(win, chg_k, chg_y, chg_x, kernel, fullness)
         return dropped
 
+    def integrate_hits(self, which: ArrayLike, poses: ArrayLike, hit_points: ArrayLike,
+                       kernel: int, fullness: float) -> int:
+        """Writes one scan's end points only into the grids of particles ``which``.
+
+        gmapping's particle maps as slam_gmapping runs them (``setgenerateMap(false)``,
+        ScanMatcher::registerScan): each end point within the usable range adds a hit
+        and a visit to its cell and moves the cell's mean hit point; no free-space
+        visits, so a cell once hit stays occupied and only its mean moves. Sparse: only
+        the tiles holding end points are touched (copied from a shared parent), which
+        is what keeps gmapping's per-particle memory small with 80 m beams. The map
+        that is published comes from the best trajectory instead (processor.py).
+        ``hit_points`` (H, 2) in the base frame (m), ``poses`` (P, 3) map-frame poses.
+        Returns the number of points dropped (a particle beyond the growth limit)."""
+        which = np.asarray(which, np.int64)
+        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        hit_points = np.asarray(hit_points, float).reshape(-1, 2)
+        if len(which) == 0 or len(hit_points) == 0:
+            return 0
+        inv = 1.0 / self.delta
+        margin = 2 * int(kernel) + 3                     # cells the field refresh reaches
+        q = (hit_points[:, 0] + 1j * hit_points[:, 1]) * inv
+        centre = self.to_cells(poses[:, 0], poses[:, 1])
+        z = centre[:, None] + np.exp(1j * poses[:, 2])[:, None] * q[None, :]   # (P, H) cells
+        lo_x = np.floor(np.minimum(z.real.min(axis=1), centre.real)).astype(np.int64) - margin
+        hi_x = np.floor(np.maximum(z.real.max(axis=1), centre.real)).astype(np.int64) + margin
+        lo_y = np.floor(np.minimum(z.imag.min(axis=1), centre.imag)).astype(np.int64) - margin
+        hi_y = np.floor(np.maximum(z.imag.max(axis=1), centre.imag)).astype(np.int64) + margin
+        keep = self.inside_limit(lo_y, lo_x) & self.inside_limit(hi_y, hi_x)
+        dropped = int((~keep).sum()) * len(hit_points)
+        if not keep.all():
+            which, centre, z = which[keep], centre[keep], z[keep]
+            lo_x, lo_y, hi_x, hi_y = lo_x[keep], lo_y[keep], hi_x[keep], hi_y[keep]
+            if len(which) == 0:
+                return dropped
+        self.grow_to(int(lo_y.min()), int(hi_y.max()), int(lo_x.min()), int(hi_x.max()))
+        radius = float(np.abs(q).max()) + margin
+        win = self.window(which, centre, radius)
+        W = win.W
+        P = len(which)
+        lx = np.floor(z.real).astype(np.int64) - win.x0[:, None]
+        ly = np.floor(z.imag).astype(np.int64) - win.y0[:, None]
+        key = ((np.arange(P, dtype=np.int64)[:, None] * W + ly) * W + lx).reshape(-1)
+        ukey, inv_, cnt = np.unique(key, return_inverse=True, return_counts=True)
+        zf = z.reshape(-1)
+        hsum = (np.bincount(inv_, weights=zf.real, minlength=len(ukey))
+                + 1j * np.bincount(inv_, weights=zf.imag, minlength=len(ukey)))
+        uk, rem = np.divmod(ukey, W * W)
+        uy, ux = np.divmod(rem, W)
+        self._own_window(win, np.unique(win.tile_key(uk, uy, ux)))
+        f = win.flat(uk, uy, ux)
+        hits, visits = self.hits.reshape(-1), self.visits.reshape(-1)
+        mean = self.mean.reshape(-1)
+        h_old = hits[f].astype(np.int64)
+        v_old = visits[f].astype(np.int64)
+        h_new = h_old + cnt
+        v_new = v_old + cnt
+        m_old = mean[f]
+        m_new = ((m_old * h_old + hsum) / h_new).astype(np.complex64)
+        mean[f] = m_new
+        over = v_new > _SAT                              # keep the ratio, halve the counts
+        h_new = np.where(over, h_new // 2, h_new)
+        v_new = np.where(over, v_new // 2, v_new)
+        hits[f] = h_new.astype(np.uint16)
+        visits[f] = v_new.astype(np.uint16)
+        was = (h_old > 0) & (h_old > fullness * v_old)
+        now = h_new > fullness * v_new
+        new = ~was & now
+        moved = was & now & (np.abs(m_new - m_old) > _MEAN_EPS)
+        self.offer_to_field(win, uk[new], uy[new], ux[new], kernel)
+        redo = self.offer_to_field(win, uk[moved], uy[moved], ux[moved], kernel, m_old[moved])
+        self.refresh_field(win, *redo, kernel, fullness, around=False)
+        return dropped
+
     def offer_to_field(self, win: 'Window', k: np.ndarray, ly: np.ndarray, lx: np.ndarray,
                        kernel: int, old_mean: Optional[np.ndarray] = None):
         """Updates the field around window cells (k, ly, lx) whose mean hit point is
@@ -466,22 +539,32 @@ class TiledGrids:
             o = np.arange(-r, r + 1)
             return (o[:, None] * W + o[None, :]).reshape(-1)
         base = (k * W + ly) * W + lx
+        # windows of long beams (hits-only maps: 80 m, 3000+ cells a side, for many
+        # particles) are too big for dense scratch arrays: sorted keys there
+        sparse = size > _DENSE_CELLS
+
+        def unique(a):
+            return np.unique(a) if sparse else self._unique(a, size)
         if around:
-            ring1 = self._unique((base[:, None] + offsets(kr)).reshape(-1), size)
-            ring2 = self._unique((base[:, None] + offsets(2 * kr)).reshape(-1), size)
+            ring1 = unique((base[:, None] + offsets(kr)).reshape(-1))
+            ring2 = unique((base[:, None] + offsets(2 * kr)).reshape(-1))
         else:
-            ring1 = self._unique(base, size)
-            ring2 = self._unique((ring1[:, None] + offsets(kr)).reshape(-1), size)
+            ring1 = unique(base)
+            ring2 = unique((ring1[:, None] + offsets(kr)).reshape(-1))
         # mean hit point of every occupied cell the refreshed cells look at, EMPTY elsewhere
         k2, rem = np.divmod(ring2, W * W)
         y2, x2 = np.divmod(rem, W)
         f2 = win.flat(k2, y2, x2)
         h = self.hits.reshape(-1)[f2]
         occ = (h > 0) & (h > fullness * self.visits.reshape(-1)[f2])
-        if len(self._cscratch) < size:
-            self._cscratch = np.zeros(size, np.complex64)
-        near = self._cscratch
-        near[ring2] = np.where(occ, self.mean.reshape(-1)[f2], EMPTY)
+        vals = np.where(occ, self.mean.reshape(-1)[f2], EMPTY).astype(np.complex64)
+        if sparse:
+            near = vals
+        else:
+            if len(self._cscratch) < size:
+                self._cscratch = np.zeros(size, np.complex64)
+            near = self._cscratch
+            near[ring2] = vals
         k1, rem = np.divmod(ring1, W * W)
         y1, x1 = np.divmod(rem, W)
         self._own_window(win, win.tile_key(k1, y1, x1))
@@ -489,7 +572,8 @@ class TiledGrids:
         best = np.full(len(ring1), np.inf, np.float32)
         out = np.full(len(ring1), EMPTY, np.complex64)
         for o in offsets(kr):
-            m = np.take(near, ring1 + o)
+            # ring2 holds ring1 + o (it is ring1 grown by kernel), sorted when sparse
+            m = np.take(near, np.searchsorted(ring2, ring1 + o) if sparse else ring1 + o)
             e = m - centre
             d2 = e.real * e.real + e.imag * e.imag
             better = d2 < best

@@ -63,6 +63,11 @@ class GMappingParams:
     # the likelihood counts a beam as a miss when the cell behind its matched wall
     # point, towards the laser, is occupied too (matcher.py; harmful on real data)
     free_cell_test: bool = False
+    # the particles' own maps count free-space visits (a cell crossed by later beams
+    # stops being occupied) and /map is the best particle's own map. gmapping's
+    # particle maps hold end points only (slam_gmapping sets generateMap false) and
+    # /map is ray-cast from the best particle's trajectory: that is the default
+    particle_free_space: bool = False
 
     def validate(self) -> 'GMappingParams':
         """Checks every value and returns self; raises ParamError naming the bad one."""

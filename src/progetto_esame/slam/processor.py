@@ -13,7 +13,16 @@ laser scan (:meth:`GridSlamProcessor.process_scan`), as gmapping does:
 4. weight: add the match log-likelihood to each particle's log weight;
 5. normalise with gmapping's gain 1 / (ogain N) and resample (low variance) when
    Neff < resampleThreshold N;
-6. integrate the scan into every particle's map at its pose.
+6. integrate the scan into every particle's map at its pose: as slam_gmapping runs
+   gmapping (generateMap false), the end points only (hits and their mean points,
+   no free space: grid.TiledGrids.integrate_hits); the extension
+   ``particle_free_space`` counts free-space visits there too (the former way).
+
+The published map is, as slam_gmapping's updateMap, the best particle's whole
+trajectory with every scan it integrated ray-cast into a fresh grid (free space and
+hits), extended scan by scan while the best trajectory only grows
+(:meth:`GridSlamProcessor.occupancy_grid`); with ``particle_free_space`` it is the
+best particle's own map.
 
 The first scan initialises every particle at the odometry pose (so the map frame
 is the odometry frame at start) and is integrated without matching. The map of the
@@ -96,6 +105,8 @@ class GridSlamProcessor:
         self.history_stamps = []
         self.history_poses = []
         self.history_parents = []
+        self.history_ranges = []       # each integrated scan's ranges, for the map
+        self._map_cache = None         # (grid, poses it holds) of the published map
         self.timing = {}               # CPU seconds of each step of the last integrated scan
 
     def configure_laser(self, geometry: LaserGeometry, range_min: float,
@@ -193,6 +204,8 @@ class GridSlamProcessor:
         return True
 
     def _record(self, stamp: float, parents: np.ndarray) -> None:
+        if not self.params.particle_free_space:
+            self.history_ranges.append(self._ranges)
         self.history_stamps.append(stamp)
         self.history_poses.append(self.poses.copy())
         self.history_parents.append(np.asarray(parents, np.int32))
@@ -210,15 +223,51 @@ class GridSlamProcessor:
 
     def _prepare(self, ranges):
         pr = self.params
+        self._ranges = np.asarray(ranges, dtype=np.float32).copy()
         return prepare_scan(ranges, self.geometry, self.range_min, self.range_max,
                             self.max_range, self.max_urange, pr.delta, pr.lskip,
                             pr.clear_no_return)
 
     def _register(self, scan, which):
         """Integrates ``scan`` into the maps of particles ``which`` at their poses."""
+        if not self.params.particle_free_space:
+            self.dropped_points += self.grids.integrate_hits(
+                which, self.poses[which], scan.hit_points, self.params.kernelSize,
+                FULLNESS_THRESHOLD)
+            return
         self.dropped_points += self.grids.integrate(
             which, self.poses[which], scan.free_points, scan.hit_points,
             self.params.kernelSize, FULLNESS_THRESHOLD, outline=scan.outline)
+
+    def trajectory_grid(self, particle: Optional[int] = None) -> TiledGrids:
+        """A one-particle grid with every scan of a particle's (default: the best one's)
+        trajectory ray-cast at its pose (free space and hits): slam_gmapping's
+        updateMap. Kept between calls and only extended while the trajectory asked
+        for starts with the poses it already holds (the best particle's lineage
+        usually just grows); rebuilt when it does not."""
+        traj = self.trajectory(particle)[:, 1:]
+        pr = self.params
+        grid, held = self._map_cache if self._map_cache is not None else (None, None)
+        n0 = 0
+        if grid is not None and len(held) <= len(traj) and np.array_equal(held, traj[:len(held)]):
+            n0 = len(held)
+        else:
+            grid = TiledGrids(1, pr.delta, pr.xmin, pr.ymin, pr.xmax, pr.ymax)
+        one = np.zeros(1, np.int64)
+        for t in range(n0, len(traj)):
+            scan = prepare_scan(self.history_ranges[t], self.geometry, self.range_min,
+                                self.range_max, self.max_range, self.max_urange, pr.delta,
+                                pr.lskip, pr.clear_no_return)
+            grid.integrate(one, traj[t][None, :], scan.free_points, scan.hit_points,
+                           pr.kernelSize, FULLNESS_THRESHOLD, outline=scan.outline)
+        self._map_cache = (grid, traj.copy())
+        return grid
+
+    def _map_source(self, particle):
+        """(grid, index) whose known area is the published map of ``particle``."""
+        if self.params.particle_free_space or not self.history_ranges:
+            return self.grids, self.best_index() if particle is None else int(particle)
+        return self.trajectory_grid(particle), 0
 
     # ------------------------------------------------------------ results
     def weights(self) -> np.ndarray:
@@ -246,8 +295,8 @@ class GridSlamProcessor:
     def occupancy(self, particle: Optional[int] = None) -> Tuple[np.ndarray, Tuple[float, float]]:
         """hits / visits of a particle's grid over its known area (NaN where never
         visited) and the map-frame (x, y) of its lower-left corner."""
-        hits, visits, origin = self.grids.known_dense(
-            self.best_index() if particle is None else particle)
+        grid, k = self._map_source(particle)
+        hits, visits, origin = grid.known_dense(k)
         with np.errstate(invalid='ignore', divide='ignore'):
             occ = np.where(visits > 0, hits / np.maximum(visits, 1), np.nan)
         return occ, origin
@@ -255,8 +304,8 @@ class GridSlamProcessor:
     def occupancy_grid(self, particle: Optional[int] = None) -> 'OccupancyMap':
         """The best particle's map (or ``particle``'s) over its known area, as an
         :class:`OccupancyMap` (-1 unknown, 0 free, 100 hits / visits > occ_thresh)."""
-        hits, visits, origin = self.grids.known_dense(
-            self.best_index() if particle is None else particle)
+        grid, k = self._map_source(particle)
+        hits, visits, origin = grid.known_dense(k)
         data = np.full(hits.shape, -1, np.int8)
         known = visits > 0
         data[known] = np.where(hits[known] > self.params.occ_thresh * visits[known], 100, 0)
