@@ -229,3 +229,75 @@ def test_known_area_is_the_written_tiles_only(world):
     integrate(g, [pose2], [prepared(exact_scan(world, pose2))])
     kv2 = g.known_dense(0)[1]
     assert kv2.shape[1] > kv.shape[1] and kv2.sum() == g.dense(0)[1].sum()
+
+
+def test_hits_only_integration_is_gmappings_particle_map(world):
+    """slam_gmapping runs gmapping with generateMap false: a particle's map holds the
+    end points only. Every hit cell has hits == visits (occupied however many later
+    beams cross it), its mean is the mean of its end points, no other cell is
+    visited, and only the tiles holding end points are allocated (the free-space
+    integration of the same scan writes every tile its beams cross)."""
+    pose = np.array([4.6, 1.4, 1.2])
+    s = prepared(exact_scan(world, pose))
+    hits_only = TiledGrids(1, DELTA, *BOUNDS)
+    hits_only.integrate_hits([0], pose[None], s.hit_points, 1, FULLNESS_THRESHOLD)
+    full = TiledGrids(1, DELTA, *BOUNDS)
+    integrate(full, [pose], [s])
+    h, v = hits_only.dense(0)
+    assert h.sum() == len(s.hit_points) and np.array_equal(h > 0, v > 0)
+    assert np.array_equal(h, v)
+    assert hits_only.tiles_in_use() < 0.6 * full.tiles_in_use()
+    # a second scan from elsewhere: its beams cross the first scan's cells, which stay hit
+    pose2 = np.array([3.0, 2.0, -0.4])
+    s2 = prepared(exact_scan(world, pose2))
+    hits_only.integrate_hits([0], pose2[None], s2.hit_points, 1, FULLNESS_THRESHOLD)
+    h2, v2 = hits_only.dense(0)
+    assert np.all(h2[h > 0] >= h[h > 0]) and np.array_equal(h2, v2)
+    # each cell's mean hit point is the mean of its end points: summed over the cells,
+    # mean * hits is the sum of all the end points (grid cells from the anchor)
+    ends = []
+    for p, sc in ((pose, s), (pose2, s2)):
+        c, sn = math.cos(p[2]), math.sin(p[2])
+        ends.append(p[:2] + sc.hit_points @ np.array([[c, sn], [-sn, c]]))
+    ends = (np.vstack(ends) - hits_only.anchor) / DELTA
+    total = (hits_only.dense_mean(0) * h2).sum()
+    assert abs(total.real - ends[:, 0].sum()) < 1e-3 * len(ends)
+    assert abs(total.imag - ends[:, 1].sum()) < 1e-3 * len(ends)
+
+
+def _field_misses(hits_only):
+    """Cells whose field differs from a full recomputation by more than _MEAN_EPS,
+    after six jittered scans integrated one way or the other, and the cells with a field."""
+    g = TiledGrids(1, DELTA, *BOUNDS)
+    rng = np.random.default_rng(4)
+    for k in range(6):
+        pose = np.array([4.6, 1.4, 1.2]) + [*rng.normal(0, 0.05, 2), rng.normal(0, 0.02)]
+        s = prepared(exact_scan(load_world(), pose) + rng.normal(0, 0.01, 360))
+        if hits_only:
+            g.integrate_hits([0], pose[None], s.hit_points, 1, FULLNESS_THRESHOLD)
+        else:
+            g.integrate([0], pose[None], s.free_points, s.hit_points, 1, FULLNESS_THRESHOLD)
+    t = g.tables[0]
+    before = g.field[t].copy()
+    rows, cols = np.divmod(np.flatnonzero(t.reshape(-1)), t.shape[1])
+    win = g.window(np.array([0]), g.to_cells(np.array([7.0]), np.array([7.0])), 200.0)
+    yy, xx = np.meshgrid(np.arange(16), np.arange(16), indexing='ij')
+    cy = (((rows + g.ty0 - win.ty0[0]) * 16)[:, None, None] + yy).reshape(-1)
+    cx = (((cols + g.tx0 - win.tx0[0]) * 16)[:, None, None] + xx).reshape(-1)
+    g.refresh_field(win, np.zeros(len(cy), np.int64), cy, cx, 1, FULLNESS_THRESHOLD,
+                    around=False)
+    after = g.field[t]
+    assert np.array_equal(before == grid_module.EMPTY, after == grid_module.EMPTY)
+    return int((np.abs(before - after) > grid_module._MEAN_EPS).sum()), \
+        int((after != grid_module.EMPTY).sum())
+
+
+def test_hits_only_field_is_kept_as_well_as_the_free_space_integration_keeps_it():
+    """The matcher's field after hits-only integration (sparse, incremental offers)
+    against a full recomputation: the same cells have a field, and the cells whose
+    field point is off by more than _MEAN_EPS are no more than with the free-space
+    integration of the same scans (measured: 13 of 1148 both ways, the incremental
+    refresh's approximation)."""
+    miss_h, n_h = _field_misses(True)
+    miss_f, n_f = _field_misses(False)
+    assert n_h == n_f and miss_h <= miss_f and miss_h < 0.02 * n_h

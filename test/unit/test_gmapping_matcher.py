@@ -175,3 +175,33 @@ def test_odometry_prior_is_outweighed_where_the_scan_is_clear(world, mapped, pri
     got, _ = m.optimize([0], prior[None], s.match_points, prior=prior[None])
     assert math.hypot(*(got[0, :2] - TRUE[:2])) < 0.05
     assert abs(math.degrees(got[0, 2] - TRUE[2])) < 1.0
+
+
+def test_along_a_corridor_a_wrong_draw_stays_and_the_weights_cannot_tell():
+    """The seed spread on real logs (orebro, docs/slam.md): gmapping's score only sees
+    end points within a cell or so of a mapped wall, so along a corridor nothing pulls
+    a particle back. A particle drawn 0.3 m down the corridor (one sigma of the
+    default srr 0.1 m/m on orebro's 3 m steps) ends the climb 0.2 m off, and its
+    likelihood is within one missed beam (nullLikelihood / lsigma) of the truth's:
+    after gmapping's gain 1 / (ogain N), N = 30, their weights differ by under 1 %,
+    so resampling keeps either. Across the corridor and in heading the climb
+    recovers (0.15 m, 0.1 rad back to within 1 cm, 0.2 deg). Measured: -0.3 m ends at
+    -0.23 m, log-likelihood -1.2 against -0.8 at the truth."""
+    w = _corridor()
+    truth = np.array([0.0, 1.0, 0.0])
+    g = TiledGrids(1, 0.05, -12, -2, 12, 4)
+    for k, dx in enumerate([-3.0, -1.5, 0.0]):
+        p = truth + [dx, 0.0, 0.0]
+        g.integrate_hits([0], p[None], scan(w, p, noise=0.01, seed=1 + k).hit_points, 1,
+                         FULLNESS_THRESHOLD)
+    pts = scan(w, truth, 0.01, 9).match_points
+    m = ScanMatcher(g, icp_iterations=0)                   # gmapping's climb alone
+    starts = np.array([truth, truth + [-0.3, 0, 0], truth + [0, 0.15, 0], truth + [0, 0, 0.1]])
+    got, _ = m.optimize(np.zeros(4, int), starts, pts)
+    _, ll = m.score_and_likelihood(np.zeros(4, int), got, pts)
+    assert abs(got[1, 0] - truth[0]) > 0.15                # along: stays off
+    assert abs(ll[1] - ll[0]) < 0.5 / 0.075
+    assert math.exp(-abs(ll[1] - ll[0]) / (3.0 * 30)) > 0.99
+    for k in (0, 2, 3):                                    # across, heading: recovers
+        assert math.hypot(*(got[k, :2] - truth[:2])) < 0.01
+        assert abs(math.degrees(got[k, 2])) < 0.2

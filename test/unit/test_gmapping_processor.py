@@ -194,3 +194,38 @@ def test_route_follower_passes_the_waypoints_then_spins():
     assert math.hypot(reached[0][0] - 1.0, reached[0][1]) < 0.1
     assert math.hypot(pose[0] - 1.0, pose[1] - 1.0) < 0.1
     assert route.command(*pose) is None
+
+
+def test_gmappings_particle_maps_and_the_map_from_the_best_trajectory(world):
+    """particle_free_space false (the default, gmapping's way): the particles' maps
+    hold end points only, /map is every scan of the best trajectory ray-cast into a
+    fresh grid (slam_gmapping's updateMap). The cached map, extended scan by scan,
+    equals one rebuilt from nothing at every point of the drive; the drive of
+    test_slam_beats_drifting_odometry_and_maps_the_world ends as well mapped. Over
+    filter seeds 1-6 (the mission's yaml, 15 particles) it ends 0.094-0.121 m and
+    0.5-2.1 deg off, maps of precision 0.880-0.898 and recall 0.809-0.854: the
+    bounds below sit under that spread."""
+    slam = make_slam(particles=15, seed=1, particle_free_space=False)
+    path = []
+    checked = 0
+    for t, truth, odom, r in drive(world, ROUTE, scale=(0.02, 0.04), drift=0.03, dt=0.2):
+        path.append(truth[:2])
+        if slam.process_scan(r, odom, t):
+            last_truth = truth
+            if slam.count % 5 == 0:
+                cached = slam.occupancy_grid()
+                keep = slam._map_cache
+                slam._map_cache = None
+                fresh = slam.occupancy_grid()
+                assert np.array_equal(cached.data, fresh.data) and cached.origin == fresh.origin
+                slam._map_cache = keep
+                checked += 1
+    assert checked >= 3
+    h, v = slam.grids.dense(slam.best_index())
+    assert np.array_equal(h, v) and h.sum() > 0          # end points only
+    e_slam, th_slam = pose_error(slam.best_pose(), last_truth)
+    assert e_slam < 0.13 and math.degrees(th_slam) < 2.5
+    m = slam.occupancy_grid()
+    assert set(np.unique(m.data)) == {-1, 0, 100}
+    agree = map_agreement(m.data, m.resolution, m.origin, world, path)
+    assert agree.precision >= 0.87 and agree.recall >= 0.80, str(agree)
