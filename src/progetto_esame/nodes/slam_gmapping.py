@@ -35,7 +35,9 @@ started over.
     tf), ``~scan_queue`` 100 (scans waiting; beyond, the oldest are dropped with a
     throttled warning giving the counts), ``~throttle_scans`` 1, ``~seed`` -1; the
     extensions ``~clear_no_return``, ``~icp_iterations``, ``~odom_prior_xy``,
-    ``~odom_prior_theta`` default off. Accepted and unused: ``~llsamplerange
+    ``~odom_prior_theta``, ``~free_cell_test``, ``~particle_free_space`` default off
+    (then the particles' maps hold end points only and /map is ray-cast from the best
+    trajectory, as C++ slam_gmapping's). Accepted and unused: ``~llsamplerange
     ~llsamplestep ~lasamplerange ~lasamplestep`` (off in gmapping's code too).
 
 Scans go through a tf message filter: the subscriber's callback only queues them
@@ -114,11 +116,13 @@ class SlamGMapping:
         rospy.loginfo('slam_gmapping: %d particles, srr %g srt %g str %g stt %g, update every '
                       '%g m / %g rad, minimumScore %g, maxUrange %s maxRange %s, map x [%g, %g] '
                       'y [%g, %g] at %g m, frames %s -> %s -> %s; extensions: clear_no_return '
-                      '%s, icp_iterations %d, odom_prior %g m %g rad', p.particles, p.srr, p.srt,
+                      '%s, icp_iterations %d, odom_prior %g m %g rad, free_cell_test %s, '
+                      'particle_free_space %s', p.particles, p.srr, p.srt,
                       p.str, p.stt, p.linearUpdate, p.angularUpdate, p.minimumScore,
                       p.maxUrange, p.maxRange, p.xmin, p.xmax, p.ymin, p.ymax, p.delta,
                       self.map_frame, self.odom_frame, self.base_frame, p.clear_no_return,
-                      p.icp_iterations, p.odom_prior_xy, p.odom_prior_theta)
+                      p.icp_iterations, p.odom_prior_xy, p.odom_prior_theta, p.free_cell_test,
+                      p.particle_free_space)
         self.queue = ScanQueue(p.scan_queue)
         self.worker = threading.Thread(target=self._work, name='slam_gmapping_worker',
                                        daemon=True)
@@ -369,8 +373,9 @@ class SlamGMapping:
             self.last_map_stamp = stamp
 
     def publish_map(self, stamp: rospy.Time) -> None:
-        """Publishes the best particle's map (its known area) on ``map`` and
-        ``map_metadata`` (latched)."""
+        """Publishes the best particle's map (its known area; by default ray-cast from
+        its trajectory, as slam_gmapping's updateMap) on ``map`` and ``map_metadata``
+        (latched)."""
         m = self.slam.occupancy_grid()
         info = MapMetaData()
         info.map_load_time = stamp
