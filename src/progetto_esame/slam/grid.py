@@ -37,6 +37,8 @@ MAX_CELLS = 8192                 # largest map side (cells) the grids may grow t
 _SAT = 60000                     # counts are halved beyond this (uint16 cells)
 _FIELDS = ('hits', 'visits', 'mean', 'field')
 _DENSE_CELLS = 1 << 24           # most window cells one integrate() pass counts densely
+_SCRATCH_CELLS = 1 << 20         # larger windows: the field refresh sorts instead of using
+                                 # scratch arrays (those kept 2 x 128 MB resident on 80 m logs)
 _MEAN_EPS = 0.02                 # cells: smaller moves of a mean hit point leave the field be
 
 
@@ -539,9 +541,9 @@ class TiledGrids:
             o = np.arange(-r, r + 1)
             return (o[:, None] * W + o[None, :]).reshape(-1)
         base = (k * W + ly) * W + lx
-        # windows of long beams (hits-only maps: 80 m, 3000+ cells a side, for many
-        # particles) are too big for dense scratch arrays: sorted keys there
-        sparse = size > _DENSE_CELLS
+        # windows of long beams (80 m: 3000+ cells a side, for many particles) are too
+        # big for dense scratch arrays: sorted keys there
+        sparse = size > _SCRATCH_CELLS
 
         def unique(a):
             return np.unique(a) if sparse else self._unique(a, size)
