@@ -7,11 +7,13 @@ gmapping's defaults, checks its outputs (map_server pair, one trajectory row per
 integrated scan) and scores them with ``slam_score.py``: the SLAM trajectory must be
 far nearer the reference than the bag's odometry.
 
-Tolerance: filter seeds 0-3 on these 120 scans gave ATE RMS 0.12, 0.42, 2.0 and
-5.5 m against the odometry's 1.65 m (docs/slam.md: the filter is not yet robust
-over seeds on this log); seed 0 is asserted under 0.3 m, i.e. about the spread of
-the two converging seeds, and the map's precision above 0.5 (0.40 was C++'s defaults
-on the whole log).
+Tolerance: filter seeds 0-3 on these 120 scans give ATE RMS 0.118, 4.32, 0.061 and
+4.77 m against the odometry's 1.65 m, map precision 0.533, 0.342, 0.653, 0.322 (the
+particle maps holding end points only, as slam_gmapping's; before: 0.12, 0.42, 2.0,
+5.5 m). The spread over seeds is gmapping's along-corridor ambiguity (docs/slam.md,
+test_gmapping_matcher.py); seed 0 is asserted under 0.3 m, about the spread of the
+converging seeds, and the map's precision above 0.5 (0.40 was C++'s defaults on the
+whole log).
 """
 import csv
 import json
