@@ -12,13 +12,27 @@ issue's time target (path length at 0.06 m/s + 60 s per room) x 1.5.
     bench/bench_worlds.py [--worlds doorway_080,u_trap] [--seeds 3] [--t-max 1800]
 
 CPU time per run is printed too (resource.getrusage).
+
+``--real``: the real mission instead (``roslaunch progetto_esame mission.launch
+world:=W seed:=S``, the fast profile, lockstep; with ``--missions`` the planner is
+given test/worlds/missions/W.yaml instead of the world file), one at a
+time on its own master (port ``--port``, default 11414). A recorder child (this script
+with ``--record``) keeps /my_robot/ground_truth, /my_robot/collisions and
+/planner/result; the table's columns come from them, the saved map (scored against
+the true world over the walls in view of the true path) and the planner's log lines
+(replans, escapes). cpu_s there is the CPU of the whole launch (its children's
+rusage). Source scripts/env.sh first.
 """
 import argparse
 import glob
+import json
 import math
 import os
 import resource
+import signal
+import subprocess
 import sys
+import time
 
 import numpy as np
 import yaml
@@ -78,6 +92,126 @@ def run(path, seed, t_max, figure=None):
         'events': m.events}
 
 
+MISSIONS = os.path.join(WORLDS, 'missions')
+
+
+def world_mission(path):
+    """(rooms in order, wanted marker) of a world file's ``mission`` section."""
+    world = load_world(path)
+    with open(path) as f:
+        spec = yaml.safe_load(f).get('mission') or {}
+    return list(spec.get('rooms') or [r.name for r in world.rooms]), spec.get('wanted_marker', 'id1')
+
+
+def children_cpu():
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def record(out, wall_timeout):
+    """The recorder child of ``--real``: ground truth, contacts and the result until the
+    result comes (or ``wall_timeout`` s), written to ``out`` as JSON."""
+    import rospy
+    from nav_msgs.msg import Odometry
+    from std_msgs.msg import String, UInt32
+    rospy.init_node('bench_worlds_recorder', disable_signals=True)
+    box = {'path': [], 'contacts': None, 'result': None, 't_last': 0.0}
+
+    def on_gt(m):
+        p = m.pose.pose.position
+        box['path'].append((p.x, p.y))
+        box['t_last'] = m.header.stamp.to_sec()
+
+    def on_contacts(m):
+        box['contacts'] = int(m.data)
+
+    def on_result(m):
+        box['result'] = json.loads(m.data)
+
+    rospy.Subscriber('/my_robot/ground_truth', Odometry, on_gt, queue_size=1000)
+    rospy.Subscriber('/my_robot/collisions', UInt32, on_contacts)
+    rospy.Subscriber('/planner/result', String, on_result)
+    t0 = time.monotonic()
+    while box['result'] is None and time.monotonic() - t0 < wall_timeout \
+            and not rospy.is_shutdown():
+        time.sleep(0.5)                      # polling for the result (a bench, not a node)
+    if box['result'] is not None:           # the final contact count, latched
+        t1 = time.monotonic()
+        while box['contacts'] is None and time.monotonic() - t1 < 5.0:
+            time.sleep(0.1)
+    with open(out, 'w') as f:
+        json.dump(box, f)
+
+
+def run_real(path, seed, wall_timeout, port, logdir, missions=False):
+    """One real mission (module doc); a dict of the table's columns."""
+    from progetto_esame.common.map_io import load_map
+    from progetto_esame.evaluation.scoring import truth_grid
+    world = load_world(path)
+    name = os.path.splitext(os.path.basename(path))[0]
+    rooms, wanted = world_mission(path)
+    tag = '%s_s%d' % (name, seed)
+    folder = os.path.join(logdir, tag)
+    os.makedirs(folder, exist_ok=True)
+    env = dict(os.environ, ROS_MASTER_URI='http://localhost:%d' % port)
+    args = ['roslaunch', '-p', str(port), 'progetto_esame', 'mission.launch',
+            'world:=' + os.path.abspath(path), 'seed:=%d' % seed, 'map_folder:=' + folder]
+    mission_file = os.path.join(MISSIONS, name + '.yaml')
+    if missions and os.path.exists(mission_file):
+        args.append('mission:=' + os.path.abspath(mission_file))
+    else:
+        args += ['rooms:=[%s]' % ', '.join(rooms), 'wanted_marker:=' + wanted]
+    log = open(os.path.join(folder, 'launch.log'), 'w')
+    c0 = children_cpu()
+    t0 = time.monotonic()
+    launch = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, env=env,
+                              start_new_session=True)
+    out = os.path.join(folder, 'record.json')
+    rec = subprocess.Popen([sys.executable, os.path.abspath(__file__), '--record', out,
+                            '--wall-timeout', str(wall_timeout)], env=env,
+                           stdout=open(os.path.join(folder, 'record.log'), 'w'),
+                           stderr=subprocess.STDOUT)
+    rec.wait()
+    try:
+        launch.wait(timeout=60.0)
+    except subprocess.TimeoutExpired:
+        os.killpg(launch.pid, signal.SIGINT)
+        try:
+            launch.wait(timeout=30.0)
+        except subprocess.TimeoutExpired:
+            os.killpg(launch.pid, signal.SIGKILL)
+            launch.wait()
+    log.close()
+    wall = time.monotonic() - t0
+    with open(out) as f:
+        box = json.load(f)
+    with open(os.path.join(folder, 'launch.log')) as f:
+        lines = [ln for ln in f if 'planner: ' in ln]
+    res = box['result'] or {}
+    path_xy = np.array(box['path'] or [world.start[:2]], float)
+    length = float(np.hypot(*np.diff(path_xy, axis=0).T).sum()) if len(path_xy) > 1 else 0.0
+    prec = rec_ = float('nan')
+    if res.get('map_path'):
+        m = load_map(res['map_path'])
+        truth = truth_grid(world, m.resolution, m.origin[:2], m.data.shape)
+        ag = map_agreement(m.data, m.resolution, m.origin[:2], world, path_xy, truth=truth)
+        prec, rec_ = ag.precision, ag.recall
+    home = (bool(res.get('home_reached')) and
+            math.hypot(path_xy[-1, 0] - world.start[0], path_xy[-1, 1] - world.start[1]) < 0.5)
+    return {
+        'world': world.name, 'seed': seed, 'found': bool(res.get('found')),
+        'exists': any(mk.id == wanted for mk in world.markers), 'home': home,
+        'contacts': box['contacts'] if box['contacts'] is not None else -1,
+        'min_clear': float('nan'),
+        'sim_time': float(res.get('sim_time') or box['t_last']), 'finished': bool(res),
+        'precision': prec, 'recall': rec_,
+        'replans': sum('replan' in ln for ln in lines),
+        'escapes': sum('escape' in ln and 'random goal' in ln for ln in lines),
+        'target': 1.5 * (length / 0.06 + 60.0 * len(rooms)), 'cpu': children_cpu() - c0,
+        'wall': wall, 'outcome': res.get('outcome', 'no result'),
+        'events': [ln.rstrip() for ln in lines if 'mission result' not in ln][-40:]}
+
+
 def draw(png, world, raymap, plan, robot_path):
     """The map (grey: unknown, black: occupied), a global path (blue), the robot's path (red)."""
     import matplotlib
@@ -113,7 +247,19 @@ def main(argv=None):
     ap.add_argument('--t-max', type=float, default=1800.0, help='s of sim time per run')
     ap.add_argument('--events', action='store_true', help='print each run\'s mission log')
     ap.add_argument('--figure', default='', help='draw the first run into this .png')
+    ap.add_argument('--real', action='store_true', help='the real mission (roslaunch), module doc')
+    ap.add_argument('--port', type=int, default=11414, help='--real: the ROS master port')
+    ap.add_argument('--wall-timeout', type=float, default=1500.0,
+                    help='--real: wall s a run may take')
+    ap.add_argument('--seed0', type=int, default=0, help='first seed')
+    ap.add_argument('--logdir', default='/tmp/bench_worlds_real', help='--real: logs and maps')
+    ap.add_argument('--missions', action='store_true',
+                    help='--real: give the planner test/worlds/missions/W.yaml (no world file)')
+    ap.add_argument('--record', default='', help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
+    if a.record:
+        record(a.record, a.wall_timeout)
+        return
     paths = sorted(glob.glob(os.path.join(WORLDS, '*.yaml')))
     if a.worlds:
         want = set(a.worlds.split(','))
@@ -124,8 +270,11 @@ def main(argv=None):
     ok = 0
     rows = []
     for p in paths:
-        for seed in range(a.seeds):
-            r = run(p, seed, a.t_max, a.figure if not rows else None)
+        for seed in range(a.seed0, a.seed0 + a.seeds):
+            if a.real:
+                r = run_real(p, seed, a.wall_timeout, a.port, a.logdir, a.missions)
+            else:
+                r = run(p, seed, a.t_max, a.figure if not rows else None)
             rows.append(r)
             good = (r['found'] or not r['exists']) and r['home'] and r['contacts'] == 0
             ok += good
@@ -133,6 +282,8 @@ def main(argv=None):
                 r['world'], seed, 'yes' if r['found'] else 'no', 'yes' if r['home'] else 'no',
                 r['contacts'], r['min_clear'], r['sim_time'], r['target'], r['precision'],
                 r['recall'], r['replans'], r['escapes'], r['cpu']), flush=True)
+            if a.real:
+                print('    outcome %s, wall %.0f s' % (r['outcome'], r['wall']), flush=True)
             if a.events or not good:
                 for e in r['events']:
                     print('    ' + e)

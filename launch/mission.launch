@@ -9,6 +9,7 @@
   -->
   <arg name="world" default="$(find progetto_esame)/config/world.yaml"/>
   <arg name="planner_world" default="$(arg world)" doc="the world file the planner reads its rooms from (its walls, obstacles and doors are never used: a stripped copy drives the same mission)"/>
+  <arg name="mission" default="" doc="a mission file for the planner (rooms, bounds, start, room order, wanted marker: planning/mission_file.py) instead of planner_world; its order and wanted marker replace rooms and wanted_marker"/>
   <arg name="wanted_marker" default="id1" doc="the QR text that ends the exploration"/>
   <arg name="rooms" default="[room3, room2, room1]" doc="rooms to explore, in order"/>
   <arg name="map_folder" default="" doc="where map.pgm + map.yaml go; empty: the package's maps/"/>
@@ -73,6 +74,7 @@
 
   <include file="$(find progetto_esame)/launch/planner.launch">
     <arg name="world" value="$(arg planner_world)"/>
+    <arg name="mission_file" value="$(arg mission)"/>
     <arg name="rooms" value="$(arg rooms)"/>
     <arg name="wanted_marker" value="$(arg wanted_marker)"/>
     <arg name="map_folder" value="$(arg map_folder)"/>

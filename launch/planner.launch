@@ -6,6 +6,7 @@
        mode:=goto only drives to /x_f, /y_f (goal:="[x, y]" to start with).
        Topics are relative in the node, remapped here to the report's names. -->
   <arg name="world" default="$(find progetto_esame)/config/world.yaml"/>
+  <arg name="mission_file" default="" doc="a mission file (rooms, bounds, start, order, wanted marker: planning/mission_file.py); the planner then reads no world file, and rooms / wanted_marker are the file's"/>
   <arg name="mode" default="mission" doc="mission (rooms, markers, home, map) or goto"/>
   <arg name="goal" default="" doc="goto mode: first destination, e.g. [3.0, 2.0]"/>
   <arg name="rooms" default="" doc="rooms in order, e.g. [room1, room3]; empty: mission.yaml's"/>
@@ -25,6 +26,7 @@
     <rosparam command="load" file="$(find progetto_esame)/config/mission.yaml"/>
     <param name="world" value="$(arg world)"/>
     <param name="mode" value="$(arg mode)"/>
+    <param name="mission_file" value="$(arg mission_file)" if="$(eval arg('mission_file') != '')"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="slam_latency" value="$(arg slam_latency)"/>
     <rosparam param="goal" subst_value="true" if="$(eval arg('goal') != '')">$(arg goal)</rosparam>

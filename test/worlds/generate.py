@@ -171,11 +171,6 @@ W.append(world(
     mission={'rooms': ['meeting'], 'wanted_marker': 'id1'}))
 
 
-#: worlds also written without walls and obstacles (stripped/): what the planner may be
-#: given (rooms, bounds, start, markers), for the test that it never uses the rest
-STRIPPED = ('doorway_080',)
-
-
 def write(path, comment, data):
     with open(path, 'w') as f:
         f.write('# %s\n# Written by test/worlds/generate.py (edit that, run it again).\n'
@@ -184,14 +179,23 @@ def write(path, comment, data):
     print(path)
 
 
+def mission_of(data):
+    """The world's mission file (planning/mission_file.py): the rooms, bounds, start,
+    room order and wanted marker, what the report's robot is told, and nothing else."""
+    m = data.get('mission') or {}
+    return {'name': data['name'], 'bounds': data['bounds'], 'start': data['start'],
+            'rooms': [{k: r[k] for k in ('name', 'reference', 'bounds')} for r in data['rooms']],
+            'order': list(m.get('rooms') or [r['name'] for r in data['rooms']]),
+            'wanted_marker': m.get('wanted_marker', 'id1')}
+
+
 def main():
-    os.makedirs(os.path.join(HERE, 'stripped'), exist_ok=True)
+    os.makedirs(os.path.join(HERE, 'missions'), exist_ok=True)
     for name, comment, data in W:
         write(os.path.join(HERE, name + '.yaml'), comment, data)
-        if name in STRIPPED:
-            write(os.path.join(HERE, 'stripped', name + '.yaml'),
-                  '%s without its walls and obstacles (for the planner only).' % name,
-                  dict(data, walls=[], obstacles=[]))
+        write(os.path.join(HERE, 'missions', name + '.yaml'),
+              'The mission on %s for the planner: rooms, bounds, start, room order, wanted '
+              'marker (no walls, obstacles, doors or markers).' % name, mission_of(data))
 
 
 if __name__ == '__main__':

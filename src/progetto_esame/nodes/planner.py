@@ -45,7 +45,10 @@ values) and to each new destination, with no exploration; it never exits by itse
     validated: a bad value is fatal with its name and range); the global planner's
     ``~plan_resolution``, ``~margin``, ``~unknown_cost``, ``~lookahead``, ``~eta_min``,
     ``~max_replans``, the frontiers' ``~frontier_*``, and
-    ``~world`` (world yaml, default the package's config/world.yaml), ``~urdf``
+    ``~world`` (world yaml, default the package's config/world.yaml: its rooms, bounds
+    and start), or ``~mission_file`` (planning/mission_file.py: rooms, bounds, start,
+    room order, wanted marker; no world file read, its order and wanted marker replace
+    ``~rooms`` and ``~wanted_marker``), ``~urdf``
     (laser mount), ``~mode`` (mission | goto), ``~goal`` ([x, y], goto mode), ``~seed``;
     field: ``~k_a`` (20), ``~attractive_switch`` (1 m), ``~k_r`` (4), ``~eta_0`` (1.2 m),
     ``~gamma`` (2), ``~max_run`` (20 rays), ``~corner_prominence`` (0.05 m);
@@ -84,11 +87,13 @@ from progetto_esame.common.map_io import MapData, save_map_with_fallback
 from progetto_esame.common.paths import package_path
 from progetto_esame.common.rates import STAMPED_COMMAND, pending_due
 from progetto_esame.common.robot_model import load_robot_model
+from progetto_esame.common.world import WorldFileError
 from progetto_esame.msg import odom_msg, planner_msg
 from progetto_esame.nodes.common import LockstepAnswer, read_params, world_from_param
 from progetto_esame.planning.config import PlannerNodeParams
 from progetto_esame.planning.goal_input import GoalInput
 from progetto_esame.planning.mission import GotoMission, Mission
+from progetto_esame.planning.mission_file import load_mission
 from progetto_esame.planning.potential_field import Scan
 from progetto_esame.planning.slam_input import PoseHistory
 
@@ -113,7 +118,17 @@ class PlannerNode:
 
     def __init__(self):
         gp = rospy.get_param
-        self.world, world_path = world_from_param('planner')
+        mission_file = gp('~mission_file', '')
+        if mission_file:
+            try:
+                mf = load_mission(mission_file)
+            except WorldFileError as e:
+                rospy.logfatal('planner: %s', e)
+                raise SystemExit(1)
+            self.world, world_path = mf.world, mission_file
+        else:
+            mf = None
+            self.world, world_path = world_from_param('planner')
         try:
             model = load_robot_model(gp('~urdf', None))
             self.laser_xy = model.mount('laser')[:2]
@@ -125,6 +140,8 @@ class PlannerNode:
         p.robot_radius = float(radius)                  # the URDF's, never a copied constant
         self.p = p
         nav, explore, mp = p.parts()
+        if mf is not None:                              # the mission file's order and marker
+            mp.rooms, mp.wanted_marker = list(mf.order), mf.wanted_marker
         self.rng = np.random.default_rng(p.seed)
         self.mode = p.mode
         self.frame_id = p.odom_frame    # the frame of the pose in use (map once tf has it)

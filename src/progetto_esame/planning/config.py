@@ -41,6 +41,9 @@ NODE_FIELDS = [
     ('exit_when_done', bool, True),
     ('map_folder', str, ''),
     ('map_name', str, 'map'),
+    # a mission file (planning/mission_file.py: rooms, bounds, start, room order, wanted
+    # marker): the planner then reads no world file; empty: the rooms from ~world
+    ('mission_file', str, ''),
 ]
 
 
