@@ -100,3 +100,15 @@ def test_mission_from_the_mission_file_drives_as_from_the_world_file():
     assert runs[0][0] == runs[1][0]
     assert np.array_equal(runs[0][1], runs[1][1])
     assert len(runs[0][1]) > 1000
+
+
+def test_report_mission_file_matches_the_default_world_and_mission_yaml():
+    config = os.path.join(HERE, '..', '..', 'config')
+    mf = load_mission(os.path.join(config, 'mission_report.yaml'))
+    world = load_world(os.path.join(config, 'world.yaml'))
+    with open(os.path.join(config, 'mission.yaml')) as f:
+        mission = yaml.safe_load(f)
+    assert mf.world.bounds == world.bounds and mf.world.start == world.start
+    assert [(r.name, r.reference, r.bounds) for r in mf.world.rooms] == \
+        [(r.name, r.reference, r.bounds) for r in world.rooms]
+    assert mf.order == mission['rooms'] and mf.wanted_marker == mission['wanted_marker']
