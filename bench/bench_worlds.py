@@ -47,6 +47,9 @@ from progetto_esame.evaluation.scoring import map_agreement  # noqa: E402
 from progetto_esame.planning.mission import Mission, MissionParams  # noqa: E402
 
 WORLDS = os.path.join(HERE, '..', 'test', 'worlds')
+CONFIG = os.path.join(HERE, '..', 'config')
+#: ``--worlds default``: the report's building, its mission from config/mission.yaml
+DEFAULT_WORLD = os.path.join(CONFIG, 'world.yaml')
 
 
 def cpu():
@@ -59,10 +62,7 @@ def run(path, seed, t_max, figure=None):
     ``figure`` (a .png path) the final map, the first global path planned on a map from
     the start, and the robot's path are drawn."""
     world = load_world(path)
-    with open(path) as f:
-        spec = yaml.safe_load(f).get('mission') or {}
-    rooms = spec.get('rooms') or [r.name for r in world.rooms]
-    wanted = spec.get('wanted_marker', 'id1')
+    rooms, wanted = world_mission(path)
     m = Mission(world, MissionParams(rooms=list(rooms), wanted_marker=wanted),
                 rng=np.random.default_rng(seed))
     c0 = cpu()
@@ -99,7 +99,10 @@ def world_mission(path):
     """(rooms in order, wanted marker) of a world file's ``mission`` section."""
     world = load_world(path)
     with open(path) as f:
-        spec = yaml.safe_load(f).get('mission') or {}
+        spec = yaml.safe_load(f).get('mission')
+    if spec is None:                         # the default world: config/mission.yaml's
+        with open(os.path.join(CONFIG, 'mission.yaml')) as f:
+            spec = yaml.safe_load(f)
     return list(spec.get('rooms') or [r.name for r in world.rooms]), spec.get('wanted_marker', 'id1')
 
 
@@ -156,7 +159,8 @@ def run_real(path, seed, wall_timeout, port, logdir, missions=False):
     env = dict(os.environ, ROS_MASTER_URI='http://localhost:%d' % port)
     args = ['roslaunch', '-p', str(port), 'progetto_esame', 'mission.launch',
             'world:=' + os.path.abspath(path), 'seed:=%d' % seed, 'map_folder:=' + folder]
-    mission_file = os.path.join(MISSIONS, name + '.yaml')
+    mission_file = (os.path.join(CONFIG, 'mission_report.yaml') if path == DEFAULT_WORLD
+                    else os.path.join(MISSIONS, name + '.yaml'))
     if missions and os.path.exists(mission_file):
         args.append('mission:=' + os.path.abspath(mission_file))
     else:
@@ -242,7 +246,8 @@ def draw(png, world, raymap, plan, robot_path):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--worlds', default='', help='comma-separated names (default: all)')
+    ap.add_argument('--worlds', default='', help='comma-separated names (default: all of '
+                    'test/worlds; "default": config/world.yaml with config/mission.yaml)')
     ap.add_argument('--seeds', type=int, default=3)
     ap.add_argument('--t-max', type=float, default=1800.0, help='s of sim time per run')
     ap.add_argument('--events', action='store_true', help='print each run\'s mission log')
@@ -263,7 +268,8 @@ def main(argv=None):
     paths = sorted(glob.glob(os.path.join(WORLDS, '*.yaml')))
     if a.worlds:
         want = set(a.worlds.split(','))
-        paths = [p for p in paths if os.path.splitext(os.path.basename(p))[0] in want]
+        paths = ([DEFAULT_WORLD] if 'default' in want else []) + [
+            p for p in paths if os.path.splitext(os.path.basename(p))[0] in want]
     print('%-24s %4s %5s %4s %8s %9s %8s %8s %9s %7s %7s %9s %7s' % (
         'world', 'seed', 'found', 'home', 'contacts', 'min_clr_m', 'sim_s', 'target_s',
         'precision', 'recall', 'replans', 'escapes', 'cpu_s'))
