@@ -12,6 +12,7 @@ from progetto_esame.planning.global_planner import (
     PlannerParams,
     find_frontiers,
     lookahead_point,
+    pad_map,
     path_clearance,
     path_length,
 )
@@ -186,3 +187,42 @@ def test_a_goal_inside_an_obstacle_ends_the_path_at_the_nearest_free_place():
     end = p[-1]
     assert gp.reach_point == (end[0], end[1]) and gp.costmap.state_at(*end) == 'free'
     assert math.hypot(end[0] - 6.0, end[1] - 3.0) < 1.0
+
+
+def test_pad_map_covers_the_extent_with_unknown_and_keeps_the_coarse_cells_in_place():
+    d = room(w=3.0, h=2.0)
+    out, origin = pad_map(d, RES, (0.0, 0.0), (-0.33, -0.1, 5.0, 2.0), multiple=2)
+    left = int(round(-origin[0] / RES))
+    bottom = int(round(-origin[1] / RES))
+    assert left % 2 == 0 and bottom % 2 == 0 and left * RES >= 0.33 and bottom * RES >= 0.1
+    assert origin[0] + out.shape[1] * RES >= 5.0 and out.shape[0] == d.shape[0] + bottom
+    assert np.array_equal(out[bottom:bottom + d.shape[0], left:left + d.shape[1]], d)
+    assert (out[:, :left] == -1).all() and (out[:, left + d.shape[1]:] == -1).all()
+    same, o2 = pad_map(d, RES, (0.0, 0.0), (0.0, 0.0, 3.0, 2.0), multiple=2)
+    assert same is d and o2 == (0.0, 0.0)
+
+
+def test_a_goal_beyond_the_map_is_planned_to_through_the_unknown_and_the_doorway():
+    """The real corridor mission's miss (bench_worlds --real, 2026-12-15): the SLAM map
+    covers only what the laser has seen, so the next room's reference point (behind the
+    wall) lay off the grid, there was no path, and the field pulled the robot straight
+    at the wall for 1,100 s of escapes. The grid now grows to the goal (and to the
+    mission's bounds): the path leaves through the doorway."""
+    d = room(w=5.1, h=4.0)
+    d[int(1.5 / RES):int(2.5 / RES), -2:] = 0         # a doorway to the map's east edge
+    gp = GlobalPlanner(PlannerParams())
+    gp.set_map(d, RES, (0.0, 0.0))
+    goal = (8.0, 3.5)                                  # 2.9 m beyond the map
+    gp.set_goal(goal)
+    p = gp.path(4.0, 3.4)
+    assert p is not None
+    assert tuple(p[-1]) == goal
+    across = np.nonzero(np.diff(np.sign(p[:, 0] - 5.05)))[0]
+    assert len(across) == 1
+    assert 1.5 < p[across[0], 1] < 2.5                 # through the doorway, not the wall
+    # the mission's bounds as the extent: the grid covers them from the first map
+    gp2 = GlobalPlanner(PlannerParams(), extent=(-0.5, -0.5, 14.5, 5.5))
+    gp2.set_map(d, RES, (0.0, 0.0))
+    cm = gp2.costmap
+    assert cm.origin[0] <= -0.5 and cm.origin[0] + cm.shape[1] * cm.resolution >= 14.5
+    assert cm.state_at(12.0, 3.0) == 'unknown'

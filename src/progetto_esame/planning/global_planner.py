@@ -36,7 +36,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 __all__ = ['PlannerParams', 'CostMap', 'GlobalPlanner', 'lookahead_point', 'path_length',
-           'path_clearance', 'Frontier', 'find_frontiers']
+           'path_clearance', 'Frontier', 'find_frontiers', 'pad_map']
 
 UNKNOWN, FREE, OCCUPIED = -1, 0, 1
 
@@ -68,6 +68,35 @@ def _pool(cls: np.ndarray, f: int) -> np.ndarray:
     out[(blocks == FREE).any(2)] = FREE
     out[(blocks == OCCUPIED).any(2)] = OCCUPIED
     return out
+
+
+def pad_map(data: np.ndarray, resolution: float, origin: Sequence[float],
+            extent: Optional[Sequence[float]], multiple: int = 1
+            ) -> Tuple[np.ndarray, Tuple[float, float]]:
+    """``data`` grown with unknown cells (-1) until it covers ``extent`` (xmin, ymin,
+    xmax, ymax, m), and its new origin (x, y). The SLAM map covers only what the laser
+    has seen (gmapping grows it as it goes): a goal beyond it, e.g. a room's reference
+    point behind a wall, has to lie on the planning grid to be planned to
+    optimistically through the unknown. Each pad is a multiple of ``multiple`` cells,
+    so the coarse planning cells keep their place when the map grows."""
+    data = np.asarray(data)
+    if extent is None:
+        return data, (float(origin[0]), float(origin[1]))
+    res = float(resolution)
+    h, w = data.shape
+    x0, y0 = float(origin[0]), float(origin[1])
+    m = max(1, int(multiple))
+
+    def cells(d):                        # m of missing extent -> cells, rounded up to m
+        n = int(math.ceil(max(0.0, d) / res - 1e-9))
+        return -(-n // m) * m
+    left, bottom = cells(x0 - extent[0]), cells(y0 - extent[1])
+    right, top = cells(extent[2] - (x0 + w * res)), cells(extent[3] - (y0 + h * res))
+    if not (left or bottom or right or top):
+        return data, (x0, y0)
+    out = np.full((h + bottom + top, w + left + right), -1, dtype=data.dtype)
+    out[bottom:bottom + h, left:left + w] = data
+    return out, (x0 - left * res, y0 - bottom * res)
 
 
 class CostMap:
@@ -188,10 +217,17 @@ class GlobalPlanner:
 
     :meth:`set_map` takes a new map (values as nav_msgs/OccupancyGrid), :meth:`set_goal`
     a goal; :meth:`path` is the path (N, 2) from a position to the goal, or None when
-    there is none. Blocked marks (:meth:`block`) survive new maps for ``blocked_time``."""
+    there is none. Blocked marks (:meth:`block`) survive new maps for ``blocked_time``.
+    The planning grid covers the map, ``extent`` (the mission's bounds: xmin, ymin,
+    xmax, ymax) and the goal (:func:`pad_map`: unknown where the map has not reached)."""
 
-    def __init__(self, params: PlannerParams = None):
+    #: m of unknown kept around a goal beyond the map and the extent
+    GOAL_PAD = 1.0
+
+    def __init__(self, params: PlannerParams = None, extent: Optional[Sequence[float]] = None):
         self.p = params or PlannerParams()
+        self.extent = None if extent is None else tuple(float(v) for v in extent)
+        self._raw = None                 # the last map as given: (data, resolution, origin)
         self.costmap: Optional[CostMap] = None
         self.goal: Optional[Tuple[float, float]] = None
         self._dist = None
@@ -212,12 +248,8 @@ class GlobalPlanner:
         cell; True when it replanned."""
         self.t = float(t)
         old = self.costmap
-        self.costmap = CostMap(data, resolution, origin, self.p)
-        self._blocks = [b for b in self._blocks if b[3] > t]
-        for bx, by, br, _ in self._blocks:
-            self._mark(bx, by, br)
-        if self._blocks:
-            self.costmap.update_costs()
+        self._raw = (np.asarray(data), float(resolution), (float(origin[0]), float(origin[1])))
+        self._build()
         need = (self._dist is None or old is None or old.shape != self.costmap.shape
                 or old.origin != self.costmap.origin)
         if not need and path is not None and len(path):
@@ -228,14 +260,36 @@ class GlobalPlanner:
             return True
         return False
 
+    def _build(self) -> None:
+        """The CostMap of the last map, padded to the extent and the goal, blocks marked."""
+        data, res, origin = self._raw
+        ext = self.extent
+        if self.goal is not None:
+            gx, gy = self.goal
+            d = self.GOAL_PAD
+            goal_box = (gx - d, gy - d, gx + d, gy + d)
+            ext = goal_box if ext is None else (min(ext[0], goal_box[0]), min(ext[1], goal_box[1]),
+                                                max(ext[2], goal_box[2]), max(ext[3], goal_box[3]))
+        f = max(1, int(round(self.p.plan_resolution / res)))
+        data, origin = pad_map(data, res, origin, ext, f)
+        self.costmap = CostMap(data, res, origin, self.p)
+        self._blocks = [b for b in self._blocks if b[3] > self.t]
+        for bx, by, br, _ in self._blocks:
+            self._mark(bx, by, br)
+        if self._blocks:
+            self.costmap.update_costs()
+
     def _mark(self, x, y, r):
         self.costmap.mark_blocked(x, y, r, update=False)
 
     def set_goal(self, goal: Optional[Sequence[float]]) -> None:
-        """The goal (x, y) in the map frame, or None; plans at once when a map is there."""
+        """The goal (x, y) in the map frame, or None; plans at once when a map is there
+        (the grid grown first when the goal lies beyond it)."""
         self.goal = None if goal is None else (float(goal[0]), float(goal[1]))
         self._dist = self._pred = None
         if self.goal is not None and self.costmap is not None:
+            if not self.costmap.inside(self.costmap.cell(*self.goal)):
+                self._build()
             self._plan()
 
     def block(self, x: float, y: float, t: float, radius: Optional[float] = None) -> None:

@@ -99,7 +99,8 @@ class Navigator:
         self.escapes = 0
         self.replans = 0
         self.escape_goal = None          # (x, y, direction) while escaping
-        self.planner = GlobalPlanner(self.p.planner) if self.p.use_global_planner else None
+        self.planner = (GlobalPlanner(self.p.planner, extent=bounds) if self.p.use_global_planner
+                        else None)
         self.path: Optional[np.ndarray] = None
         self.lookahead: Optional[Tuple[float, float]] = None
         self.eta_0 = self.p.field.eta_0  # the range of influence in use (shrinks in doorways)
