@@ -28,6 +28,7 @@ import glob
 import json
 import math
 import os
+import re
 import resource
 import signal
 import subprocess
@@ -209,7 +210,7 @@ def run_real(path, seed, wall_timeout, port, logdir, missions=False):
         'min_clear': float('nan'),
         'sim_time': float(res.get('sim_time') or box['t_last']), 'finished': bool(res),
         'precision': prec, 'recall': rec_,
-        'replans': sum('replan' in ln for ln in lines),
+        'replans': sum(bool(re.search(r'replan \d', ln)) for ln in lines),
         'escapes': sum('escape' in ln and 'random goal' in ln for ln in lines),
         'target': 1.5 * (length / 0.06 + 60.0 * len(rooms)), 'cpu': children_cpu() - c0,
         'wall': wall, 'outcome': res.get('outcome', 'no result'),
