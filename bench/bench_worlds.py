@@ -115,10 +115,16 @@ def children_cpu():
 def record(out, wall_timeout):
     """The recorder child of ``--real``: ground truth, contacts and the result until the
     result comes (or ``wall_timeout`` s), written to ``out`` as JSON."""
+    import rosgraph
     import rospy
     from nav_msgs.msg import Odometry
     from std_msgs.msg import String, UInt32
-    rospy.init_node('bench_worlds_recorder', disable_signals=True)
+    t0 = time.monotonic()
+    while not rosgraph.is_master_online() and time.monotonic() - t0 < 120.0:
+        time.sleep(0.2)                      # the launch starts its own master
+    # anonymous: registering while the master comes up once shut a run's recorder down
+    # ("new node registered with same name") and ended the default world's run at 107 s
+    rospy.init_node('bench_worlds_recorder', anonymous=True, disable_signals=True)
     box = {'path': [], 'contacts': None, 'result': None, 't_last': 0.0}
 
     def on_gt(m):
