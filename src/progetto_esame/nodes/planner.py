@@ -87,13 +87,12 @@ from progetto_esame.common.map_io import MapData, save_map_with_fallback
 from progetto_esame.common.paths import package_path
 from progetto_esame.common.rates import STAMPED_COMMAND, pending_due
 from progetto_esame.common.robot_model import load_robot_model
-from progetto_esame.common.world import WorldFileError
 from progetto_esame.msg import odom_msg, planner_msg
 from progetto_esame.nodes.common import LockstepAnswer, read_params, world_from_param
 from progetto_esame.planning.config import PlannerNodeParams
 from progetto_esame.planning.goal_input import GoalInput
 from progetto_esame.planning.mission import GotoMission, Mission
-from progetto_esame.planning.mission_file import load_mission
+from progetto_esame.planning.mission_file import MissionFileError, load_mission
 from progetto_esame.planning.potential_field import Scan
 from progetto_esame.planning.slam_input import PoseHistory
 
@@ -122,7 +121,7 @@ class PlannerNode:
         if mission_file:
             try:
                 mf = load_mission(mission_file)
-            except WorldFileError as e:
+            except MissionFileError as e:
                 rospy.logfatal('planner: %s', e)
                 raise SystemExit(1)
             self.world, world_path = mf.world, mission_file
