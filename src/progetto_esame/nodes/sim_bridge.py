@@ -47,7 +47,7 @@ report's ``/my_robot/...`` names.
     scan | image | step, period, max_lag, kind}``, or a plain header-stamped topic
     held to ``~sync_max_lag`` s behind), ``~sync_timeout`` (wall s without an answer:
     the node is reported gone and not waited for; a node's first answer gets
-    ``~startup_timeout``), ``~startup_timeout`` and
+    ``~startup_timeout`` when ``~startup_subscribers`` is set), ``~startup_timeout`` and
     ``~startup_subscribers`` ({topic: count}: at t = 0 the bridge waits, at most that
     long, for the answer publishers and for its inputs' subscribers), ``~startup_grace``
     (wall s more for the optional entries), ``~command_latency`` (s of sim time after
@@ -185,7 +185,12 @@ class SimBridge:
         self._sync_subs = []
         self.lockstep = Lockstep(prm.sync, cfg.dt, prm.sync_timeout,
                                  connections=self._answer_publishers, log=rospy.logwarn,
-                                 first_timeout_s=max(prm.sync_timeout, prm.startup_timeout))
+                                 # the long first wait only where the start checked the
+                                 # nodes had subscribed: else a first message they missed
+                                 # would hold the start ~startup_timeout per answer
+                                 first_timeout_s=(max(prm.sync_timeout, prm.startup_timeout)
+                                                  if prm.startup_subscribers
+                                                  else prm.sync_timeout))
         # the control's stamped wheel speeds are commands and answer in one message:
         # one subscription, so the two can never cross
         wheels = rospy.resolve_name('wheel_speeds')
