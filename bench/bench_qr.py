@@ -23,6 +23,7 @@ from collections import defaultdict
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'src'))
+from progetto_esame.common.blas import limit_blas_threads  # noqa: E402
 from progetto_esame.common.world import load_world  # noqa: E402
 from progetto_esame.perception.detector import DEFAULT_STAGES, QRDetector  # noqa: E402
 from progetto_esame.perception.stages import (  # noqa: E402
@@ -160,9 +161,13 @@ def sim_part(argv=None):
                     help='side (m) of every marker instead of the world file\'s (a what-if)')
     ap.add_argument('--marker-height', type=float, default=None,
                     help='height (m) of every marker\'s centre instead of the world file\'s')
+    ap.add_argument('--blas-threads', type=int, default=1,
+                    help='OpenBLAS threads (1: as the opencv node runs; 0: leave as it is)')
     a = ap.parse_args(argv)
     import cv2
     cv2.setNumThreads(1)
+    if a.blas_threads > 0:
+        limit_blas_threads(a.blas_threads)
     rng = np.random.default_rng(a.seed)
     world = load_world()
     for m in world.markers:
@@ -306,7 +311,7 @@ def main():
         bench_qr_foreign.main(rest + (['--quick'] if a.quick else []))
         print()
     if a.part in ('sim', 'all'):
-        sim_part([x for x in rest if not x.startswith('--zxing')]
+        sim_part([x for x in rest if not x.startswith(('--zxing', '--only', '--per-', '--before'))]
                  + (['--samples', '1', '--empty', '5'] if a.quick else []))
 
 

@@ -4,7 +4,9 @@ bench/qr_frames.py, every method on the same frames.
 
 A frame is decoded when the method returns the marker's text; a wrong read is any
 other text (on a frame without a marker: any text at all). CPU time is the process's
-(time.process_time: every thread), grey frame in, texts out, OpenCV on one thread.
+(time.process_time: every thread), grey frame in, texts out, OpenCV on one thread and
+OpenBLAS on one thread (as the opencv node runs: ``--blas-threads 0`` leaves it as it
+is; progetto_esame.common.blas).
 """
 import argparse
 import os
@@ -104,9 +106,14 @@ def main(argv=None):
     ap.add_argument('--only', default='',
                     help='measure only the methods containing one of these (comma-separated)')
     ap.add_argument('--before', default='', help='an earlier qr_detection.py to measure too')
+    ap.add_argument('--blas-threads', type=int, default=1,
+                    help='OpenBLAS threads (1: as the opencv node runs; 0: leave as it is)')
     a = ap.parse_args(argv)
     import cv2
     cv2.setNumThreads(1)
+    if a.blas_threads > 0:
+        from progetto_esame.common.blas import limit_blas_threads
+        limit_blas_threads(a.blas_threads)
     import qr_frames
     zx = _load_zxing(a.zxing_path)
     n_c, n_b = (12, 5) if a.quick else (a.per_condition, a.per_background)

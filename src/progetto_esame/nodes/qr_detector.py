@@ -38,6 +38,7 @@ import rospy
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
 
+from progetto_esame.common.blas import limit_blas_threads
 from progetto_esame.msg import qr_verdict
 from progetto_esame.nodes.common import LockstepAnswer, read_params
 from progetto_esame.perception.detector import LatestFrame, QRDetector, QRParams
@@ -186,4 +187,7 @@ def main() -> None:
     # one core: the pipeline's operations are small, and OpenCV's worker threads
     # would only compete with the simulator and the other nodes
     cv2.setNumThreads(1)
+    # and OpenBLAS on one thread: its workers busy-wait 25-60 ms of CPU after each of the
+    # module grid's matrix-vector products (progetto_esame.common.blas)
+    limit_blas_threads(1)
     QRDetectorNode().spin()
