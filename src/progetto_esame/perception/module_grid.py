@@ -179,10 +179,12 @@ def _unit_grey(grey: np.ndarray) -> np.ndarray:
     return (g - g.min()) / max(1.0, float(g.max() - g.min()))
 
 
-def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray, interpolation: int) -> np.ndarray:
+def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray, interpolation: int,
+            border: Optional[int] = None) -> np.ndarray:
     """``img`` at the points (x, y) (pixels, any number of them: cv2.remap takes maps of
     under 32767 columns, so they are folded into rows): N values, N x channels for a
-    multi-channel ``img``."""
+    multi-channel ``img``; off the image the nearest edge pixel (``border`` None) or 0
+    (``cv2.BORDER_CONSTANT``)."""
     import cv2
     n = x.size
     if n == 0:      # cv2.remap asserts on an empty map (!_map1.empty()): nothing to sample
@@ -193,7 +195,8 @@ def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray, interpolation: int) -
     my = np.zeros(rows * cols, np.float32)
     mx[:n], my[:n] = x.ravel(), y.ravel()
     out = cv2.remap(img, mx.reshape(rows, cols), my.reshape(rows, cols), interpolation,
-                    borderMode=cv2.BORDER_REPLICATE)
+                    borderMode=cv2.BORDER_REPLICATE if border is None else border,
+                    borderValue=0)
     return out.ravel()[:n] if out.ndim == 2 else out.reshape(rows * cols, -1)[:n]
 
 
@@ -249,43 +252,43 @@ def _gauss_newton(xn, y, delta, gain, template, levels, s, c, damping, iteration
     and its x and y gradients as one 3-channel image."""
     import cv2
     msk = template[1]
-    side = msk.shape[0]
+    x1 = np.empty((xn.shape[0], 3))     # (x, y, 1) per point
+    x1[:, :2], x1[:, 2] = xn, 1.0
+    delta = delta.copy()
     for _ in range(iterations):
-        xh = xn @ delta[:2, :2].T + delta[:2, 2]
-        den = xn @ delta[2, :2] + 1.0
+        xh = x1 @ delta.T                # delta[2, 2] stays 1: xh[:, 2] is the denominator
+        den = xh[:, 2]
         u, v = xh[:, 0] / den, xh[:, 1] / den
         mu, mv = s * u + c, s * v + c
-        inside = (mu >= 0) & (mu <= side - 1) & (mv >= 0) & (mv <= side - 1)
-        mu, mv = mu[inside], mv[inside]
-        known = _sample(msk, mu, mv, cv2.INTER_NEAREST) > 0
-        if known.sum() < 32:
+        # the known modules: the mask's outer margin (a module wide) is 0, so a point
+        # off the template (the constant border) or on its edge is never known
+        sel = np.flatnonzero(_sample(msk, mu, mv, cv2.INTER_NEAREST, cv2.BORDER_CONSTANT))
+        if sel.size < 32:
             return None
-        mu, mv = mu[known], mv[known]
         # the template and its two gradients in one remap
-        tg = _sample(levels, mu, mv, cv2.INTER_LINEAR).reshape(-1, 3).astype(np.float64)
-        t, tu, tv = tg[:, 0], s * tg[:, 1], s * tg[:, 2]    # d template / d u, d v
-        sel = np.flatnonzero(inside)[known]
-        xa, ya, uu, vv = xn[sel, 0], xn[sel, 1], u[sel], v[sel]
+        tg = _sample(levels, mu[sel], mv[sel], cv2.INTER_LINEAR).reshape(-1, 3).astype(np.float64)
+        t = tg[:, 0]
+        xa = x1[sel]
         b = gain[1]
-        w = b / den[sel]
-        pu, pv = w * tu, w * tv
-        q = -(pu * uu + pv * vv)
+        w = (b * s) / den[sel]
+        pu, pv = w * tg[:, 1], w * tg[:, 2]                     # d grey / d u, d v
+        q = -(pu * u[sel] + pv * v[sel])
         jac = np.empty((t.size, 10))
-        jac[:, 0], jac[:, 1], jac[:, 2] = pu * xa, pu * ya, pu
-        jac[:, 3], jac[:, 4], jac[:, 5] = pv * xa, pv * ya, pv
-        jac[:, 6], jac[:, 7], jac[:, 8], jac[:, 9] = q * xa, q * ya, 1.0, t
+        np.multiply(pu[:, None], xa, out=jac[:, 0:3])
+        np.multiply(pv[:, None], xa, out=jac[:, 3:6])
+        np.multiply(q[:, None], xa[:, :2], out=jac[:, 6:8])
+        jac[:, 8], jac[:, 9] = 1.0, t
         r = gain[0] + b * t - y[sel]
         jtj = jac.T @ jac
-        jtj[np.diag_indices(10)] *= 1.0 + damping
-        jtj[np.diag_indices(10)] += 1e-9
-        ok, step = cv2.solve(jtj, -jac.T @ r, flags=cv2.DECOMP_CHOLESKY)
+        jtj.flat[::11] *= 1.0 + damping
+        jtj.flat[::11] += 1e-9
+        ok, step = cv2.solve(jtj, -(r @ jac), flags=cv2.DECOMP_CHOLESKY)
         if not ok:
             return None
         step = step.ravel()
-        delta = delta + np.array([[step[0], step[1], step[2]], [step[3], step[4], step[5]],
-                                  [step[6], step[7], 0.0]])
+        delta.flat[:8] += step[:8]      # row-major: the first 8 entries, [2, 2] stays 1
         gain = gain + step[8:]
-        if not np.all(np.isfinite(delta)) or gain[1] <= 0:
+        if not np.isfinite(step).all() or gain[1] <= 0:
             return None
         if np.abs(step[:8]).max() < tol:
             break

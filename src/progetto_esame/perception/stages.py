@@ -121,12 +121,20 @@ def candidate_regions(binary: np.ndarray, cell: int = 8, margin: float = 0.25,
     import cv2
     h, w = binary.shape
     sw, sh = max(1, w // cell), max(1, h // cell)
-    pooled = cv2.resize(binary, (sw, sh), interpolation=cv2.INTER_AREA) < 255
+    if h >= cell and w >= cell:
+        # a cell's minimum: the rows' in numpy (8 rows at a time), then the columns' by
+        # an 8-wide erosion read every 8th column (a quarter of an area resize's CPU; a
+        # last partial row or column of cells is left out)
+        rows = binary[:sh * cell, :sw * cell].reshape(sh, cell, sw * cell).min(axis=1)
+        pooled = cv2.erode(rows, np.ones((1, cell), np.uint8), anchor=(0, 0))[:, ::cell] < 255
+        sx = sy = float(cell)
+    else:
+        pooled = cv2.resize(binary, (sw, sh), interpolation=cv2.INTER_AREA) < 255
+        sx, sy = w / float(sw), h / float(sh)
     if not pooled.any():
         return []
     grown = cv2.dilate(pooled.astype(np.uint8), np.ones((3, 3), np.uint8))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(grown, connectivity=8)
-    sx, sy = w / float(sw), h / float(sh)
     dark = np.bincount(labels[pooled], minlength=n)       # dark cells per cluster
     # a busy frame: only the largest clusters (merging is quadratic in their number)
     keep = [i for i in np.argsort(dark[1:])[::-1][:4 * max_regions] + 1]
