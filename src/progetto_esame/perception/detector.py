@@ -86,6 +86,7 @@ class QRDetector:
         self.max_regions = int(max_regions)
         self.stage_errors = 0           # stages that raised on a region (and were skipped)
         self._sized_regions = 0         # regions of a marker's size the last frame had
+        self._large_regions = 0         # ... and larger than a marker (merged dark areas)
         self.last_stage_error = ''
 
     def detect(self, image: np.ndarray, encoding: str = 'rgb8') -> List[Symbol]:
@@ -98,7 +99,7 @@ class QRDetector:
         """Like :meth:`detect`, from the 8-bit grey image."""
         found: List[Symbol] = []
         stages = self.stages
-        self._sized_regions = 0
+        self._sized_regions = self._large_regions = 0
         if 'zxing' in stages:
             found = self._guarded('zxing', lambda: [Symbol(t, c, 'zxing')
                                                     for t, c in zxing_decode(
@@ -111,7 +112,14 @@ class QRDetector:
         too_dark = binary.size - _count_nonzero(binary) > self.max_dark_fraction * binary.size
         if self.roi and not too_dark:
             found = found + self._regions(grey, binary, stages, found)
-            if not found and 'zoom' in stages and self._sized_regions == 0:
+            # a light-on-dark symbol's dark paper is a dark area at least its size: with
+            # no region of a marker's size, only one larger (the paper merged into a
+            # poster, a dark panel) can hold it; a frame without one (no dark pixel, or
+            # specks) has no dark paper and skips the pass (foreign frames seeds 1, 3,
+            # 5: 97 such passes read nothing, 0.3-4 ms each, 21-41 ms a seed; the 56
+            # left read 1, a light-on-dark symbol in clutter merged into one box)
+            if (not found and 'zoom' in stages and self._sized_regions == 0
+                    and self._large_regions > 0):
                 found = self._inverted_frame(grey)
             return found
         if not found:
@@ -154,7 +162,7 @@ class QRDetector:
         :data:`_GRID_REGIONS` of them (the ones with most dark cells): a cluttered
         frame costs little more than a plain one."""
         found: List[Symbol] = []
-        self._sized_regions = 0
+        self._sized_regions = self._large_regions = 0
         if not stages:
             return found
         h, w = binary.shape
@@ -164,6 +172,7 @@ class QRDetector:
             if any(x0 <= cx <= x1 and y0 <= cy <= y1 for cx, cy in centres):
                 continue
             side = max(x1 - x0, y1 - y0)
+            self._large_regions += side > _REGION_SIDE_PX[1]
             if not _REGION_SIDE_PX[0] <= side <= _REGION_SIDE_PX[1] and stages != ('binary',):
                 continue
             self._sized_regions += 1
