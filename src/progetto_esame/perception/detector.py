@@ -233,10 +233,12 @@ class QRDetector:
         elif stage == 'grid':
             large = max(grey.shape) > _GRID_LARGE_SIDE_PX
             # a large region's outline and grid are found on a copy of at most
-            # _GRID_WORK_PX a side (its modules are large), its modules read on the crop
+            # _GRID_WORK_PX a side (its modules are large), its modules read on the crop;
+            # the copy bilinear (scale 0.5-1: 0.03 ms, an area resize 0.2 ms; the foreign
+            # frames of seeds 1, 3, 5 decode the same, a half-size area copy lost one)
             f = min(1.0, _GRID_WORK_PX / float(max(grey.shape)))
             work = grey if f >= 1.0 else cv2.resize(grey, None, fx=f, fy=f,
-                                                    interpolation=cv2.INTER_AREA)
+                                                    interpolation=cv2.INTER_LINEAR)
             quad, paper = marker_outline(work, self.threshold)
             # a large region without a light paper's outline (its dark hull only) is
             # clutter: the grid read none on the foreign frames (seeds 1, 3), and a
