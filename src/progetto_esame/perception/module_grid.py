@@ -392,7 +392,11 @@ def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
             continue
         if found is None or grid.function_error < found.function_error:
             found = grid
-        if found.function_error <= 0.02:
+        # a close fit needs no other reading; nor does one far off: the other reading
+        # (an outline one module further in or out) never turned a fit with more than
+        # _GRID_MAX_ERROR of its function-pattern modules wrong into a grid (foreign
+        # frames seeds 1, 3, 5: 0 of 24; each such try cost a refinement, ~1.3 ms)
+        if found.function_error <= 0.02 or found.function_error > _GRID_MAX_ERROR:
             break
     if found is None or found.function_error > _GRID_MAX_ERROR:
         return None
