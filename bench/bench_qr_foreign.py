@@ -96,6 +96,68 @@ def _load_zxing(path):
     return zxingcpp
 
 
+def _cpu_ms(fn, grey) -> float:
+    """CPU ms of ``fn(grey)``, the lower of two calls (one above 20 ms)."""
+    best = float('inf')
+    for _ in range(2):
+        t = time.process_time()
+        try:
+            fn(grey)
+        except Exception:
+            pass
+        best = min(best, 1e3 * (time.process_time() - t))
+        if best > 20.0:
+            break
+    return best
+
+
+def _repeat(frames, methods, anchor, runs, first_ms):
+    """Times every method on the same frames ``runs`` times (the first is the main
+    table's) and prints, for each run, the anchor's and each other method's mean over
+    the frames with a marker, their ratio, and the worst frame without a marker per
+    background; then the median, min and max of each column."""
+    import qr_frames
+    others = [n for n, _ in methods if n != anchor]
+    bgs = ['empty ' + b for b in qr_frames.EMPTY_BACKGROUNDS]
+    rows = []
+    for run in range(runs):
+        ms, worst = defaultdict(list), defaultdict(lambda: defaultdict(float))
+        if run == 0:
+            ms = first_ms
+        for f in frames:
+            for name, fn in methods:
+                if run and f.text is not None:
+                    ms[name].append(_cpu_ms(fn, f.grey))
+                elif f.text is None:
+                    worst[name][f.condition] = max(worst[name][f.condition],
+                                                   _cpu_ms(fn, f.grey))
+        z = float(np.mean(ms[anchor]))
+        row = [z]
+        for n in others:
+            d = float(np.mean(ms[n]))
+            row += [d, d / z] + [worst[n][b] for b in bgs]
+        rows.append(row)
+    print()
+    print('## %d runs on the same frames (CPU ms; ratio: mean against %s; empty: the worst '
+          'frame without a marker of each background); load average %.1f at the end'
+          % (runs, anchor, os.getloadavg()[0]))
+    head = ['%s mean' % anchor]
+    for n in others:
+        head += ['%s mean' % n, 'ratio'] + ['%s max' % b for b in bgs]
+    print('| run | ' + ' | '.join(head) + ' |')
+    print('|---|' + '---|' * len(head))
+    for i, r in enumerate(rows):
+        print('| %d | %s |' % (i + 1, ' | '.join(_cell(h, v) for h, v in zip(head, r))))
+    arr = np.array(rows)
+    for label, fn in (('median', np.median), ('min', np.min), ('max', np.max)):
+        print('| %s | %s |' % (label, ' | '.join(_cell(h, v) for h, v in zip(head, fn(arr, 0)))))
+
+
+def _cell(head, value) -> str:
+    """One table cell: a ratio as 1.23x, a time in ms with 2 decimals."""
+    return '%.2fx' % value if head == 'ratio' else '%.2f' % value
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--per-condition', type=int, default=60)
@@ -108,6 +170,9 @@ def main(argv=None):
     ap.add_argument('--before', default='', help='an earlier qr_detection.py to measure too')
     ap.add_argument('--blas-threads', type=int, default=1,
                     help='OpenBLAS threads (1: as the opencv node runs; 0: leave as it is)')
+    ap.add_argument('--repeat', type=int, default=1,
+                    help='time the same frames this many times (each the lower of two '
+                         'calls) and print one row a run, with the median and spread')
     a = ap.parse_args(argv)
     import cv2
     cv2.setNumThreads(1)
@@ -192,6 +257,8 @@ def main(argv=None):
             name, t.mean(), np.percentile(t, 95), np.mean(e['all']),
             ' | '.join('%.1f' % max(e[b]) if e[b] else '-' for b in bgs)))
     anchor = [n for n, _ in methods if n.startswith('zxing-cpp ')]
+    if a.repeat > 1 and anchor:
+        _repeat(frames, methods, anchor[0], a.repeat, ms)
     if anchor and ms[anchor[0]]:
         z = np.mean(ms[anchor[0]])
         print()
