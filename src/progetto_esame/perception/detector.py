@@ -257,7 +257,10 @@ class QRDetector:
             ppm, quiet = 3, 4      # px per module, quiet-zone modules of the clean symbol
             dark = read_modules(grey, grid)
             decoded = zbar_decode(module_image(dark, ppm, quiet))
-            if not decoded:     # a second reading, the grid fitted on the whole symbol
+            # a second reading, the grid fitted on the whole symbol (a finer geometry):
+            # for modules under _GRID_REFIT_MAX_PPM px only, where a fraction of a pixel
+            # of misregistration is a fraction of a module
+            if not decoded and grid.pixels_per_module() < _GRID_REFIT_MAX_PPM:
                 grid = refit_module_grid(grey, grid, dark)
                 decoded = zbar_decode(module_image(read_modules(grey, grid), ppm, quiet))
             back = (lambda p: grid.to_image((p + 0.5) / ppm - quiet))
@@ -312,6 +315,11 @@ _GRID_WORK_PX = 200
 # grids that decoded had 0-0.041 (foreign frames, seeds 1 and 3, 20 decodes) and 0.094
 # (the unit test's QR_5 at 3.5 m, 45 deg), many that did not 0.07-0.115
 _GRID_READ_MAX_ERROR = 0.1
+# module side (px) from which a grid whose first reading did not decode is not refitted
+# and read again: the second reading decoded 3 frames of the foreign frames' seeds 1, 3,
+# 5, at 0.99-1.32 px a module; at 2.2-2.6 px (blurred markers at 1.5-2 m) it decoded
+# none of 4, for 5-8 ms each
+_GRID_REFIT_MAX_PPM = 2.0
 
 
 def _count_nonzero(img: np.ndarray) -> int:
