@@ -413,7 +413,6 @@ def read_modules(grey: np.ndarray, grid: ModuleGrid, footprint: float = 1.5,
     under it, and the unknown modules' reflectances are the regularised least-squares
     solution (``prior`` pulls them to grey), so that a pixel straddling two modules
     still tells them apart. The function patterns are returned as they must be."""
-    import cv2
     dark_fp, known = qr_function_patterns(grid.version)
     n = grid.size
     g = _unit_grey(grey)
