@@ -33,6 +33,10 @@ _GRID_STEP_TOL = 1e-3          # ... until no parameter moves more than this (no
 _GRID_COARSE_STEP = 3          # the first steps on one pixel in this many (regions of 4096+ px)
 _GRID_COARSE_TOL = 3e-3        # ... until no parameter moves more than this
 _GRID_FINE_ITERATIONS = 2      # then at most this many steps on every pixel
+# the outline's least elongation (its minimum-area rectangle's short side over its long
+# one): a square seen 80 deg off its normal is 0.17; the grids decoded on the foreign
+# frames (seeds 1, 3, 5) had 0.26-1, a dark line's hull on an empty frame 0.08-0.10
+_GRID_MIN_ASPECT = 0.15
 
 
 def qr_function_patterns(version: int) -> Tuple[np.ndarray, np.ndarray]:
@@ -327,6 +331,9 @@ def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
     q = np.asarray(quad, np.float32).reshape(4, 2)
     if not np.isfinite(q).all() or abs(cv2.contourArea(q)) < 64.0:
         return None     # not a quadrilateral a symbol could be read in (8 x 8 px at least)
+    width, height = cv2.minAreaRect(q)[1]
+    if min(width, height) < _GRID_MIN_ASPECT * max(width, height):
+        return None     # a line or an edge, not a square seen from within ~80 deg
     # a large symbol is fitted on a smaller copy (the fit needs ~3 px per module; the
     # quad spans at least 23 modules, a version 1 symbol and its border)
     f = min(1.0, _GRID_SHARP * 23 / max(1.0, math.sqrt(abs(cv2.contourArea(q)))))
