@@ -112,3 +112,103 @@ def test_zoom_reads_an_inverted_symbol_merged_into_a_dark_area(seed):
     det = QRDetector()
     assert [(s.data, s.stage) for s in det.detect_grey(f.grey)] == [('id4', 'zoom')]
     assert det._sized_regions == 0
+
+
+def _count_zxing_calls(monkeypatch):
+    """The detector's zxing-cpp calls, recorded (image shapes) while it still calls them."""
+    from progetto_esame.perception import detector
+    calls = []
+    real = detector.zxing_decode
+
+    def counting(grey, **kw):
+        calls.append(grey.shape)
+        return real(grey, **kw)
+    monkeypatch.setattr(detector, 'zxing_decode', counting)
+    return calls
+
+
+def test_no_whole_frame_inverted_pass_without_dark_paper(monkeypatch):
+    """The gate of the whole-frame inverted pass, rejecting: a frame with no dark pixel
+    (a plain wall) has no light-on-dark symbol's dark paper, so after the zxing stage's
+    pass nothing else runs zxing-cpp (the pass read nothing on such frames and cost
+    0.3-1 ms each). Its passing side: test_whole_frame_inverted_pass_when_dark_paper_merged."""
+    calls = _count_zxing_calls(monkeypatch)
+    rng = np.random.default_rng(5)
+    det = QRDetector()
+    for _ in range(3):
+        grey = qr_frames.empty_frame(rng, 'plain').grey
+        assert not (grey <= det.threshold).any()
+        del calls[:]
+        assert det.detect_grey(grey) == []
+        assert det._sized_regions == det._large_regions == 0
+        assert calls == [grey.shape]                  # the zxing stage's pass only
+
+
+def test_whole_frame_inverted_pass_when_dark_paper_merged(monkeypatch):
+    """The same gate, passing: a light-on-dark symbol on a dark panel (no region of a
+    marker's size, one larger) gets the inverted pass over the whole frame."""
+    import cv2
+    calls = _count_zxing_calls(monkeypatch)
+    rng = np.random.default_rng(2)
+    img = qr_frames.background(rng, 'plain')
+    corners = qr_frames.marker_corners(2.5, 0.3, rng)
+    x0, y0 = corners.min(0).astype(int) - 195      # a ~440 px panel: a region over a
+    x1, y1 = corners.max(0).astype(int) + 195      # marker's size, under 25 % dark
+    cv2.rectangle(img, (int(x0), int(y0)), (int(x1), int(y1)), 35.0, -1)
+    qr_frames.paste_marker(img, 255 - TEXTURES['QR_7'].image, corners, 30.0, 215.0)
+    f = qr_frames.Frame(qr_frames._finish(rng, img, 'clean'), 'inverted', 'id7')
+    det = QRDetector()
+    assert [s.data for s in det.detect_grey(f.grey)] == ['id7']
+    assert det._sized_regions == 0 and det._large_regions >= 1
+    assert calls.count(f.grey.shape) == 2             # the zxing stage's, the inverted one
+
+
+def test_grid_outline_gate_rejects_a_line_and_passes_an_oblique_square():
+    """The module grid's elongation gate: a dark line's outline (an empty cluttered
+    frame's) is rejected before any correlation; a marker seen 60 deg off its normal
+    (and one at 3 m the decoders miss) still gets its grid and decodes."""
+    import cv2
+
+    from progetto_esame.perception import module_grid
+    from progetto_esame.perception.stages import marker_outline
+    wall = np.full((100, 92), 150, np.uint8)
+    cv2.line(wall, (52, 32), (36, 62), 20, 4)
+    quad, paper = marker_outline(wall, 50)
+    assert quad is not None
+    module_grid.last_correlation = 'not computed'
+    assert module_grid.fit_module_grid(wall, quad, paper) is None
+    assert module_grid.last_correlation == 'not computed'
+    for distance, seed in ((2.5, 1), (3.0, 0), (3.0, 1)):
+        f = frame('clean', 'QR_5', distance, 60, seed)
+        assert read(['zxing'], f) == []
+        assert read(['grid'], f) == [f.text]
+
+
+def test_second_grid_reading_only_for_small_modules(monkeypatch):
+    """A grid whose first reading does not decode is refitted and read again only when
+    its modules are under 2 px (where the refit's finer geometry matters): the reading
+    forced to fail, a marker at 3.5 m (~1.1 px modules) is refitted, one at 1.5 m
+    (~2.4 px) is not."""
+    from progetto_esame.perception import detector
+    refits = []
+    real = detector.refit_module_grid
+
+    def counting(grey, grid, dark):
+        refits.append(grid.pixels_per_module())
+        return real(grey, grid, dark)
+    monkeypatch.setattr(detector, 'refit_module_grid', counting)
+    monkeypatch.setattr(detector, 'zbar_decode', lambda image: [])
+    far = frame('clean', 'QR_5', 3.5, 0, 1)
+    assert read(['grid'], far) == [] and len(refits) == 1 and refits[0] < 2.0
+    del refits[:]
+    near = frame('clean', 'QR_5', 1.5, 15, 1)
+    det = QRDetector(stages=['grid'])
+    reads = []
+    real_read = detector.read_modules
+
+    def reading(grey, grid, **kw):
+        reads.append(grid.pixels_per_module())
+        return real_read(grey, grid, **kw)
+    monkeypatch.setattr(detector, 'read_modules', reading)
+    assert det.detect_grey(near.grey) == []
+    assert len(reads) == 1 and reads[0] >= 2.0 and refits == []
