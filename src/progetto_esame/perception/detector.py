@@ -21,6 +21,7 @@ from .stages import (
     grey_image,
     marker_outline,
     marker_quad,
+    percentile_u8,
     rectify,
     zbar_decode,
     zoom_region,
@@ -231,6 +232,9 @@ class QRDetector:
                 decoded = zxing_decode(255 - up, try_downscale=False, try_invert=False)
             back = (lambda p: (p - _ZOOM_PAD_PX + 0.5) / f - 0.5)
         elif stage == 'grid':
+            lo, hi = percentile_u8(grey, (2.0, 98.0))
+            if hi - lo < _GRID_MIN_CONTRAST:
+                return None     # no ink on paper there: a uniform dark patch, a shadow
             large = max(grey.shape) > _GRID_LARGE_SIDE_PX
             # a large region's outline and grid are found on a copy of at most
             # _GRID_WORK_PX a side (its modules are large), its modules read on the crop;
@@ -297,6 +301,11 @@ _ZOOM_PAD_PX = 8
 _UPSCALED_MAX = 400                     # px, longer side of an upscaled region
 _REGION_SIDE_PX = (16, 400)             # px, side of a region a marker can fill (4 m: ~40 px)
 _GRID_REGIONS = 1                       # regions a frame's module-grid stage tries, at most
+# grey levels between a region's 2nd and 98th percentiles below which the grid is not
+# tried: the regions it decoded on the foreign frames (seeds 1, 3, 5) had 77-186, the
+# low contrast class's markers (ink 85-110 on paper 145-170) have 35 or more; a dark
+# patch under a light gradient (an empty frame) 6-16, its outline and correlation ~1 ms
+_GRID_MIN_CONTRAST = 25
 # function-pattern correlation below which the grid is not refined: on the foreign frames
 # (bench/qr_frames.py, seed 3) the regions the grid decoded scored 0.56-0.90 (41), the
 # regions of frames without a marker -0.03-0.48 (14); the unit tests' version 2 symbol at

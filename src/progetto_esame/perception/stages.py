@@ -164,11 +164,13 @@ def order_corners(q: np.ndarray) -> np.ndarray:
     return np.roll(q, -int(np.argmin(q.sum(axis=1))), axis=0)
 
 
-def percentile_u8(img: np.ndarray, q: float) -> float:
+def percentile_u8(img: np.ndarray, q) -> float:
     """The ``q``-th percentile (0-100) of a uint8 image's grey levels, from its histogram
-    (a tenth of np.percentile's sort on a marker-sized crop); the lower level on a tie."""
+    (a tenth of np.percentile's sort on a marker-sized crop); the lower level on a tie.
+    ``q`` a sequence: an array of them, from the one histogram."""
     hist = np.bincount(np.asarray(img, np.uint8).ravel(), minlength=256)
-    return float(np.searchsorted(np.cumsum(hist), q / 100.0 * img.size))
+    levels = np.searchsorted(np.cumsum(hist), np.asarray(q, float) / 100.0 * img.size)
+    return float(levels) if levels.ndim == 0 else levels.astype(float)
 
 
 def marker_quad(crop: np.ndarray, threshold: int = REPORT_THRESHOLD) -> Optional[np.ndarray]:
