@@ -212,3 +212,33 @@ def test_second_grid_reading_only_for_small_modules(monkeypatch):
     monkeypatch.setattr(detector, 'read_modules', reading)
     assert det.detect_grey(near.grey) == []
     assert len(reads) == 1 and reads[0] >= 2.0 and refits == []
+
+
+def test_grid_contrast_gate_rejects_a_dark_patch_and_passes_low_contrast_ink(monkeypatch):
+    """The grid's contrast gate: a uniform dark patch (a wall darkened by a light
+    gradient, sensor noise on it) gets no outline; a low contrast marker (ink 85-110 on
+    paper 145-170, 35+ grey levels) does."""
+    from progetto_esame.perception import detector
+    outlines = []
+    real = detector.marker_outline
+
+    def counting(crop, threshold):
+        outlines.append(crop.shape)
+        return real(crop, threshold)
+    monkeypatch.setattr(detector, 'marker_outline', counting)
+    det = QRDetector(stages=['grid'])
+    rng = np.random.default_rng(3)
+    patch = np.clip(rng.normal(48, 1.5, (88, 88)), 0, 255).astype(np.uint8)
+    assert det._stage('grid', patch, detector.binarize(patch, 50)) is None
+    assert outlines == []
+    # the faintest ink of the low contrast class on its darkest paper, nothing else in
+    # the crop: 40 grey levels, with the bench's blur and noise
+    img = np.full((qr_frames.HEIGHT, qr_frames.WIDTH), 145.0, np.float32)
+    corners = qr_frames.marker_corners(1.5, 0.3, rng)
+    qr_frames.paste_marker(img, TEXTURES['QR_2'].image, corners, 105.0, 145.0)
+    grey = qr_frames._finish(rng, img, 'clean')
+    x0, y0 = corners.min(0).astype(int) - 4
+    x1, y1 = corners.max(0).astype(int) + 4
+    crop = grey[y0:y1, x0:x1]
+    det._stage('grid', crop, detector.binarize(crop, 50))
+    assert outlines == [crop.shape]
