@@ -307,9 +307,12 @@ def _best_outline(g, shrink, start, v, quad_img, turns, given, best):
     small, t, rotations = _correlation_template(v)
     warped = cv2.warpPerspective(g, shrink @ start(quad_img, v, given), small.shape[::-1],
                                  flags=cv2.INTER_LINEAR, borderValue=0.5)
-    rect = warped.ravel()[rotations[:turns]]          # turns x K
-    rect = rect - rect.mean(axis=1, keepdims=True)
-    scores = (rect @ t) / np.maximum(1e-9, np.sqrt(np.einsum('ij,ij->i', rect, rect)))
+    rect = warped.ravel()[rotations[:turns]].astype(np.float64)     # turns x K
+    # t has zero mean: the samples' own mean drops out of rect @ t, and their spread is
+    # sum(x^2) - (sum x)^2 / K (in float64: no cancellation on a nearly uniform crop)
+    total = rect.sum(axis=1)
+    spread = np.einsum('ij,ij->i', rect, rect) - total * total / rect.shape[1]
+    scores = (rect @ t) / np.sqrt(np.maximum(1e-18, spread))
     rot = int(np.argmax(scores))
     if best is None or scores[rot] > best[0]:
         return float(scores[rot]), v, np.roll(quad_img, -rot, axis=0)
