@@ -87,6 +87,7 @@ class QRDetector:
         self.max_regions = int(max_regions)
         self.stage_errors = 0           # stages that raised on a region (and were skipped)
         self._sized_regions = 0         # regions of a marker's size the last frame had
+        self._located = None            # outlines zxing-cpp located, not decoded (or None)
         self._large_regions = 0         # ... and larger than a marker (merged dark areas)
         self.last_stage_error = ''
 
@@ -101,11 +102,14 @@ class QRDetector:
         found: List[Symbol] = []
         stages = self.stages
         self._sized_regions = self._large_regions = 0
+        self._located = None
         if 'zxing' in stages:
+            self._located = []      # symbols zxing-cpp found but could not decode
             found = self._guarded('zxing', lambda: [Symbol(t, c, 'zxing')
                                                     for t, c in zxing_decode(
                                                         grey, try_downscale=False,
-                                                        try_invert=_WHOLE_INVERT)]) or []
+                                                        try_invert=_WHOLE_INVERT,
+                                                        located=self._located)]) or []
             stages = tuple(x for x in stages if x != 'zxing')
             if found or not stages:     # zxing reads every symbol it finds in the frame
                 return found
@@ -190,6 +194,12 @@ class QRDetector:
                     if grids >= _GRID_REGIONS:
                         continue
                     grids += 1
+                    # a near marker's region (large modules) where zxing-cpp located no
+                    # symbol: not worth the grid's outline and correlation (~1 ms on a
+                    # sheet of barcodes' label); it still counts as the frame's grid try
+                    if (side > _GRID_LARGE_SIDE_PX and self._located is not None
+                            and not self._near_symbol_located(grey, (x0, y0, x1, y1))):
+                        continue
                 elif stage == 'zoom':
                     if zooms >= _ZOOM_REGIONS:
                         continue
@@ -204,6 +214,27 @@ class QRDetector:
                     found.extend(_symbols(got[0], stage, (x0, y0), got[1]))
                     break
         return found
+
+    def _near_symbol_located(self, grey, box) -> bool:
+        """Whether zxing-cpp located a symbol (decoded or not: its finder patterns and
+        grid) in the region ``box`` (x0, y0, x1, y1) of a near marker's size: the
+        whole-frame pass's failures there, else a pass on the region at half size (a
+        near oblique marker's finder patterns are found there; on the foreign frames of
+        seeds 1, 3, 5 and the simulator's every large region the grid decoded was
+        located one way or the other, a sheet of barcodes' labels were not)."""
+        import cv2
+        x0, y0, x1, y1 = box
+        for q in self._located:
+            cx, cy = np.mean(q, axis=0)
+            if x0 <= cx <= x1 and y0 <= cy <= y1:
+                return True
+        crop = grey[y0:y1, x0:x1]
+        h2, w2 = crop.shape[0] // 2, crop.shape[1] // 2
+        half = cv2.resize(crop[:2 * h2, :2 * w2], (w2, h2), interpolation=cv2.INTER_AREA)
+        located = []
+        decoded = self._guarded('grid', lambda: zxing_decode(
+            half, try_downscale=False, try_invert=False, located=located))
+        return bool(decoded or located)
 
     def _stage(self, stage, grey, binary):
         """zbar's records for one stage on one region and the map of their points back

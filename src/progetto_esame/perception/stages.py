@@ -252,12 +252,15 @@ def zxing_available() -> bool:
     return True
 
 
-def zxing_decode(grey: np.ndarray, try_downscale: bool = True, try_invert: bool = True
+def zxing_decode(grey: np.ndarray, try_downscale: bool = True, try_invert: bool = True,
+                 located: Optional[list] = None
                  ) -> List[Tuple[str, Tuple[Tuple[int, int], ...]]]:
     """zxing-cpp's QR symbols in a grey image: (text, outline corners in pixels) for each
     one it decoded (its local-average binarisation; with ``try_invert`` a second pass
     on the inverted image when the first reads nothing, with ``try_downscale``
-    downscaled tries; Reed-Solomon checked); [] when zxing-cpp is not installed."""
+    downscaled tries; Reed-Solomon checked); [] when zxing-cpp is not installed.
+    ``located``: a list that gets the outline of each symbol zxing-cpp found (its finder
+    patterns and grid) but could not decode (a checksum or format error)."""
     try:
         import zxingcpp
     except ImportError:
@@ -265,13 +268,15 @@ def zxing_decode(grey: np.ndarray, try_downscale: bool = True, try_invert: bool 
     out = []
     for r in zxingcpp.read_barcodes(np.ascontiguousarray(grey),
                                     formats=zxingcpp.BarcodeFormat.QRCode,
-                                    try_downscale=try_downscale, try_invert=try_invert):
-        if not r.valid:
-            continue
+                                    try_downscale=try_downscale, try_invert=try_invert,
+                                    return_errors=located is not None):
         p = r.position
         corners = tuple((int(q.x), int(q.y)) for q in (p.top_left, p.top_right,
                                                        p.bottom_right, p.bottom_left))
-        out.append((r.text, corners))
+        if r.valid:
+            out.append((r.text, corners))
+        elif located is not None:
+            located.append(corners)
     return out
 
 
