@@ -173,7 +173,8 @@ class QRDetector:
         h, w = binary.shape
         centres = [k.centre for k in known]
         grids = zooms = 0
-        for x0, y0, x1, y1 in candidate_regions(binary, max_regions=self.max_regions):
+        for x0, y0, x1, y1 in candidate_regions(binary, max_regions=self.max_regions,
+                                                max_merged=_MERGED_MAX_PX):
             if any(x0 <= cx <= x1 and y0 <= cy <= y1 for cx, cy in centres):
                 continue
             side = max(x1 - x0, y1 - y0)
@@ -331,6 +332,10 @@ _ZOOM_MAX_PX = 300
 _ZOOM_PAD_PX = 8
 _UPSCALED_MAX = 400                     # px, longer side of an upscaled region
 _REGION_SIDE_PX = (16, 400)             # px, side of a region a marker can fill (4 m: ~40 px)
+# clusters of dark cells are merged into one region (a symbol's modules split by its light
+# ones) only while the union stays within what one marker spans: 256 px, a region of 400
+# with its margin; clutter's fragments no longer snowball into one box over the frame
+_MERGED_MAX_PX = 256
 _GRID_REGIONS = 1                       # regions a frame's module-grid stage tries, at most
 # grey levels between a region's 2nd and 98th percentiles below which the grid is not
 # tried: the regions it decoded on the foreign frames (seeds 1, 3, 5) had 77-186, the

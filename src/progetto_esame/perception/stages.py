@@ -86,9 +86,10 @@ def zbar_decode(image: np.ndarray) -> list:
     return pyzbar.decode(np.ascontiguousarray(image), symbols=[pyzbar.ZBarSymbol.QRCODE])
 
 
-def _merge_boxes(boxes: List[list], grow: float) -> List[list]:
+def _merge_boxes(boxes: List[list], grow: float, max_side: float = float('inf')) -> List[list]:
     """Merges boxes [x0, y0, x1, y1] that overlap once each is grown by ``grow`` times
-    its larger side (one QR symbol's modules are split by its light modules)."""
+    its larger side (one QR symbol's modules are split by its light modules), unless
+    their union would be more than ``max_side`` on a side (then it is not one symbol)."""
     boxes = [list(b) for b in boxes]
     merged = True
     while merged and len(boxes) > 1:
@@ -98,7 +99,9 @@ def _merge_boxes(boxes: List[list], grow: float) -> List[list]:
             for j in range(i + 1, len(boxes)):
                 b = boxes[j]
                 g = grow * max(a[2] - a[0], a[3] - a[1], b[2] - b[0], b[3] - b[1])
-                if (a[0] - g < b[2] and b[0] - g < a[2] and a[1] - g < b[3] and b[1] - g < a[3]):
+                if (a[0] - g < b[2] and b[0] - g < a[2] and a[1] - g < b[3] and b[1] - g < a[3]
+                        and max(a[2], b[2]) - min(a[0], b[0]) <= max_side
+                        and max(a[3], b[3]) - min(a[1], b[1]) <= max_side):
                     boxes[i] = [min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])]
                     del boxes[j]
                     merged = True
@@ -109,7 +112,8 @@ def _merge_boxes(boxes: List[list], grow: float) -> List[list]:
 
 
 def candidate_regions(binary: np.ndarray, cell: int = 8, margin: float = 0.25,
-                      max_regions: int = 8) -> List[Tuple[int, int, int, int]]:
+                      max_regions: int = 8, max_merged: float = float('inf')
+                      ) -> List[Tuple[int, int, int, int]]:
     """Boxes (x0, y0, x1, y1), pixels, around the clusters of dark pixels of ``binary``.
 
     The image is pooled into ``cell`` x ``cell`` cells (a cell is dark when any of its
@@ -142,7 +146,7 @@ def candidate_regions(binary: np.ndarray, cell: int = 8, margin: float = 0.25,
     for i in keep:
         x, y, bw, bh, _ = stats[i]
         boxes.append([x * sx, y * sy, (x + bw) * sx, (y + bh) * sy, int(dark[i])])
-    merged = _merge_boxes([b[:4] for b in boxes], 0.3)
+    merged = _merge_boxes([b[:4] for b in boxes], 0.3, max_merged)
     weight = []
     for m in merged:   # dark cells of the clusters inside each merged box
         weight.append(sum(b[4] for b in boxes if b[0] >= m[0] and b[2] <= m[2]
