@@ -242,3 +242,61 @@ def test_grid_contrast_gate_rejects_a_dark_patch_and_passes_low_contrast_ink(mon
     crop = grey[y0:y1, x0:x1]
     det._stage('grid', crop, detector.binarize(crop, 50))
     assert outlines == [crop.shape]
+
+
+@pytest.mark.parametrize('condition,distance,angle,seed', [('noise', 1.0, 60, 1),
+                                                           ('clean', 1.0, 60, 1),
+                                                           ('blur', 1.5, 45, 2)])
+def test_grid_reads_a_near_oblique_marker_zxing_only_locates(condition, distance, angle, seed):
+    """The located gate of a near marker's region (over 150 px), passing: zxing-cpp
+    finds the symbol's finder patterns but cannot decode it; the grid then reads it."""
+    f = frame(condition, 'QR_9', distance, angle, seed)
+    assert read(['zxing'], f) == []
+    det = QRDetector()
+    assert [(s.data, s.stage) for s in det.detect_grey(f.grey)] == [(f.text, 'grid')]
+
+
+def test_no_grid_on_a_barcode_label_zxing_does_not_locate(monkeypatch):
+    """The same gate, rejecting: on a sheet of barcodes the largest region is a label
+    over 150 px where zxing-cpp locates no symbol, whole or at half size, so the grid
+    computes no outline there (and tries no other region)."""
+    from progetto_esame.perception import detector
+    outlines = []
+    real = detector.marker_outline
+
+    def counting(crop, threshold):
+        outlines.append(crop.shape)
+        return real(crop, threshold)
+    monkeypatch.setattr(detector, 'marker_outline', counting)
+    rng = np.random.default_rng(1)
+    skipped = 0
+    for _ in range(8):
+        grey = qr_frames.empty_frame(rng, 'barcodes').grey
+        regions = detector.candidate_regions(detector.binarize(grey), max_regions=8,
+                                             max_merged=detector._MERGED_MAX_PX)
+        sized = [r for r in regions if 16 <= max(r[2] - r[0], r[3] - r[1]) <= 400]
+        del outlines[:]
+        assert QRDetector().detect_grey(grey) == []
+        if sized and max(sized[0][2] - sized[0][0], sized[0][3] - sized[0][1]) > 150:
+            skipped += 1
+            assert outlines == []
+    assert skipped >= 3
+
+
+def test_clutter_fragments_do_not_merge_past_a_markers_size():
+    """Dark clusters are merged (a symbol's modules split by its light ones) only while
+    the union stays within one marker's span: a chain of 20 clusters 30 px wide, 5 px
+    apart (clutter's fragments) merges into one 695 px box without the bound, into
+    boxes of at most 256 px with it; a marker at 1 m still gets one region holding all
+    of it, and the whole default detector reads it."""
+    from progetto_esame.perception.stages import _merge_boxes, binarize, candidate_regions
+    chain = [[35.0 * k, 100.0, 35.0 * k + 30, 130.0] for k in range(20)]
+    assert [b[2] - b[0] for b in _merge_boxes(chain, 0.3)] == [695.0]
+    capped = _merge_boxes(chain, 0.3, 256)
+    assert len(capped) > 1 and max(b[2] - b[0] for b in capped) <= 256
+    assert sorted(b[0] for b in capped)[0] == 0.0 and max(b[2] for b in capped) == 695.0
+    f = frame('clean', 'QR_3', 1.0, 0, 0)
+    x0, y0, x1, y1 = candidate_regions(binarize(f.grey), max_merged=256)[0]
+    (cx0, cy0), (cx1, cy1) = f.corners.min(0), f.corners.max(0)
+    assert x0 <= cx0 and y0 <= cy0 and cx1 <= x1 and cy1 <= y1
+    assert read(list(QRDetector().stages), f) == [f.text]
