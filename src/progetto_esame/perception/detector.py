@@ -119,8 +119,8 @@ class QRDetector:
             found = found + self._regions(grey, binary, stages, found)
             # a light-on-dark symbol's dark paper is a dark area at least its size: with
             # no region of a marker's size, only one larger (the paper merged into a
-            # poster, a dark panel) can hold it; a frame without one (no dark pixel, or
-            # specks) has no dark paper and skips the pass (foreign frames seeds 1, 3,
+            # poster, a dark panel) can hold it; a frame with no dark pixel at all has
+            # no dark paper and skips the pass (foreign frames seeds 1, 3,
             # 5: 97 such passes read nothing, 0.3-4 ms each, 21-41 ms a seed; the 56
             # left read 1, a light-on-dark symbol in clutter merged into one box)
             if (not found and 'zoom' in stages and self._sized_regions == 0
