@@ -21,6 +21,7 @@ from .stages import (
     grey_image,
     marker_outline,
     marker_quad,
+    percentile_u8,
     rectify,
     zbar_decode,
     zoom_region,
@@ -86,6 +87,8 @@ class QRDetector:
         self.max_regions = int(max_regions)
         self.stage_errors = 0           # stages that raised on a region (and were skipped)
         self._sized_regions = 0         # regions of a marker's size the last frame had
+        self._located = None            # outlines zxing-cpp located, not decoded (or None)
+        self._large_regions = 0         # ... and larger than a marker (merged dark areas)
         self.last_stage_error = ''
 
     def detect(self, image: np.ndarray, encoding: str = 'rgb8') -> List[Symbol]:
@@ -98,12 +101,15 @@ class QRDetector:
         """Like :meth:`detect`, from the 8-bit grey image."""
         found: List[Symbol] = []
         stages = self.stages
-        self._sized_regions = 0
+        self._sized_regions = self._large_regions = 0
+        self._located = None
         if 'zxing' in stages:
+            self._located = []      # symbols zxing-cpp found but could not decode
             found = self._guarded('zxing', lambda: [Symbol(t, c, 'zxing')
                                                     for t, c in zxing_decode(
                                                         grey, try_downscale=False,
-                                                        try_invert=_WHOLE_INVERT)]) or []
+                                                        try_invert=_WHOLE_INVERT,
+                                                        located=self._located)]) or []
             stages = tuple(x for x in stages if x != 'zxing')
             if found or not stages:     # zxing reads every symbol it finds in the frame
                 return found
@@ -111,7 +117,14 @@ class QRDetector:
         too_dark = binary.size - _count_nonzero(binary) > self.max_dark_fraction * binary.size
         if self.roi and not too_dark:
             found = found + self._regions(grey, binary, stages, found)
-            if not found and 'zoom' in stages and self._sized_regions == 0:
+            # a light-on-dark symbol's dark paper is a dark area at least its size: with
+            # no region of a marker's size, only one larger (the paper merged into a
+            # poster, a dark panel) can hold it; a frame with no dark pixel at all has
+            # no dark paper and skips the pass (foreign frames seeds 1, 3,
+            # 5: 97 such passes read nothing, 0.3-4 ms each, 21-41 ms a seed; the 56
+            # left read 1, a light-on-dark symbol in clutter merged into one box)
+            if (not found and 'zoom' in stages and self._sized_regions == 0
+                    and self._large_regions > 0):
                 found = self._inverted_frame(grey)
             return found
         if not found:
@@ -154,16 +167,18 @@ class QRDetector:
         :data:`_GRID_REGIONS` of them (the ones with most dark cells): a cluttered
         frame costs little more than a plain one."""
         found: List[Symbol] = []
-        self._sized_regions = 0
+        self._sized_regions = self._large_regions = 0
         if not stages:
             return found
         h, w = binary.shape
         centres = [k.centre for k in known]
         grids = zooms = 0
-        for x0, y0, x1, y1 in candidate_regions(binary, max_regions=self.max_regions):
+        for x0, y0, x1, y1 in candidate_regions(binary, max_regions=self.max_regions,
+                                                max_merged=_MERGED_MAX_PX):
             if any(x0 <= cx <= x1 and y0 <= cy <= y1 for cx, cy in centres):
                 continue
             side = max(x1 - x0, y1 - y0)
+            self._large_regions += side > _REGION_SIDE_PX[1]
             if not _REGION_SIDE_PX[0] <= side <= _REGION_SIDE_PX[1] and stages != ('binary',):
                 continue
             self._sized_regions += 1
@@ -180,6 +195,12 @@ class QRDetector:
                     if grids >= _GRID_REGIONS:
                         continue
                     grids += 1
+                    # a near marker's region (large modules) where zxing-cpp located no
+                    # symbol: not worth the grid's outline and correlation (~1 ms on a
+                    # sheet of barcodes' label); it still counts as the frame's grid try
+                    if (side > _GRID_LARGE_SIDE_PX and self._located is not None
+                            and not self._near_symbol_located(grey, (x0, y0, x1, y1))):
+                        continue
                 elif stage == 'zoom':
                     if zooms >= _ZOOM_REGIONS:
                         continue
@@ -194,6 +215,27 @@ class QRDetector:
                     found.extend(_symbols(got[0], stage, (x0, y0), got[1]))
                     break
         return found
+
+    def _near_symbol_located(self, grey, box) -> bool:
+        """Whether zxing-cpp located a symbol (decoded or not: its finder patterns and
+        grid) in the region ``box`` (x0, y0, x1, y1) of a near marker's size: the
+        whole-frame pass's failures there, else a pass on the region at half size (a
+        near oblique marker's finder patterns are found there; on the foreign frames of
+        seeds 1, 3, 5 and the simulator's every large region the grid decoded was
+        located one way or the other, a sheet of barcodes' labels were not)."""
+        import cv2
+        x0, y0, x1, y1 = box
+        for q in self._located:
+            cx, cy = np.mean(q, axis=0)
+            if x0 <= cx <= x1 and y0 <= cy <= y1:
+                return True
+        crop = grey[y0:y1, x0:x1]
+        h2, w2 = crop.shape[0] // 2, crop.shape[1] // 2
+        half = cv2.resize(crop[:2 * h2, :2 * w2], (w2, h2), interpolation=cv2.INTER_AREA)
+        located = []
+        decoded = self._guarded('grid', lambda: zxing_decode(
+            half, try_downscale=False, try_invert=False, located=located))
+        return bool(decoded or located)
 
     def _stage(self, stage, grey, binary):
         """zbar's records for one stage on one region and the map of their points back
@@ -222,12 +264,17 @@ class QRDetector:
                 decoded = zxing_decode(255 - up, try_downscale=False, try_invert=False)
             back = (lambda p: (p - _ZOOM_PAD_PX + 0.5) / f - 0.5)
         elif stage == 'grid':
+            lo, hi = percentile_u8(grey, (2.0, 98.0))
+            if hi - lo < _GRID_MIN_CONTRAST:
+                return None     # no ink on paper there: a uniform dark patch, a shadow
             large = max(grey.shape) > _GRID_LARGE_SIDE_PX
             # a large region's outline and grid are found on a copy of at most
-            # _GRID_WORK_PX a side (its modules are large), its modules read on the crop
+            # _GRID_WORK_PX a side (its modules are large), its modules read on the crop;
+            # the copy bilinear (scale 0.5-1: 0.03 ms, an area resize 0.2 ms; the foreign
+            # frames of seeds 1, 3, 5 decode the same, a half-size area copy lost one)
             f = min(1.0, _GRID_WORK_PX / float(max(grey.shape)))
             work = grey if f >= 1.0 else cv2.resize(grey, None, fx=f, fy=f,
-                                                    interpolation=cv2.INTER_AREA)
+                                                    interpolation=cv2.INTER_LINEAR)
             quad, paper = marker_outline(work, self.threshold)
             # a large region without a light paper's outline (its dark hull only) is
             # clutter: the grid read none on the foreign frames (seeds 1, 3), and a
@@ -246,7 +293,10 @@ class QRDetector:
             ppm, quiet = 3, 4      # px per module, quiet-zone modules of the clean symbol
             dark = read_modules(grey, grid)
             decoded = zbar_decode(module_image(dark, ppm, quiet))
-            if not decoded:     # a second reading, the grid fitted on the whole symbol
+            # a second reading, the grid fitted on the whole symbol (a finer geometry):
+            # for modules under _GRID_REFIT_MAX_PPM px only, where a fraction of a pixel
+            # of misregistration is a fraction of a module
+            if not decoded and grid.pixels_per_module() < _GRID_REFIT_MAX_PPM:
                 grid = refit_module_grid(grey, grid, dark)
                 decoded = zbar_decode(module_image(read_modules(grey, grid), ppm, quiet))
             back = (lambda p: grid.to_image((p + 0.5) / ppm - quiet))
@@ -282,7 +332,16 @@ _ZOOM_MAX_PX = 300
 _ZOOM_PAD_PX = 8
 _UPSCALED_MAX = 400                     # px, longer side of an upscaled region
 _REGION_SIDE_PX = (16, 400)             # px, side of a region a marker can fill (4 m: ~40 px)
+# clusters of dark cells are merged into one region (a symbol's modules split by its light
+# ones) only while the union stays within what one marker spans: 256 px, a region of 400
+# with its margin; clutter's fragments no longer snowball into one box over the frame
+_MERGED_MAX_PX = 256
 _GRID_REGIONS = 1                       # regions a frame's module-grid stage tries, at most
+# grey levels between a region's 2nd and 98th percentiles below which the grid is not
+# tried: the regions it decoded on the foreign frames (seeds 1, 3, 5) had 77-186, the
+# low contrast class's markers (ink 85-110 on paper 145-170) have 35 or more; a dark
+# patch under a light gradient (an empty frame) 6-16, its outline and correlation ~1 ms
+_GRID_MIN_CONTRAST = 25
 # function-pattern correlation below which the grid is not refined: on the foreign frames
 # (bench/qr_frames.py, seed 3) the regions the grid decoded scored 0.56-0.90 (41), the
 # regions of frames without a marker -0.03-0.48 (14); the unit tests' version 2 symbol at
@@ -301,6 +360,11 @@ _GRID_WORK_PX = 200
 # grids that decoded had 0-0.041 (foreign frames, seeds 1 and 3, 20 decodes) and 0.094
 # (the unit test's QR_5 at 3.5 m, 45 deg), many that did not 0.07-0.115
 _GRID_READ_MAX_ERROR = 0.1
+# module side (px) from which a grid whose first reading did not decode is not refitted
+# and read again: the second reading decoded 3 frames of the foreign frames' seeds 1, 3,
+# 5, at 0.99-1.32 px a module; at 2.2-2.6 px (blurred markers at 1.5-2 m) it decoded
+# none of 4, for 5-8 ms each
+_GRID_REFIT_MAX_PPM = 2.0
 
 
 def _count_nonzero(img: np.ndarray) -> int:

@@ -15,7 +15,7 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 from scipy import sparse  # imported with the module: its first import costs ~0.2 s
-from scipy.sparse.linalg import spsolve
+from scipy.sparse.linalg import splu
 
 __all__ = ['GRID_VERSIONS', 'ModuleGrid', 'qr_function_patterns', 'fit_module_grid',
            'read_modules', 'refit_module_grid', 'module_image']
@@ -33,6 +33,10 @@ _GRID_STEP_TOL = 1e-3          # ... until no parameter moves more than this (no
 _GRID_COARSE_STEP = 3          # the first steps on one pixel in this many (regions of 4096+ px)
 _GRID_COARSE_TOL = 3e-3        # ... until no parameter moves more than this
 _GRID_FINE_ITERATIONS = 2      # then at most this many steps on every pixel
+# the outline's least elongation (its minimum-area rectangle's short side over its long
+# one): a square seen 80 deg off its normal is 0.17; the grids decoded on the foreign
+# frames (seeds 1, 3, 5) had 0.26-1, a dark line's hull on an empty frame 0.08-0.10
+_GRID_MIN_ASPECT = 0.15
 
 
 def qr_function_patterns(version: int) -> Tuple[np.ndarray, np.ndarray]:
@@ -179,10 +183,12 @@ def _unit_grey(grey: np.ndarray) -> np.ndarray:
     return (g - g.min()) / max(1.0, float(g.max() - g.min()))
 
 
-def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray, interpolation: int) -> np.ndarray:
+def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray, interpolation: int,
+            border: Optional[int] = None) -> np.ndarray:
     """``img`` at the points (x, y) (pixels, any number of them: cv2.remap takes maps of
     under 32767 columns, so they are folded into rows): N values, N x channels for a
-    multi-channel ``img``."""
+    multi-channel ``img``; off the image the nearest edge pixel (``border`` None) or 0
+    (``cv2.BORDER_CONSTANT``)."""
     import cv2
     n = x.size
     if n == 0:      # cv2.remap asserts on an empty map (!_map1.empty()): nothing to sample
@@ -193,7 +199,8 @@ def _sample(img: np.ndarray, x: np.ndarray, y: np.ndarray, interpolation: int) -
     my = np.zeros(rows * cols, np.float32)
     mx[:n], my[:n] = x.ravel(), y.ravel()
     out = cv2.remap(img, mx.reshape(rows, cols), my.reshape(rows, cols), interpolation,
-                    borderMode=cv2.BORDER_REPLICATE)
+                    borderMode=cv2.BORDER_REPLICATE if border is None else border,
+                    borderValue=0)
     return out.ravel()[:n] if out.ndim == 2 else out.reshape(rows * cols, -1)[:n]
 
 
@@ -249,43 +256,43 @@ def _gauss_newton(xn, y, delta, gain, template, levels, s, c, damping, iteration
     and its x and y gradients as one 3-channel image."""
     import cv2
     msk = template[1]
-    side = msk.shape[0]
+    x1 = np.empty((xn.shape[0], 3))     # (x, y, 1) per point
+    x1[:, :2], x1[:, 2] = xn, 1.0
+    delta = delta.copy()
     for _ in range(iterations):
-        xh = xn @ delta[:2, :2].T + delta[:2, 2]
-        den = xn @ delta[2, :2] + 1.0
+        xh = x1 @ delta.T                # delta[2, 2] stays 1: xh[:, 2] is the denominator
+        den = xh[:, 2]
         u, v = xh[:, 0] / den, xh[:, 1] / den
         mu, mv = s * u + c, s * v + c
-        inside = (mu >= 0) & (mu <= side - 1) & (mv >= 0) & (mv <= side - 1)
-        mu, mv = mu[inside], mv[inside]
-        known = _sample(msk, mu, mv, cv2.INTER_NEAREST) > 0
-        if known.sum() < 32:
+        # the known modules: the mask's outer margin (a module wide) is 0, so a point
+        # off the template (the constant border) or on its edge is never known
+        sel = np.flatnonzero(_sample(msk, mu, mv, cv2.INTER_NEAREST, cv2.BORDER_CONSTANT))
+        if sel.size < 32:
             return None
-        mu, mv = mu[known], mv[known]
         # the template and its two gradients in one remap
-        tg = _sample(levels, mu, mv, cv2.INTER_LINEAR).reshape(-1, 3).astype(np.float64)
-        t, tu, tv = tg[:, 0], s * tg[:, 1], s * tg[:, 2]    # d template / d u, d v
-        sel = np.flatnonzero(inside)[known]
-        xa, ya, uu, vv = xn[sel, 0], xn[sel, 1], u[sel], v[sel]
+        tg = _sample(levels, mu[sel], mv[sel], cv2.INTER_LINEAR).reshape(-1, 3).astype(np.float64)
+        t = tg[:, 0]
+        xa = x1[sel]
         b = gain[1]
-        w = b / den[sel]
-        pu, pv = w * tu, w * tv
-        q = -(pu * uu + pv * vv)
+        w = (b * s) / den[sel]
+        pu, pv = w * tg[:, 1], w * tg[:, 2]                     # d grey / d u, d v
+        q = -(pu * u[sel] + pv * v[sel])
         jac = np.empty((t.size, 10))
-        jac[:, 0], jac[:, 1], jac[:, 2] = pu * xa, pu * ya, pu
-        jac[:, 3], jac[:, 4], jac[:, 5] = pv * xa, pv * ya, pv
-        jac[:, 6], jac[:, 7], jac[:, 8], jac[:, 9] = q * xa, q * ya, 1.0, t
+        np.multiply(pu[:, None], xa, out=jac[:, 0:3])
+        np.multiply(pv[:, None], xa, out=jac[:, 3:6])
+        np.multiply(q[:, None], xa[:, :2], out=jac[:, 6:8])
+        jac[:, 8], jac[:, 9] = 1.0, t
         r = gain[0] + b * t - y[sel]
         jtj = jac.T @ jac
-        jtj[np.diag_indices(10)] *= 1.0 + damping
-        jtj[np.diag_indices(10)] += 1e-9
-        ok, step = cv2.solve(jtj, -jac.T @ r, flags=cv2.DECOMP_CHOLESKY)
+        jtj.flat[::11] *= 1.0 + damping
+        jtj.flat[::11] += 1e-9
+        ok, step = cv2.solve(jtj, -(r @ jac), flags=cv2.DECOMP_CHOLESKY)
         if not ok:
             return None
         step = step.ravel()
-        delta = delta + np.array([[step[0], step[1], step[2]], [step[3], step[4], step[5]],
-                                  [step[6], step[7], 0.0]])
+        delta.flat[:8] += step[:8]      # row-major: the first 8 entries, [2, 2] stays 1
         gain = gain + step[8:]
-        if not np.all(np.isfinite(delta)) or gain[1] <= 0:
+        if not np.isfinite(step).all() or gain[1] <= 0:
             return None
         if np.abs(step[:8]).max() < tol:
             break
@@ -300,9 +307,12 @@ def _best_outline(g, shrink, start, v, quad_img, turns, given, best):
     small, t, rotations = _correlation_template(v)
     warped = cv2.warpPerspective(g, shrink @ start(quad_img, v, given), small.shape[::-1],
                                  flags=cv2.INTER_LINEAR, borderValue=0.5)
-    rect = warped.ravel()[rotations[:turns]]          # turns x K
-    rect = rect - rect.mean(axis=1, keepdims=True)
-    scores = (rect @ t) / np.maximum(1e-9, np.sqrt(np.einsum('ij,ij->i', rect, rect)))
+    rect = warped.ravel()[rotations[:turns]].astype(np.float64)     # turns x K
+    # t has zero mean: the samples' own mean drops out of rect @ t, and their spread is
+    # sum(x^2) - (sum x)^2 / K (in float64: no cancellation on a nearly uniform crop)
+    total = rect.sum(axis=1)
+    spread = np.einsum('ij,ij->i', rect, rect) - total * total / rect.shape[1]
+    scores = (rect @ t) / np.sqrt(np.maximum(1e-18, spread))
     rot = int(np.argmax(scores))
     if best is None or scores[rot] > best[0]:
         return float(scores[rot]), v, np.roll(quad_img, -rot, axis=0)
@@ -324,6 +334,9 @@ def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
     q = np.asarray(quad, np.float32).reshape(4, 2)
     if not np.isfinite(q).all() or abs(cv2.contourArea(q)) < 64.0:
         return None     # not a quadrilateral a symbol could be read in (8 x 8 px at least)
+    width, height = cv2.minAreaRect(q)[1]
+    if min(width, height) < _GRID_MIN_ASPECT * max(width, height):
+        return None     # a line or an edge, not a square seen from within ~80 deg
     # a large symbol is fitted on a smaller copy (the fit needs ~3 px per module; the
     # quad spans at least 23 modules, a version 1 symbol and its border)
     f = min(1.0, _GRID_SHARP * 23 / max(1.0, math.sqrt(abs(cv2.contourArea(q)))))
@@ -389,7 +402,11 @@ def fit_module_grid(grey: np.ndarray, quad: np.ndarray, paper: bool = True,
             continue
         if found is None or grid.function_error < found.function_error:
             found = grid
-        if found.function_error <= 0.02:
+        # a close fit needs no other reading; nor does one far off: the other reading
+        # (an outline one module further in or out) never turned a fit with more than
+        # _GRID_MAX_ERROR of its function-pattern modules wrong into a grid (foreign
+        # frames seeds 1, 3, 5: 0 of 24; each such try cost a refinement, ~1.3 ms)
+        if found.function_error <= 0.02 or found.function_error > _GRID_MAX_ERROR:
             break
     if found is None or found.function_error > _GRID_MAX_ERROR:
         return None
@@ -406,7 +423,6 @@ def read_modules(grey: np.ndarray, grid: ModuleGrid, footprint: float = 1.5,
     under it, and the unknown modules' reflectances are the regularised least-squares
     solution (``prior`` pulls them to grey), so that a pixel straddling two modules
     still tells them apart. The function patterns are returned as they must be."""
-    import cv2
     dark_fp, known = qr_function_patterns(grid.version)
     n = grid.size
     g = _unit_grey(grey)
@@ -417,19 +433,24 @@ def read_modules(grey: np.ndarray, grid: ModuleGrid, footprint: float = 1.5,
     x0, y0 = np.maximum(np.floor(outline.min(0)).astype(int), 0)
     x1 = min(int(np.ceil(outline[:, 0].max())), g.shape[1] - 1)
     y1 = min(int(np.ceil(outline[:, 1].max())), g.shape[0] - 1)
-    ys, xs = np.mgrid[y0:y1 + 1, x0:x1 + 1]
     k2 = subsamples * subsamples
     off = ((np.arange(subsamples) + 0.5) / subsamples - 0.5) * footprint
-    ox, oy = np.meshgrid(off, off)
-    sx = xs.reshape(-1, 1) + ox.reshape(1, -1)
-    sy = ys.reshape(-1, 1) + oy.reshape(1, -1)
-    uv = cv2.perspectiveTransform(np.stack([sx.ravel(), sy.ravel()], -1).reshape(-1, 1, 2),
-                                  grid.homography).reshape(-1, 2)
-    u = np.floor(uv[:, 0]).astype(int).reshape(sx.shape)
-    v = np.floor(uv[:, 1]).astype(int).reshape(sx.shape)
+    ox, oy = (o.ravel() for o in np.meshgrid(off, off))
+    xs = np.arange(x0, x1 + 1, dtype=np.float64)[None, :]
+    ys = np.arange(y0, y1 + 1, dtype=np.float64)[:, None]
+    hm = grid.homography
+
+    def row(k):
+        """Row ``k`` of the homography at every subsample (pixels x subsamples): its
+        value at the pixel plus the subsample's offset (it is affine in x, y)."""
+        return ((hm[k, 0] * xs + hm[k, 1] * ys + hm[k, 2]).reshape(-1, 1)
+                + (hm[k, 0] * ox + hm[k, 1] * oy)[None, :])
+    w = row(2)
+    u = np.floor(row(0) / w).astype(np.intp)
+    v = np.floor(row(1) / w).astype(np.intp)
     # only the pixels whose whole footprint is on the paper
     whole = ((u >= -1) & (u <= n) & (v >= -1) & (v <= n)).all(axis=1)
-    u, v, y = u[whole], v[whole], g[ys, xs].ravel()[whole]
+    u, v, y = u[whole], v[whole], g[y0:y1 + 1, x0:x1 + 1].ravel()[whole]
     symbol = (u >= 0) & (u < n) & (v >= 0) & (v < n)
     flat = np.where(symbol, v * n + u, n * n)              # n * n: the light border
     fixed = np.append(known.ravel(), True)
@@ -460,7 +481,11 @@ def read_modules(grey: np.ndarray, grid: ModuleGrid, footprint: float = 1.5,
     resid = ((y - gain[0]) / gain[1] - predicted)[rows]
     rhs = weights.T @ resid
     try:
-        solution = spsolve(lhs, rhs + prior * 0.5)
+        # symmetric positive definite: SuperLU in symmetric mode, no pivoting, in the
+        # modules' own row-major order (already banded: 0.45 ms a system against 0.63
+        # with a minimum-degree order and 0.81 for spsolve's default, 29 recorded reads)
+        solution = splu(lhs, permc_spec='NATURAL', diag_pivot_thresh=0.0,
+                        options=dict(SymmetricMode=True)).solve(rhs + prior * 0.5)
     except RuntimeError:        # a singular system (cannot be with prior > 0, but guarded)
         return _centre_read(g, grid)
     if not np.all(np.isfinite(solution)):

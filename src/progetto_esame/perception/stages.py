@@ -86,9 +86,10 @@ def zbar_decode(image: np.ndarray) -> list:
     return pyzbar.decode(np.ascontiguousarray(image), symbols=[pyzbar.ZBarSymbol.QRCODE])
 
 
-def _merge_boxes(boxes: List[list], grow: float) -> List[list]:
+def _merge_boxes(boxes: List[list], grow: float, max_side: float = float('inf')) -> List[list]:
     """Merges boxes [x0, y0, x1, y1] that overlap once each is grown by ``grow`` times
-    its larger side (one QR symbol's modules are split by its light modules)."""
+    its larger side (one QR symbol's modules are split by its light modules), unless
+    their union would be more than ``max_side`` on a side (then it is not one symbol)."""
     boxes = [list(b) for b in boxes]
     merged = True
     while merged and len(boxes) > 1:
@@ -98,7 +99,9 @@ def _merge_boxes(boxes: List[list], grow: float) -> List[list]:
             for j in range(i + 1, len(boxes)):
                 b = boxes[j]
                 g = grow * max(a[2] - a[0], a[3] - a[1], b[2] - b[0], b[3] - b[1])
-                if (a[0] - g < b[2] and b[0] - g < a[2] and a[1] - g < b[3] and b[1] - g < a[3]):
+                if (a[0] - g < b[2] and b[0] - g < a[2] and a[1] - g < b[3] and b[1] - g < a[3]
+                        and max(a[2], b[2]) - min(a[0], b[0]) <= max_side
+                        and max(a[3], b[3]) - min(a[1], b[1]) <= max_side):
                     boxes[i] = [min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])]
                     del boxes[j]
                     merged = True
@@ -109,7 +112,8 @@ def _merge_boxes(boxes: List[list], grow: float) -> List[list]:
 
 
 def candidate_regions(binary: np.ndarray, cell: int = 8, margin: float = 0.25,
-                      max_regions: int = 8) -> List[Tuple[int, int, int, int]]:
+                      max_regions: int = 8, max_merged: float = float('inf')
+                      ) -> List[Tuple[int, int, int, int]]:
     """Boxes (x0, y0, x1, y1), pixels, around the clusters of dark pixels of ``binary``.
 
     The image is pooled into ``cell`` x ``cell`` cells (a cell is dark when any of its
@@ -121,12 +125,20 @@ def candidate_regions(binary: np.ndarray, cell: int = 8, margin: float = 0.25,
     import cv2
     h, w = binary.shape
     sw, sh = max(1, w // cell), max(1, h // cell)
-    pooled = cv2.resize(binary, (sw, sh), interpolation=cv2.INTER_AREA) < 255
+    if h >= cell and w >= cell:
+        # a cell's minimum: the rows' in numpy (8 rows at a time), then the columns' by
+        # an 8-wide erosion read every 8th column (a quarter of an area resize's CPU; a
+        # last partial row or column of cells is left out)
+        rows = binary[:sh * cell, :sw * cell].reshape(sh, cell, sw * cell).min(axis=1)
+        pooled = cv2.erode(rows, np.ones((1, cell), np.uint8), anchor=(0, 0))[:, ::cell] < 255
+        sx = sy = float(cell)
+    else:
+        pooled = cv2.resize(binary, (sw, sh), interpolation=cv2.INTER_AREA) < 255
+        sx, sy = w / float(sw), h / float(sh)
     if not pooled.any():
         return []
     grown = cv2.dilate(pooled.astype(np.uint8), np.ones((3, 3), np.uint8))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(grown, connectivity=8)
-    sx, sy = w / float(sw), h / float(sh)
     dark = np.bincount(labels[pooled], minlength=n)       # dark cells per cluster
     # a busy frame: only the largest clusters (merging is quadratic in their number)
     keep = [i for i in np.argsort(dark[1:])[::-1][:4 * max_regions] + 1]
@@ -134,7 +146,7 @@ def candidate_regions(binary: np.ndarray, cell: int = 8, margin: float = 0.25,
     for i in keep:
         x, y, bw, bh, _ = stats[i]
         boxes.append([x * sx, y * sy, (x + bw) * sx, (y + bh) * sy, int(dark[i])])
-    merged = _merge_boxes([b[:4] for b in boxes], 0.3)
+    merged = _merge_boxes([b[:4] for b in boxes], 0.3, max_merged)
     weight = []
     for m in merged:   # dark cells of the clusters inside each merged box
         weight.append(sum(b[4] for b in boxes if b[0] >= m[0] and b[2] <= m[2]
@@ -156,11 +168,15 @@ def order_corners(q: np.ndarray) -> np.ndarray:
     return np.roll(q, -int(np.argmin(q.sum(axis=1))), axis=0)
 
 
-def percentile_u8(img: np.ndarray, q: float) -> float:
+def percentile_u8(img: np.ndarray, q) -> float:
     """The ``q``-th percentile (0-100) of a uint8 image's grey levels, from its histogram
-    (a tenth of np.percentile's sort on a marker-sized crop); the lower level on a tie."""
-    hist = np.bincount(np.asarray(img, np.uint8).ravel(), minlength=256)
-    return float(np.searchsorted(np.cumsum(hist), q / 100.0 * img.size))
+    (a fiftieth of np.percentile's sort on a marker-sized crop); the lower level on a tie.
+    ``q`` a sequence: an array of them, from the one histogram."""
+    import cv2
+    # OpenCV's histogram: a fifth of np.bincount's CPU on a 300 x 300 crop, same counts
+    hist = cv2.calcHist([np.ascontiguousarray(img, np.uint8)], [0], None, [256], [0, 256])
+    levels = np.searchsorted(np.cumsum(hist.ravel()), np.asarray(q, float) / 100.0 * img.size)
+    return float(levels) if levels.ndim == 0 else levels.astype(float)
 
 
 def marker_quad(crop: np.ndarray, threshold: int = REPORT_THRESHOLD) -> Optional[np.ndarray]:
@@ -240,12 +256,15 @@ def zxing_available() -> bool:
     return True
 
 
-def zxing_decode(grey: np.ndarray, try_downscale: bool = True, try_invert: bool = True
+def zxing_decode(grey: np.ndarray, try_downscale: bool = True, try_invert: bool = True,
+                 located: Optional[list] = None
                  ) -> List[Tuple[str, Tuple[Tuple[int, int], ...]]]:
     """zxing-cpp's QR symbols in a grey image: (text, outline corners in pixels) for each
     one it decoded (its local-average binarisation; with ``try_invert`` a second pass
     on the inverted image when the first reads nothing, with ``try_downscale``
-    downscaled tries; Reed-Solomon checked); [] when zxing-cpp is not installed."""
+    downscaled tries; Reed-Solomon checked); [] when zxing-cpp is not installed.
+    ``located``: a list that gets the outline of each symbol zxing-cpp found (its finder
+    patterns and grid) but could not decode (a checksum or format error)."""
     try:
         import zxingcpp
     except ImportError:
@@ -253,13 +272,15 @@ def zxing_decode(grey: np.ndarray, try_downscale: bool = True, try_invert: bool 
     out = []
     for r in zxingcpp.read_barcodes(np.ascontiguousarray(grey),
                                     formats=zxingcpp.BarcodeFormat.QRCode,
-                                    try_downscale=try_downscale, try_invert=try_invert):
-        if not r.valid:
-            continue
+                                    try_downscale=try_downscale, try_invert=try_invert,
+                                    return_errors=located is not None):
         p = r.position
         corners = tuple((int(q.x), int(q.y)) for q in (p.top_left, p.top_right,
                                                        p.bottom_right, p.bottom_left))
-        out.append((r.text, corners))
+        if r.valid:
+            out.append((r.text, corners))
+        elif located is not None:
+            located.append(corners)
     return out
 
 
