@@ -76,10 +76,10 @@ def convert(data: str, work: str, name: str, seed: int):
     return bag, poses
 
 
-def run_replay(bag: str, params, prefix: str, max_scans: int) -> dict:
+def run_replay(bag: str, params, prefix: str, max_scans: int, filter_seed: int = 0) -> dict:
     """Runs slam_gmapping_replay in a child process; its summary and max RSS (MB)."""
     cmd = [PY, os.path.join(ROOT, 'nodes', 'slam_gmapping_replay'), '--bag_filename', bag,
-           '--scan_topic', '/scan', '--seed', '0', '--map_file', prefix,
+           '--scan_topic', '/scan', '--seed', str(filter_seed), '--map_file', prefix,
            '--trajectory_file', prefix + '_trajectory.csv', '--no_master',
            '--max_scans', str(max_scans)]
     if params:
@@ -111,6 +111,8 @@ def main() -> None:
     ap.add_argument('--datasets', nargs='+', default=CARMEN + [TURTLEBOT])
     ap.add_argument('--seeds', nargs='+', type=int, default=[0, 1, 2])
     ap.add_argument('--params', nargs='+', default=list(PARAMS), choices=list(PARAMS))
+    ap.add_argument('--filter_seeds', nargs='+', type=int, default=[0],
+                    help="the filter's random seeds (replay --seed); C++'s rows are seed 0")
     ap.add_argument('--max_scans', type=int, default=0, help='first N scans only (0: all)')
     ap.add_argument('--work', default='/tmp/bench_slam_real')
     ap.add_argument('--jsonl', default=None, help='append each row as JSON here')
@@ -118,39 +120,40 @@ def main() -> None:
     data = find_data()
     os.makedirs(a.work, exist_ok=True)
     cpp = cpp_rows(os.path.join(data, 'README.md'))
-    head = ('| data set | seed | params | updates | ms/update (CPU) | max RSS MB | precision | '
+    head = ('| data set | seed | filter seed | params | updates | ms/update (CPU) | max RSS MB | precision | '
             'recall (known) | ATE RMS / max m | odometry ATE m | C++: updates, ms, MB, P, R, '
             'ATE |')
     print(head)
-    print('|' + '---|' * 11)
+    print('|' + '---|' * 12)
     for seed in a.seeds:
         for name in a.datasets:
             if name == TURTLEBOT and seed != a.seeds[0]:
                 continue                     # as shipped: one bag, no odometry seed
-            for pname in a.params:
+            for pname, fseed in [(p, f) for p in a.params for f in a.filter_seeds]:
                 if name == TURTLEBOT:
                     bag, poses = os.path.join(data, 'test_turtlebot.bag'), None
                 else:
                     bag, poses = convert(data, a.work, name, seed)
-                prefix = os.path.join(a.work, '%s_s%d_%s' % (name, seed, pname))
-                r = run_replay(bag, PARAMS[pname], prefix, a.max_scans)
+                prefix = os.path.join(a.work, '%s_s%d_%s_f%d' % (name, seed, pname, fseed))
+                r = run_replay(bag, PARAMS[pname], prefix, a.max_scans, fseed)
                 if not r['ok']:
-                    print('| %s | %d | %s | failed: %s |' % (name, seed, pname, r['line']),
+                    print('| %s | %d | %d | %s | failed: %s |' % (name, seed, fseed, pname, r['line']),
                           flush=True)
                     continue
                 sc = score(bag, poses, prefix) if poses else {}
                 ate, oate = sc.get('ate', {}), sc.get('odom_ate', {})
-                c = cpp.get((name, CPP_ROW[pname])) if seed == 0 else None
+                c = cpp.get((name, CPP_ROW[pname])) if seed == 0 and fseed == 0 else None
                 cs = ('%s, %s, %s, %s, %s, %s' % (c['updates'], c['ms'], c['rss'], c['precision'],
                                                   c['recall'], c['ate'])) if c else ''
-                print('| %s | %d | %s | %d | %d | %d | %s | %s | %s | %s | %s |' % (
-                    name, seed, pname, r['updates'], r['ms'], r['rss'],
+                print('| %s | %d | %d | %s | %d | %d | %d | %s | %s | %s | %s | %s |' % (
+                    name, seed, fseed, pname, r['updates'], r['ms'], r['rss'],
                     sc.get('precision', '-'), sc.get('recall_known', '-'),
                     ('%.3f / %.2f' % (ate['rms_m'], ate['max_m'])) if ate else '-',
                     ('%.2f' % oate['rms_m']) if oate else '-', cs), flush=True)
                 if a.jsonl:
                     with open(a.jsonl, 'a') as f:
-                        f.write(json.dumps({'data': name, 'seed': seed, 'params': pname,
+                        f.write(json.dumps({'data': name, 'seed': seed, 'filter_seed': fseed,
+                                            'params': pname,
                                             'replay': r, 'score': sc, 'cpp': c}) + '\n')
 
 if __name__ == '__main__':
