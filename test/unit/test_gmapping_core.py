@@ -77,20 +77,36 @@ def test_motion_model_sample_statistics(u, name):
     dx, dy, dth = (abs(v) for v in u)
     trans = math.hypot(dx, dy)
     # openslam_gmapping's motionmodel.cpp: str scales translation noise by rotation,
-    # srt rotation noise by translation
-    expected = np.array([srr * dx + str_ * dth + 0.3 * srr,
-                         srr * dy + str_ * dth + 0.3 * srr,
+    # srt rotation noise by translation; the cross terms 0.3 srr scale with the other
+    # axis' move
+    expected = np.array([srr * dx + str_ * dth + 0.3 * srr * dy,
+                         srr * dy + str_ * dth + 0.3 * srr * dx,
                          stt * dth + srt * trans])
     assert np.allclose(mm.sigmas(u), expected)
     assert np.allclose(noise.mean(axis=0), 0, atol=4 * expected / math.sqrt(40000) + 1e-12)
     assert np.allclose(noise.std(axis=0), expected, rtol=0.03), name
     # each term does what its name says: srr scales translation noise with translation...
     if name == 'translation':
-        assert noise[:, 0].std() == pytest.approx(1.3 * srr, rel=0.03)
+        assert noise[:, 0].std() == pytest.approx(srr, rel=0.03)
+        assert noise[:, 1].std() == pytest.approx(0.3 * srr, rel=0.03)
         assert noise[:, 2].std() == pytest.approx(srt, rel=0.03)
     if name == 'rotation':
-        assert noise[:, 0].std() == pytest.approx(str_ + 0.3 * srr, rel=0.03)
+        # a turn in place: no translation noise but str's
+        assert noise[:, 0].std() == pytest.approx(str_, rel=0.03)
+        assert noise[:, 1].std() == pytest.approx(str_, rel=0.03)
         assert noise[:, 2].std() == pytest.approx(stt, rel=0.03)
+
+
+def test_motion_model_standing_still_draws_no_noise():
+    """motionmodel.cpp: every term scales with the move, so a robot that did not move
+    stays put (the former constant 0.3 srr moved it 3 cm per update with srr 0.1)."""
+    mm = MotionModel(0.1, 0.2, 0.1, 0.2)
+    assert np.allclose(mm.sigmas(np.zeros(3)), 0.0)
+    a = np.array([1.0, 2.0, 0.3])
+    out = mm.sample(np.tile([4.0, -1.0, 2.0], (100, 1)), a, a, np.random.default_rng(1))
+    assert np.allclose(out, [4.0, -1.0, 2.0])
+    # a 2 m step straight ahead: 0.2 m along, 0.06 m across (C++ draws the same)
+    assert np.allclose(mm.sigmas(np.array([2.0, 0.0, 0.0])), [0.2, 0.06, 0.4])
 
 
 def test_motion_model_no_noise_is_odometry():

@@ -3,8 +3,8 @@
 The increment u = (dx, dy, dtheta) between two odometry poses, in the frame of the
 first, is perturbed with zero-mean Gaussian noise of standard deviations
 
-    sigma_x     = srr |dx| + str |dtheta| + 0.3 srr
-    sigma_y     = srr |dy| + str |dtheta| + 0.3 srr
+    sigma_x     = srr |dx| + str |dtheta| + 0.3 srr |dy|
+    sigma_y     = srr |dy| + str |dtheta| + 0.3 srr |dx|
     sigma_theta = stt |dtheta| + srt sqrt(dx^2 + dy^2)
 
 and composed onto each particle's pose: openslam_gmapping's motionmodel.cpp
@@ -12,8 +12,12 @@ and composed onto each particle's pose: openslam_gmapping's motionmodel.cpp
 translation noise by the rotation and ``srt`` the rotation noise by the translation,
 the other way round from the ROS wiki's wording ("srt: odometry error in translation
 as a function of rotation"); a yaml tuned for C++ slam_gmapping means the code's
-behaviour, so this is what is implemented. The small constant 0.3 srr is gmapping's,
-so a straight move still spreads the particles sideways.
+behaviour, so this is what is implemented. The cross terms 0.3 srr |dy| and
+0.3 srr |dx| are gmapping's too: a straight move of d metres spreads the particles
+sideways by 0.3 srr d. (This port had a constant 0.3 srr metres there, whatever the
+move: 3 cm per update with the default srr 0.1 along and across the travel even
+when the robot only turned, and too little sideways spread on long steps: on
+orebro's 2-3 m steps C++ draws 6-9 cm across, the constant 3 cm.)
 gmapping draws this at every laser scan, which makes the total noise depend on the
 laser rate; here it is drawn once per integrated scan, on the whole increment since
 the previous one, so the parameters mean what they say per metre and per radian.
@@ -36,8 +40,8 @@ class MotionModel:
         dx, dy, dth = (abs(float(v)) for v in u)
         sxy = 0.3 * self.srr
         trans = np.hypot(dx, dy)
-        return np.array([self.srr * dx + self.str * dth + sxy,
-                         self.srr * dy + self.str * dth + sxy,
+        return np.array([self.srr * dx + self.str * dth + sxy * dy,
+                         self.srr * dy + self.str * dth + sxy * dx,
                          self.stt * dth + self.srt * trans])
 
     def sample(self, poses: np.ndarray, odom_from: np.ndarray, odom_to: np.ndarray,
