@@ -7,8 +7,10 @@ turtlebot bag as shipped) and every parameter set (``defaults``: nothing set, as
 C++'s "defaults"; ``report``: config/gmapping_report.yaml, the report's values with
 the extensions off, exactly what C++'s "p80" rows ran; ``mission``:
 config/gmapping.yaml, the report's values plus the extensions the simulator mission
-turns on, beside the same C++ "p80" row), runs ``slam_gmapping_replay`` in its
-own process (filter ``--seed 0``; its own process, so its peak memory is its own)
+turns on, beside the same C++ "p80" row; a simulator fit, not for drifting real
+odometry: the table says so under it), runs ``slam_gmapping_replay`` in its own
+process (filter ``--seed`` from ``--filter_seeds``, default 0 as C++'s rows; its own
+process, so its peak memory is its own)
 and scores the map and the best particle's trajectory with
 ../shared/tools/slam_score.py. Prints one table row per run: updates, filter CPU ms
 per update, max RSS of the process, map precision / recall (known), ATE RMS / max of
@@ -40,6 +42,13 @@ PARAMS = {'defaults': None, 'report': os.path.join(ROOT, 'config', 'gmapping_rep
           'mission': os.path.join(ROOT, 'config', 'gmapping.yaml')}
 # which of C++'s rows (data README) each parameter set is compared with
 CPP_ROW = {'defaults': 'defaults', 'report': 'p80', 'mission': 'p80'}
+# printed under the table when the mission's yaml ran (docs/slam.md has the measurements)
+MISSION_NOTE = ('mission = config/gmapping.yaml, the simulator mission\'s fit: an odometry '
+                'prior of 5 mm per update (the simulator\'s encoders hardly drift), the '
+                'free-cell test (thin exact walls), 10 ICP steps, free space in the particle '
+                'maps. Not for real data with drifting odometry: use gmapping\'s defaults or '
+                'config/gmapping_report.yaml there; its rows are beside C++\'s p80 for '
+                'reference, not as a target.')
 PY = '/usr/bin/python3'
 
 
@@ -155,6 +164,8 @@ def main() -> None:
                         f.write(json.dumps({'data': name, 'seed': seed, 'filter_seed': fseed,
                                             'params': pname,
                                             'replay': r, 'score': sc, 'cpp': c}) + '\n')
+    if 'mission' in a.params:
+        print('\n' + MISSION_NOTE)
 
 if __name__ == '__main__':
     main()

@@ -7,13 +7,16 @@ gmapping's defaults, checks its outputs (map_server pair, one trajectory row per
 integrated scan) and scores them with ``slam_score.py``: the SLAM trajectory must be
 far nearer the reference than the bag's odometry.
 
-Tolerance: filter seeds 0-3 on these 120 scans give ATE RMS 0.118, 4.32, 0.061 and
-4.77 m against the odometry's 1.65 m, map precision 0.533, 0.342, 0.653, 0.322 (the
-particle maps holding end points only, as slam_gmapping's; before: 0.12, 0.42, 2.0,
-5.5 m). The spread over seeds is gmapping's along-corridor ambiguity (docs/slam.md,
-test_gmapping_matcher.py); seed 0 is asserted under 0.3 m, about the spread of the
-converging seeds, and the map's precision above 0.5 (0.40 was C++'s defaults on the
-whole log).
+Tolerance: with the motion model's cross terms as motionmodel.cpp (commit 0349404)
+filter seeds 0-5 on these 120 scans give ATE RMS 0.147, 0.186, 2.13, 0.347, 2.07,
+0.380 m against the odometry's 1.65 m, map precision 0.477, 0.509, 0.351, 0.408,
+0.333, 0.466: the converging seeds 0.41-0.51, the two that went astray 0.33-0.35.
+(Before that fix: seeds 0-3 0.118, 4.32, 0.061, 4.77 m, precision 0.533, 0.342,
+0.653, 0.322; the former bound 0.5 was seed 0's 0.533 then.) The spread over seeds
+is gmapping's along-corridor ambiguity (docs/slam.md, test_gmapping_matcher.py);
+seed 0 is asserted under 0.3 m, about the spread of the converging seeds, and its
+map's precision above 0.4, the converging seeds' lowest (the diverging seeds' maps
+are below it; C++'s defaults on the whole log: 0.315).
 """
 import csv
 import json
@@ -76,7 +79,8 @@ class TestSlamReplay(unittest.TestCase):
         ate, odom = self.score['ate'], self.score['odom_ate']
         self.assertGreater(odom['rms_m'], 1.0)                # the odometry drifts
         self.assertLess(ate['rms_m'], 0.3, self.score)
-        self.assertGreater(self.score['precision'], 0.5, self.score)
+        # converging filter seeds 0.41-0.51, diverging 0.33-0.35 (module docstring)
+        self.assertGreater(self.score['precision'], 0.4, self.score)
 
 
 if __name__ == '__main__':
