@@ -267,7 +267,7 @@ class TiledGrids:
     # ----------------------------------------------------------- updates
     def integrate(self, which: ArrayLike, poses: ArrayLike, free_points: ArrayLike,
                   hit_points: ArrayLike, kernel: int, fullness: float,
-                  outline: Optional[ArrayLike] = None, free_on_hits: bool = False) -> int:
+                  outline: Optional[ArrayLike] = None) -> int:
         """Writes one laser scan into the grids of particles ``which`` at ``poses``.
 
         ``free_points`` (F, 2) and ``hit_points`` (H, 2) are in the base frame (m),
@@ -317,7 +317,7 @@ class TiledGrids:
             step = max(1, _DENSE_CELLS // per)
             for i in range(0, len(which), step):
                 dropped += self.integrate(which[i:i + step], poses[i:i + step], free_points,
-                                          hit_points, kernel, fullness, outline, free_on_hits)
+                                          hit_points, kernel, fullness, outline)
             return dropped
         win = self.window(which, centre, radius)
         P, W, wt = len(which), win.W, win.wt
@@ -359,10 +359,7 @@ class TiledGrids:
             hz = hz.reshape(-1)
             hsum = (np.bincount(inv_, weights=hz.real, minlength=len(ukey))
                     + 1j * np.bincount(inv_, weights=hz.imag, minlength=len(ukey)))
-            if free_on_hits:
-                vis[ukey] += cnt
-            else:
-                vis[ukey] = cnt          # hit cells: no free visit from this scan
+            vis[ukey] = cnt              # hit cells: no free visit from this scan
         seen = (vis > 0).reshape(P * wt, TILE, W).any(axis=1).reshape(P, wt, wt, TILE)
         tk, tr, tc = np.nonzero(seen.any(axis=3))
         keys = (tk * wt + tr) * wt + tc
