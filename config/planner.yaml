@@ -46,9 +46,11 @@ spin_timeout: 60.0         # s (a 360 deg spin takes 23 s at 0.275 rad/s)
 turn_tolerance: 0.03       # rad
 step_timeout: 45.0         # s
 # when a room is done (the report leaves it open): max_cycles forward-and-spin cycles,
-# or max_turns turns in a row with no free direction, or time_budget s in the room
+# or max_turns turns in a row with no free direction, or time_budget s in the room,
+# or a step that ends where the routine has already looked around (revisit_radius)
 max_cycles: 6
 max_turns: 4
+revisit_radius: 0.5        # m: a step ending this close to a point already spun at ends the routine (0: off)
 time_budget: 480.0         # s of sim time
 room_margin: 0.4           # m: the steps stay this far inside the room's bounds
 

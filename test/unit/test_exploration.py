@@ -158,3 +158,25 @@ def test_time_budget_ends_the_routine():
     trace = run(ex, robot, 100.0)
     assert ex.done and ex.reason.startswith('time budget')
     assert trace[-1][0] == pytest.approx(30.0, abs=0.1)
+
+
+def test_a_step_back_to_where_it_looked_around_ends_the_routine():
+    """Between two walls 4.5 m apart (both sides 1 m away) the routine turns back at each
+    end: from x = 2.5 (wall 2.0 m ahead) it steps to x = 1.5 (wall 1.5 m behind), turns
+    back and steps to x = 2.5 again, where it has spun already: it ends there instead of
+    repeating the same two looks until max_cycles (hidden_marker's store, real run)."""
+    world = box_world(0, 0, 4.5, 2.0)
+    robot = KinematicRobot(world, (2.5, 1.0, 0.0))
+    ex = Explorer(Navigator(), ExploreParams(), np.random.default_rng(0))
+    trace = run(ex, robot, 600.0)
+    assert ex.done and ex.reason.startswith('back at (2.5') and ex.cycles == 2
+    assert [e.endswith('turning back') for e in ex.events if 'turning' in e] == [True, True]
+    assert len(ex.spun_at) == 2 and abs(ex.spun_at[1][0] - 1.5) < 0.25
+    assert robot.contacts == 0
+    t_revisit = trace[-1][0]
+    # without the rule the same routine goes on to its 6 cycles between the same two points
+    robot = KinematicRobot(world, (2.5, 1.0, 0.0))
+    ex = Explorer(Navigator(), ExploreParams(revisit_radius=0.0), np.random.default_rng(0))
+    trace = run(ex, robot, 600.0)
+    assert ex.done and ex.reason == '6 cycles done'
+    assert trace[-1][0] > t_revisit + 150.0

@@ -11,8 +11,11 @@ The report leaves open when a room is done. Here (:class:`ExploreParams`): after
 ``max_cycles`` forward-and-spin cycles (6: with the initial spin that is seven full
 looks around from points 1 m apart), or when the robot is boxed in (``max_turns``
 turns in a row without a free direction), or after ``time_budget`` seconds of sim time
-in the area. Forward steps whose end would leave the room's bounds (less
-``room_margin``) count as blocked, so the routine explores the room it was sent to.
+in the area, or when a step ends within ``revisit_radius`` of a point it has already
+spun at (it has nowhere new to look from: between two walls it would otherwise turn
+back and forth, repeating the same two looks until ``max_cycles``). Forward steps whose
+end would leave the room's bounds (less ``room_margin``) count as blocked, so the
+routine explores the room it was sent to.
 
 When the routine ends without the room's marker, :class:`FrontierExplorer` goes on on
 the SLAM map, as explore_lite does: it drives (with the navigator, on the global
@@ -52,6 +55,10 @@ class ExploreParams:
     max_turns: int = 4                # turns in a row without a step: boxed in, done
     time_budget: float = 480.0        # s of sim time in one area
     room_margin: float = 0.4          # m kept inside the room's bounds by the steps
+    # m: a step ending this close to a point the routine has already spun at ends the
+    # routine (it has nowhere new to look from: a turn back between two walls would
+    # only repeat the same two looks until max_cycles); 0 turns the rule off
+    revisit_radius: float = 0.5
     corridor_half_width: float = 0.25  # m: robot radius 0.165 + margin
     frontier_min_size: int = 3        # planning cells (0.1 m): smaller frontiers are noise
     frontier_timeout: float = 120.0   # s: the longest drive to one frontier
@@ -120,6 +127,7 @@ class Explorer:
         self.events = []
         self._spin = None
         self._t_step = 0.0
+        self.spun_at = []                # (x, y) m of every full look around so far
 
     @property
     def done(self) -> bool:
@@ -162,6 +170,7 @@ class Explorer:
         if self.t_start is None:
             self.t_start = t
             self.events.append('%s: exploring from (%.2f, %.2f)' % (self.name, pose[0], pose[1]))
+            self.spun_at.append((pose[0], pose[1]))
             self._start_spin(2.0 * math.pi, 'spin')
         if t - self.t_start > self.p.time_budget:
             return self._finish(t, 'time budget of %.0f s used' % self.p.time_budget)
@@ -183,10 +192,19 @@ class Explorer:
             if self.nav.status in ('reached', 'failed') or t - self._t_step > self.p.step_timeout:
                 self.cycles += 1
                 self.nav.set_goal(None)
+                if self._revisit(pose):
+                    return self._finish(t, 'back at (%.2f, %.2f), looked around from there '
+                                        'already' % (pose[0], pose[1]))
+                self.spun_at.append((pose[0], pose[1]))
                 self._start_spin(2.0 * math.pi, 'spin_cycle')
                 return Command(stay_still=True)
             return cmd
         raise RuntimeError('unknown exploration state %r' % self.state)
+
+    def _revisit(self, pose: Sequence[float]) -> bool:
+        """True when ``pose`` is within ``revisit_radius`` m of a point already spun at."""
+        r = self.p.revisit_radius
+        return r > 0.0 and any(math.hypot(pose[0] - x, pose[1] - y) < r for x, y in self.spun_at)
 
     def _check(self, t: float, pose: Sequence[float], scan: Scan) -> Command:
         blocked = self.blocked(pose, scan)
