@@ -214,10 +214,9 @@ def test_second_grid_reading_only_for_small_modules(monkeypatch):
     assert len(reads) == 1 and reads[0] >= 2.0 and refits == []
 
 
-def test_grid_contrast_gate_rejects_a_dark_patch_and_passes_low_contrast_ink(monkeypatch):
-    """The grid's contrast gate: a uniform dark patch (a wall darkened by a light
-    gradient, sensor noise on it) gets no outline; a low contrast marker (ink 85-110 on
-    paper 145-170, 35+ grey levels) does."""
+def count_outlines(monkeypatch) -> list:
+    """Wraps the detector's marker_outline so each call's crop shape is recorded: the
+    list the grid's gates are checked on (no call: the gate rejected the region)."""
     from progetto_esame.perception import detector
     outlines = []
     real = detector.marker_outline
@@ -226,6 +225,15 @@ def test_grid_contrast_gate_rejects_a_dark_patch_and_passes_low_contrast_ink(mon
         outlines.append(crop.shape)
         return real(crop, threshold)
     monkeypatch.setattr(detector, 'marker_outline', counting)
+    return outlines
+
+
+def test_grid_contrast_gate_rejects_a_dark_patch_and_passes_low_contrast_ink(monkeypatch):
+    """The grid's contrast gate: a uniform dark patch (a wall darkened by a light
+    gradient, sensor noise on it) gets no outline; a low contrast marker (ink 85-110 on
+    paper 145-170, 35+ grey levels) does."""
+    from progetto_esame.perception import detector
+    outlines = count_outlines(monkeypatch)
     det = QRDetector(stages=['grid'])
     rng = np.random.default_rng(3)
     patch = np.clip(rng.normal(48, 1.5, (88, 88)), 0, 255).astype(np.uint8)
@@ -261,13 +269,7 @@ def test_no_grid_on_a_barcode_label_zxing_does_not_locate(monkeypatch):
     over 150 px where zxing-cpp locates no symbol, whole or at half size, so the grid
     computes no outline there (and tries no other region)."""
     from progetto_esame.perception import detector
-    outlines = []
-    real = detector.marker_outline
-
-    def counting(crop, threshold):
-        outlines.append(crop.shape)
-        return real(crop, threshold)
-    monkeypatch.setattr(detector, 'marker_outline', counting)
+    outlines = count_outlines(monkeypatch)
     rng = np.random.default_rng(1)
     skipped = 0
     for _ in range(8):
