@@ -31,6 +31,7 @@
   <exec_depend>rviz</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>  <!-- the global planner: Dijkstra, distance transform -->
+  <exec_depend>python3-numba</exec_depend>  <!-- slam: the per-beam match loop (slam/kernels.py) -->
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-pyzbar</exec_depend>

@@ -23,6 +23,18 @@ The full table is long (freiburg-079 alone has 4791 scans): ``--datasets orebro
 aces``, ``--seeds 0``, ``--params defaults``, ``--max_scans N`` select a subset;
 ``--work DIR`` keeps the converted bags and outputs for the next run.
 
+``--gmapping_ref BIN`` adds, under each of our rows, C++ gmapping's row measured in
+the same run on the same input: BIN is a build of openslam_gmapping (not part of this
+project, nothing of it is committed) driven as slam_gmapping feeds it, which reads
+the scans and odometry poses this bench exports from the bag (``export_scans``:
+``LASER n angle_min angle_increment range_min range_max lx ly lyaw`` then one
+``SCAN stamp x y theta r0 .. r(n-1)`` line per scan, the odometry pose of the base
+frame as the replay looks it up) and takes the same parameters and filter seed
+(``BIN DUMP --seed N --set name=value ... --trajectory CSV``, printing ``updates N,
+filter CPU ms/update X, max RSS MB Y``). Its trajectory's map is drawn as
+slam_gmapping's updateMap draws it (``slam.map_from_trajectory``, the code that draws
+ours) and scored by the same slam_score.py.
+
 Run from a sourced workspace: /usr/bin/python3 bench/bench_slam_real.py
 """
 import argparse
@@ -34,8 +46,19 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-DATA = os.environ.get('SLAM_DATA', os.path.join(ROOT, '..', '..', 'shared', 'data', 'slam'))
-TOOLS = os.environ.get('SLAM_TOOLS', os.path.join(ROOT, '..', '..', 'shared', 'tools'))
+
+
+def _shared(*parts: str) -> str:
+    """../shared/PARTS beside a clone (ROOT/..) or a worktree (ROOT/../..), else /work/shared."""
+    for base in (os.path.join(ROOT, '..'), os.path.join(ROOT, '..', '..'), '/work'):
+        cand = os.path.join(base, 'shared', *parts)
+        if os.path.isdir(cand):
+            return os.path.abspath(cand)
+    return os.path.join('/work', 'shared', *parts)
+
+
+DATA = os.environ.get('SLAM_DATA', _shared('data', 'slam'))
+TOOLS = os.environ.get('SLAM_TOOLS', _shared('tools'))
 CARMEN = ['orebro', 'aces', 'csail', 'fhw', 'freiburg-079']
 TURTLEBOT = 'turtlebot'
 PARAMS = {'defaults': None, 'report': os.path.join(ROOT, 'config', 'gmapping_report.yaml'),
@@ -50,6 +73,15 @@ MISSION_NOTE = ('mission = config/gmapping.yaml, the simulator mission\'s fit: a
                 'config/gmapping_report.yaml there; its rows are beside C++\'s p80 for '
                 'reference, not as a target.')
 PY = '/usr/bin/python3'
+# the slam_gmapping parameters a C++ reference run takes from the same yaml. Not the
+# map's initial bounds: released gmapping takes its free cell at world2map(pfree -
+# phit), which adds the map's half size minus its centre, so the report's bounds
+# (-1..15 m) would make C++ test a cell 1.4 m away (at slam_gmapping's default
+# +-100 m, and in the data README's p80 list, it is 100 m away and does nothing)
+GMAPPING_NAMES = ('particles', 'srr', 'srt', 'str', 'stt', 'linearUpdate', 'angularUpdate',
+                  'temporalUpdate', 'resampleThreshold', 'minimumScore', 'maxUrange',
+                  'maxRange', 'sigma', 'kernelSize', 'lstep', 'astep', 'iterations', 'lsigma',
+                  'ogain', 'lskip', 'delta')
 
 
 def find_data() -> str:
@@ -104,6 +136,81 @@ def run_replay(bag: str, params, prefix: str, max_scans: int, filter_seed: int =
     return r
 
 
+def export_scans(bag: str, dump: str) -> None:
+    """Writes the bag's scans with the odometry pose the replay feeds the filter (the
+    text format of the module docstring), for a C++ reference run on the same input."""
+    import math
+
+    import rosbag
+
+    from progetto_esame.nodes.slam_gmapping_replay import bag_scans, load_params
+    frames, _ = load_params(None, use_master=False)
+    n = None
+    with rosbag.Bag(bag) as b, open(dump + '.part', 'w') as f:
+        for msg, odom, laser in bag_scans(b, frames, '/scan', {}, log=lambda s: None):
+            if laser is not None:
+                (tr, rot), n = laser, len(msg.ranges)
+                f.write('LASER %d %.9f %.9f %.6f %.6f %.6f %.6f %.9f\n' % (
+                    n, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max,
+                    tr.x, tr.y, math.atan2(rot[1, 0], rot[0, 0])))
+            if len(msg.ranges) != n:
+                continue
+            f.write('SCAN %.6f %.6f %.6f %.9f %s\n' % (
+                msg.header.stamp.to_sec(), odom[0], odom[1], odom[2],
+                ' '.join(('%.4f' % r) if math.isfinite(r) else ('inf' if r > 0 else 'nan')
+                         for r in msg.ranges)))
+    os.replace(dump + '.part', dump)
+
+
+def read_dump(dump: str):
+    """(laser header fields, {stamp: ranges}) of an ``export_scans`` file."""
+    import numpy as np
+    scans = {}
+    with open(dump) as f:
+        head = f.readline().split()
+        for line in f:
+            v = line.split()
+            scans[round(float(v[1]), 6)] = np.array(v[5:], dtype=float)
+    return head, scans
+
+
+def run_reference(binary: str, dump: str, params, prefix: str, filter_seed: int) -> dict:
+    """C++ gmapping (``binary``) over ``dump`` with the yaml's slam_gmapping parameters;
+    its summary, trajectory and the map drawn from it (``prefix``.yaml)."""
+    import numpy as np
+    import yaml
+
+    from progetto_esame.common.map_io import MapData, save_map
+    from progetto_esame.slam import LaserGeometry
+    from progetto_esame.slam.params import GMappingParams
+    from progetto_esame.slam.processor import map_from_trajectory
+    values = {}
+    if params:
+        with open(params) as f:
+            values = yaml.safe_load(f) or {}
+    cmd = [binary, dump, '--seed', str(filter_seed), '--trajectory', prefix + '_trajectory.csv']
+    for k in GMAPPING_NAMES:
+        if k in values:
+            cmd += ['--set', '%s=%s' % (k, values[k])]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    m = re.search(r'updates (\d+), filter CPU ms/update ([\d.]+), max RSS MB ([\d.]+)',
+                  proc.stdout)
+    if proc.returncode != 0 or not m:
+        return {'ok': False, 'line': (proc.stdout + proc.stderr)[-300:]}
+    head, scans = read_dump(dump)
+    traj = np.loadtxt(prefix + '_trajectory.csv', delimiter=',', skiprows=1, ndmin=2)
+    n, amin, ainc, rmin, rmax, lx, ly, lyaw = (float(v) for v in head[1:])
+    gp = GMappingParams(**{k: v for k, v in values.items()
+                           if k in GMappingParams.__dataclass_fields__}).validate()
+    geom = LaserGeometry.from_pose(amin + ainc * np.arange(int(n)), lx, ly, lyaw)
+    occ = map_from_trajectory(gp, geom, rmin, rmax, traj[:, 1:4],
+                              [scans[round(t, 6)] for t in traj[:, 0]])
+    folder, name = os.path.split(os.path.abspath(prefix))
+    save_map(folder, name, MapData(occ.data, occ.resolution, (occ.origin[0], occ.origin[1], 0.0)))
+    return {'ok': True, 'updates': int(m.group(1)), 'ms': float(m.group(2)),
+            'rss': float(m.group(3))}
+
+
 def score(bag: str, poses: str, prefix: str) -> dict:
     """slam_score.py's figures for a map and trajectory."""
     out = subprocess.run([PY, os.path.join(TOOLS, 'slam_score.py'), '--bag', bag, '--poses',
@@ -125,6 +232,10 @@ def main() -> None:
     ap.add_argument('--max_scans', type=int, default=0, help='first N scans only (0: all)')
     ap.add_argument('--work', default='/tmp/bench_slam_real')
     ap.add_argument('--jsonl', default=None, help='append each row as JSON here')
+    ap.add_argument('--gmapping_ref', default=None,
+                    help='a C++ gmapping reference binary: its row in the same run (see above)')
+    ap.add_argument('--ours', default='yes', choices=['yes', 'no'],
+                    help='no: the C++ reference rows only')
     a = ap.parse_args()
     data = find_data()
     os.makedirs(a.work, exist_ok=True)
@@ -143,27 +254,41 @@ def main() -> None:
                     bag, poses = os.path.join(data, 'test_turtlebot.bag'), None
                 else:
                     bag, poses = convert(data, a.work, name, seed)
-                prefix = os.path.join(a.work, '%s_s%d_%s_f%d' % (name, seed, pname, fseed))
-                r = run_replay(bag, PARAMS[pname], prefix, a.max_scans, fseed)
-                if not r['ok']:
-                    print('| %s | %d | %d | %s | failed: %s |' % (name, seed, fseed, pname, r['line']),
-                          flush=True)
-                    continue
-                sc = score(bag, poses, prefix) if poses else {}
-                ate, oate = sc.get('ate', {}), sc.get('odom_ate', {})
-                c = cpp.get((name, CPP_ROW[pname])) if seed == 0 and fseed == 0 else None
-                cs = ('%s, %s, %s, %s, %s, %s' % (c['updates'], c['ms'], c['rss'], c['precision'],
-                                                  c['recall'], c['ate'])) if c else ''
-                print('| %s | %d | %d | %s | %d | %d | %d | %s | %s | %s | %s | %s |' % (
-                    name, seed, fseed, pname, r['updates'], r['ms'], r['rss'],
-                    sc.get('precision', '-'), sc.get('recall_known', '-'),
-                    ('%.3f / %.2f' % (ate['rms_m'], ate['max_m'])) if ate else '-',
-                    ('%.2f' % oate['rms_m']) if oate else '-', cs), flush=True)
-                if a.jsonl:
-                    with open(a.jsonl, 'a') as f:
-                        f.write(json.dumps({'data': name, 'seed': seed, 'filter_seed': fseed,
-                                            'params': pname,
-                                            'replay': r, 'score': sc, 'cpp': c}) + '\n')
+                runs = [('ours', os.path.join(a.work, '%s_s%d_%s_f%d' % (name, seed, pname, fseed)))
+                        ] if a.ours == 'yes' else []
+                if a.gmapping_ref:
+                    runs.append(('C++', os.path.join(a.work, '%s_s%d_%s_f%d_cpp'
+                                                     % (name, seed, pname, fseed))))
+                for who, prefix in runs:
+                    if who == 'ours':
+                        r = run_replay(bag, PARAMS[pname], prefix, a.max_scans, fseed)
+                    else:
+                        dump = os.path.join(a.work, os.path.basename(bag) + '.scans')
+                        if not os.path.exists(dump):
+                            export_scans(bag, dump)
+                        r = run_reference(a.gmapping_ref, dump, PARAMS[pname], prefix, fseed)
+                    label = pname if who == 'ours' else pname + ' (C++ here)'
+                    if not r['ok']:
+                        print('| %s | %d | %d | %s | failed: %s |' % (name, seed, fseed, label,
+                                                                      r['line']), flush=True)
+                        continue
+                    sc = score(bag, poses, prefix) if poses else {}
+                    ate, oate = sc.get('ate', {}), sc.get('odom_ate', {})
+                    c = (cpp.get((name, CPP_ROW[pname])) if seed == 0 and fseed == 0
+                         and who == 'ours' else None)
+                    cs = ('%s, %s, %s, %s, %s, %s' % (c['updates'], c['ms'], c['rss'],
+                                                      c['precision'], c['recall'], c['ate'])
+                          ) if c else ''
+                    print('| %s | %d | %d | %s | %d | %d | %d | %s | %s | %s | %s | %s |' % (
+                        name, seed, fseed, label, r['updates'], r['ms'], r['rss'],
+                        sc.get('precision', '-'), sc.get('recall_known', '-'),
+                        ('%.3f / %.2f' % (ate['rms_m'], ate['max_m'])) if ate else '-',
+                        ('%.2f' % oate['rms_m']) if oate else '-', cs), flush=True)
+                    if a.jsonl:
+                        with open(a.jsonl, 'a') as f:
+                            f.write(json.dumps({'data': name, 'seed': seed, 'filter_seed': fseed,
+                                                'params': pname, 'who': who, 'replay': r,
+                                                'score': sc, 'cpp': c}) + '\n')
     if 'mission' in a.params:
         print('\n' + MISSION_NOTE)
 

@@ -77,3 +77,6 @@ free_cell_test: true
 # its /map is ray-cast from the best trajectory, the default): kept for the mission,
 # whose figures (docs/slam.md) were measured so
 particle_free_space: true
+# the climb's score against gmapping's exact closest mean hit point (off: the cell's
+# cached field; docs/slam.md: the same accuracy over seeds, half the CPU)
+exact_score: false

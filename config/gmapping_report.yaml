@@ -55,3 +55,6 @@ odom_prior_xy: 0.0
 odom_prior_theta: 0.0
 free_cell_test: false
 particle_free_space: false
+# the climb's score against gmapping's exact closest mean hit point (off: the cell's
+# cached field; docs/slam.md: the same accuracy over seeds, half the CPU)
+exact_score: false

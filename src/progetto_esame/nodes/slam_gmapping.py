@@ -37,7 +37,8 @@ started over.
     tf), ``~scan_queue`` 100 (scans waiting; beyond, the oldest are dropped with a
     throttled warning giving the counts), ``~throttle_scans`` 1, ``~seed`` -1; the
     extensions ``~clear_no_return``, ``~icp_iterations``, ``~odom_prior_xy``,
-    ``~odom_prior_theta``, ``~free_cell_test``, ``~particle_free_space`` default off
+    ``~odom_prior_theta``, ``~free_cell_test``, ``~particle_free_space``, ``~exact_score``
+    default off
     (then the particles' maps hold end points only and /map is ray-cast from the best
     trajectory, as C++ slam_gmapping's). Accepted and unused: ``~llsamplerange
     ~llsamplestep ~lasamplerange ~lasamplestep`` (off in gmapping's code too).
@@ -124,12 +125,12 @@ class SlamGMapping:
                       '%g m / %g rad, minimumScore %g, maxUrange %s maxRange %s, map x [%g, %g] '
                       'y [%g, %g] at %g m, frames %s -> %s -> %s; extensions: clear_no_return '
                       '%s, icp_iterations %d, odom_prior %g m %g rad, free_cell_test %s, '
-                      'particle_free_space %s', p.particles, p.srr, p.srt,
+                      'particle_free_space %s, exact_score %s', p.particles, p.srr, p.srt,
                       p.str, p.stt, p.linearUpdate, p.angularUpdate, p.minimumScore,
                       p.maxUrange, p.maxRange, p.xmin, p.xmax, p.ymin, p.ymax, p.delta,
                       self.map_frame, self.odom_frame, self.base_frame, p.clear_no_return,
                       p.icp_iterations, p.odom_prior_xy, p.odom_prior_theta, p.free_cell_test,
-                      p.particle_free_space)
+                      p.particle_free_space, p.exact_score)
         self.queue = ScanQueue(p.scan_queue)
         self.worker = threading.Thread(target=self._work, name='slam_gmapping_worker',
                                        daemon=True)

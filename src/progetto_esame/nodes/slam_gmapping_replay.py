@@ -106,57 +106,68 @@ def _tf_buffer(bag, frames: SlamNodeParams):
     return buf, foreign
 
 
+def bag_scans(bag, frames: SlamNodeParams, scan_topic: str, out: Dict[str, Any],
+              log: Callable[[str], None] = print):
+    """Every scan of ``scan_topic`` in an open bag with what the filter needs: yields
+    (message, odometry pose (x, y, theta) of ``base_frame`` at its stamp, the laser's
+    (translation, rotation) in ``base_frame`` for the first scan yielded, else None).
+    Scans without an odometry transform are counted in ``out['no_tf']`` and skipped."""
+    buf, foreign = _tf_buffer(bag, frames)
+    if foreign:
+        log('slam_gmapping_replay: the bag holds %d transforms %s -> %s from another '
+            'node; ignored (this replay computes its own)'
+            % (foreign, frames.map_frame, frames.odom_frame))
+    first = True
+    for _, msg, _ in bag.read_messages(topics=[scan_topic]):
+        out['scans'] = out.get('scans', 0) + 1
+        frame = strip_slash(msg.header.frame_id)
+        try:
+            t = buf.lookup_transform_core(frames.odom_frame, frames.base_frame,
+                                          msg.header.stamp)
+            lt = (buf.lookup_transform_core(frames.base_frame, frame, msg.header.stamp)
+                  if first else None)
+        except Exception as e:               # tf2 raises its own exception types
+            out['no_tf'] = out.get('no_tf', 0) + 1
+            if out['no_tf'] <= 3:
+                log('slam_gmapping_replay: scan %d at %.3f skipped: %s'
+                    % (out['scans'], msg.header.stamp.to_sec(), e))
+            continue
+        laser = None
+        if first:
+            laser = (lt.transform.translation, _rotation(lt.transform.rotation))
+            first = False
+        tr = t.transform.translation
+        yield msg, (tr.x, tr.y, yaw_from_quaternion(t.transform.rotation)), laser
+
+
 def replay(bag_filename: str, scan_topic: str, params: SlamNodeParams,
            seed: Optional[int] = None, max_scans: int = 0,
            log: Callable[[str], None] = print) -> Dict[str, Any]:
     """Feeds every scan of the bag to a GridSlamProcessor; returns the processor and
     counts (scans, integrated, skipped for a missing transform, CPU s of the filter)."""
     import rosbag
-    frames = params
     slam = GridSlamProcessor(params, seed=seed)
     out = {'slam': slam, 'scans': 0, 'integrated': 0, 'no_tf': 0, 'refused': 0,
            'filter_cpu_s': 0.0}
     with rosbag.Bag(bag_filename) as bag:
-        buf, foreign = _tf_buffer(bag, frames)
-        if foreign:
-            log('slam_gmapping_replay: the bag holds %d transforms %s -> %s from another '
-                'node; ignored (this replay computes its own)'
-                % (foreign, frames.map_frame, frames.odom_frame))
-        laser = None
-        for _, msg, _ in bag.read_messages(topics=[scan_topic]):
-            if max_scans and out['scans'] >= max_scans:
-                break
-            out['scans'] += 1
-            frame = strip_slash(msg.header.frame_id)
-            try:
-                t = buf.lookup_transform_core(frames.odom_frame, frames.base_frame,
-                                              msg.header.stamp)
-                if laser is None:
-                    lt = buf.lookup_transform_core(frames.base_frame, frame, msg.header.stamp)
-            except Exception as e:           # tf2 raises its own exception types
-                out['no_tf'] += 1
-                if out['no_tf'] <= 3:
-                    log('slam_gmapping_replay: scan %d at %.3f skipped: %s'
-                        % (out['scans'], msg.header.stamp.to_sec(), e))
-                continue
-            if laser is None:
-                rot = _rotation(lt.transform.rotation)
+        n = None
+        for msg, odom, laser in bag_scans(bag, params, scan_topic, out, log):
+            if laser is not None:
+                tr, rot = laser
                 n = len(msg.ranges)
                 angles = msg.angle_min + msg.angle_increment * np.arange(n)
-                tr = lt.transform.translation
                 slam.configure_laser(LaserGeometry(angles, (tr.x, tr.y), rot[:2, :2]),
                                      max(0.0, float(msg.range_min)), float(msg.range_max))
-                laser = n
-            if len(msg.ranges) != laser:
+            if len(msg.ranges) != n:
                 out['refused'] += 1
                 continue
-            tr = t.transform.translation
-            odom = (tr.x, tr.y, yaw_from_quaternion(t.transform.rotation))
             c0 = time.process_time()
             if slam.process_scan(np.asarray(msg.ranges, dtype=float), odom,
                                  msg.header.stamp.to_sec()):
                 out['integrated'] += 1
             out['filter_cpu_s'] += time.process_time() - c0
+            if max_scans and out['scans'] >= max_scans:
+                break
     return out
 
 

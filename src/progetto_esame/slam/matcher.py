@@ -38,6 +38,8 @@ from typing import Optional, Tuple
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .kernels import match_sums, match_sums_numpy
+
 __all__ = ['ScanMatcher', 'NULL_LIKELIHOOD']
 
 NULL_LIKELIHOOD = -0.5
@@ -51,7 +53,7 @@ class ScanMatcher:
     def __init__(self, grids, sigma=0.05, lsigma=0.075, lstep=0.05, astep=0.05,
                  iterations=5, max_loops=200, search_radius=1.0, icp_iterations=3,
                  prior_xy=0.0, prior_theta=0.0, tangential=0.3, fullness=0.1, kernel=1,
-                 free_cell_test=False):
+                 free_cell_test=False, exact_score=False):
         self.grids = grids
         self.sigma = float(sigma)
         self.lsigma = float(lsigma)
@@ -67,14 +69,48 @@ class ScanMatcher:
         self.fullness = float(fullness)            # occupied: hits / visits > fullness
         self.kernel = int(kernel)                  # cells searched around an end point
         self.free_cell_test = bool(free_cell_test)  # the extension (see the module doc)
+        self.exact_score = bool(exact_score)
 
-    def _window(self, p, poses, pts):
+    def _window(self, p, poses, pts, dirs=None):
+        """The lookup window around the poses, the end points and the beams' unit
+        directions (base frame, complex, cells); ``dirs`` None: from the base origin."""
         g = self.grids
         pc = ((pts[:, 0] + 1j * pts[:, 1]) / g.delta).astype(np.complex64)
+        if dirs is None:
+            pu = pts[:, 0] + 1j * pts[:, 1]
+            pu = pu / np.maximum(np.abs(pu), 1e-12)
+        else:
+            dirs = np.asarray(dirs, dtype=float).reshape(-1, 2)
+            pu = dirs[:, 0] + 1j * dirs[:, 1]
         radius = float(np.abs(pc).max()) + self.search_radius / g.delta + 2.0
         win = g.window(p, g.to_cells(poses[:, 0], poses[:, 1]), radius)
         win.lut256 = win.lut << 8
-        return win, pc
+        return win, pc, pu
+
+    def _sums(self, win, k, poses, pc, pu):
+        """gmapping's (score, log-likelihood) of poses (n, m, 3) or (n, 3) of window rows
+        ``k`` (n,), each of shape poses.shape[:-1] (kernels.py)."""
+        g = self.grids
+        shape = poses.shape[:-1]
+        flat = np.ascontiguousarray(poses.reshape(-1, 3), dtype=np.float64)
+        krow = np.repeat(np.asarray(k, np.int64), flat.shape[0] // max(1, len(k)))
+        centre = g.to_cells(flat[:, 0], flat[:, 1])
+        # the compiled loop where the climb runs it; the numpy one for the likelihood
+        # alone (once per update: not worth numba's memory)
+        fn = match_sums() if self.exact_score else match_sums_numpy
+        d2 = g.delta * g.delta
+        sc, ll = fn(np.ascontiguousarray(centre.real - win.x0[krow]),
+                    np.ascontiguousarray(centre.imag - win.y0[krow]),
+                    np.ascontiguousarray(flat[:, 2]), krow,
+                    np.ascontiguousarray(pc.real, dtype=np.float64),
+                    np.ascontiguousarray(pc.imag, dtype=np.float64),
+                    np.ascontiguousarray(pu.real, dtype=np.float64),
+                    np.ascontiguousarray(pu.imag, dtype=np.float64),
+                    win.lut, int(win.wt), int(win.W), win.x0, win.y0,
+                    g.hits.reshape(-1), g.visits.reshape(-1), g.mean.reshape(-1),
+                    int(self.kernel), float(self.fullness), d2 / self.sigma, d2 / self.lsigma,
+                    NULL_LIKELIHOOD / self.lsigma, bool(self.free_cell_test))
+        return sc.reshape(shape), ll.reshape(shape)
 
     def _residuals(self, win, k, poses, pc):
         """End point minus its cell's field point, (ex, ey) each (n, m, B), in cells,
@@ -122,96 +158,51 @@ class ScanMatcher:
         ex += ey
         return ex
 
-    def _score(self, win, k, poses, pc):
+    def _field_score(self, win, k, poses, pc):
+        """The climb's score (n, m) of poses (n, m, 3): each end point against its own
+        cell's field (the cached closest mean hit point, grid.py)."""
         if len(pc) == 0:
             return np.zeros(poses.shape[:-1])
         d2 = self._d2(win, k, poses, pc)
         d2 *= np.float32(-self.grids.delta ** 2 / self.sigma)
         return np.exp(d2, out=d2).sum(axis=-1).astype(np.float64)
 
-    def score(self, p: ArrayLike, poses: ArrayLike, pts: ArrayLike) -> np.ndarray:
-        """gmapping's match score (n, m) of poses (n, m, 3) for particles p (n,)."""
+    def _climb_score(self, win, k, poses, pc, pu):
+        """Score (n, m) of poses (n, m, 3) the climb maximises."""
+        if self.exact_score:
+            return self._sums(win, k, poses, pc, pu)[0]
+        return self._field_score(win, k, poses, pc)
+
+    def score(self, p: ArrayLike, poses: ArrayLike, pts: ArrayLike,
+              dirs: Optional[ArrayLike] = None) -> np.ndarray:
+        """The match score (n, m) the climb maximises, of poses (n, m, 3) for particles
+        p (n,): gmapping's exact one with ``exact_score``, else the field's."""
         p = np.asarray(p, np.int64)
         poses = np.asarray(poses, dtype=float)
         pts = np.asarray(pts, dtype=float).reshape(-1, 2)
         if len(pts) == 0:
             return np.zeros(poses.shape[:-1])
-        win, pc = self._window(p, poses[:, 0, :], pts)
-        return self._score(win, np.arange(len(p)), poses, pc)
+        win, pc, pu = self._window(p, poses[:, 0, :], pts, dirs)
+        return self._climb_score(win, np.arange(len(p)), poses, pc, pu)
 
-    def score_and_likelihood(self, p: np.ndarray, poses: np.ndarray,
-                             pts: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """Score and log-likelihood (each (n,)) of one pose (n, 3) per particle.
-
-        As gmapping's likelihoodAndScore: each end point takes, among the occupied
-        cells of the (2 kernelSize + 1)^2 cells around its own, the one whose mean hit
-        point is closest to it (d); the score adds exp(-d^2 / sigma), the
-        log-likelihood -d^2 / lsigma, or nullLikelihood / lsigma when no cell of the
-        kernel is occupied."""
+    def score_and_likelihood(self, p: np.ndarray, poses: np.ndarray, pts: np.ndarray,
+                             dirs: Optional[ArrayLike] = None
+                             ) -> Tuple[np.ndarray, np.ndarray]:
+        """Score and log-likelihood (each (n,)) of one pose (n, 3) per particle, as
+        gmapping's likelihoodAndScore (kernels.py: each end point's closest mean hit
+        point among the counted cells of its kernel; nullLikelihood / lsigma for none)."""
         p = np.asarray(p, np.int64)
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
         pts = np.asarray(pts, dtype=float).reshape(-1, 2)
         if len(pts) == 0:
             z = np.zeros(len(p))
             return z, z.copy()
-        win, pc = self._window(p, poses, pts)
-        k = np.arange(len(p))
-        m2 = self._kernel_d2(win, k, poses, pc) * (self.grids.delta ** 2)   # metres^2
-        found = np.isfinite(m2)
-        m2 = np.where(found, m2, 0.0)
-        s = np.where(found, np.exp(-m2 / self.sigma), 0.0).sum(axis=-1)
-        ll = np.where(found, -m2, NULL_LIKELIHOOD) / self.lsigma
-        return s, ll.sum(axis=-1)
-
-    def _kernel_d2(self, win, k, poses, pc):
-        """(n, B) squared distance (cells^2) from each end point to the closest mean hit
-        point among the occupied cells within ``kernel`` cells of its cell; inf for none."""
-        g = self.grids
-        centre = g.to_cells(poses[:, 0], poses[:, 1])
-        ox = (centre.real - win.x0[k])[:, None]
-        oy = (centre.imag - win.y0[k])[:, None]
-        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-        px, py = pc.real.astype(np.float64)[None, :], pc.imag.astype(np.float64)[None, :]
-        fx = c * px - s * py + ox                       # end points, window cells
-        fy = s * px + c * py + oy
-        ix = np.floor(fx).astype(np.int64)
-        iy = np.floor(fy).astype(np.int64)
-        kr = int(self.kernel)
-        best = np.full(fx.shape, np.inf)
-        bmx = np.zeros(fx.shape)
-        bmy = np.zeros(fx.shape)
-        hits, visits = g.hits.reshape(-1), g.visits.reshape(-1)
-        mean = g.mean.reshape(-1)
-        kk = np.broadcast_to(k[:, None], fx.shape)
-        ax = (win.x0[k])[:, None]
-        ay = (win.y0[k])[:, None]
-        for dy in range(-kr, kr + 1):
-            for dx in range(-kr, kr + 1):
-                cx = np.clip(ix + dx, 0, win.W - 1)
-                cy = np.clip(iy + dy, 0, win.W - 1)
-                f = win.flat(kk, cy, cx)
-                h = hits[f].astype(np.float64)
-                occ = (h > 0) & (h > self.fullness * visits[f])
-                m = mean[f]
-                d2 = (m.real - ax - fx) ** 2 + (m.imag - ay - fy) ** 2
-                better = occ & (d2 < best)
-                best = np.where(better, d2, best)
-                bmx = np.where(better, m.real - ax, bmx)
-                bmy = np.where(better, m.imag - ay, bmy)
-        if self.free_cell_test:
-            # the extension: a miss when the cell one step back along the beam from the
-            # matched mean hit point is occupied too (a wall drawn thick)
-            r = np.maximum(np.hypot(fx - ox, fy - oy), 1e-6)
-            cx = np.clip(np.floor(bmx - (fx - ox) / r).astype(np.int64), 0, win.W - 1)
-            cy = np.clip(np.floor(bmy - (fy - oy) / r).astype(np.int64), 0, win.W - 1)
-            f = win.flat(kk, cy, cx)
-            h = hits[f].astype(np.float64)
-            front = (h > 0) & (h > self.fullness * visits[f])
-            best = np.where(np.isfinite(best) & front, np.inf, best)
-        return best
+        win, pc, pu = self._window(p, poses, pts, dirs)
+        return self._sums(win, np.arange(len(p)), poses, pc, pu)
 
     def optimize(self, p: ArrayLike, poses: ArrayLike, pts: ArrayLike,
-                 prior: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
+                 prior: Optional[np.ndarray] = None,
+                 dirs: Optional[ArrayLike] = None) -> Tuple[np.ndarray, np.ndarray]:
         """Hill-climbs every particle's pose; returns (poses (n, 3), scores (n,)).
 
         ``prior`` (n, 3): the poses the odometry predicts, weighed in the
@@ -222,9 +213,9 @@ class ScanMatcher:
         n = len(p)
         if len(pts) == 0 or n == 0:
             return cur, np.zeros(n)
-        win, pc = self._window(p, cur, pts)
+        win, pc, pu = self._window(p, cur, pts, dirs)
         start = cur.copy()
-        cur_score = self._score(win, np.arange(n), cur[:, None, :], pc)[:, 0]
+        cur_score = self._climb_score(win, np.arange(n), cur[:, None, :], pc, pu)[:, 0]
         best = np.full(n, -np.inf)
         ld = np.full(n, self.lstep)
         ad = np.full(n, self.astep)
@@ -247,7 +238,7 @@ class ScanMatcher:
             far = np.hypot(off[..., 0], off[..., 1]) > self.search_radius
             if far.any():
                 cands[..., :2] = np.where(far[..., None], cur[a, None, :2], cands[..., :2])
-            sc = self._score(win, a, cands, pc)                    # (na, 6)
+            sc = self._climb_score(win, a, cands, pc, pu)          # (na, 6)
             j = np.argmax(sc, axis=1)
             top = sc[np.arange(len(a)), j]
             up = top > cur_score[a]
@@ -257,7 +248,7 @@ class ScanMatcher:
             active = a[keep]
         if self.icp_iterations > 0:
             self._refine(win, cur, start, pc, prior)
-            cur_score = self._score(win, np.arange(n), cur[:, None, :], pc)[:, 0]
+            cur_score = self._climb_score(win, np.arange(n), cur[:, None, :], pc, pu)[:, 0]
         cur[:, 2] = (cur[:, 2] + np.pi) % (2 * np.pi) - np.pi
         return cur, cur_score
 

@@ -68,6 +68,12 @@ class GMappingParams:
     # particle maps hold end points only (slam_gmapping sets generateMap false) and
     # /map is ray-cast from the best particle's trajectory: that is the default
     particle_free_space: bool = False
+    # the hill climb scores each end point against the closest mean hit point of the
+    # occupied cells around it, as gmapping's code does (with it the climb is the
+    # released C++'s to the millimetre, docs/slam.md), instead of against its own
+    # cell's cached field (grid.py): the same accuracy over random seeds on the real
+    # logs, for about twice the CPU
+    exact_score: bool = False
 
     def validate(self) -> 'GMappingParams':
         """Checks every value and returns self; raises ParamError naming the bad one."""

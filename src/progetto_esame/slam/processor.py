@@ -29,6 +29,7 @@ is the odometry frame at start) and is integrated without matching. The map of t
 best particle (largest log-likelihood accumulated over its whole history, as
 gmapping's weightSum) is the one published.
 """
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -45,7 +46,7 @@ from .params import GMappingParams
 from .resampling import neff, normalize_log_weights, systematic_resample, weight_entropy
 from .scan import LaserGeometry, prepare_scan
 
-__all__ = ['GridSlamProcessor', 'OccupancyMap']
+__all__ = ['GridSlamProcessor', 'OccupancyMap', 'map_from_trajectory']
 
 FULLNESS_THRESHOLD = 0.1     # gmapping's matcher: a cell is occupied when hits/visits > 0.1
 
@@ -84,7 +85,8 @@ class GridSlamProcessor:
                                    pr.iterations, icp_iterations=pr.icp_iterations,
                                    prior_xy=pr.odom_prior_xy, prior_theta=pr.odom_prior_theta,
                                    fullness=FULLNESS_THRESHOLD, kernel=pr.kernelSize,
-                                   free_cell_test=pr.free_cell_test)
+                                   free_cell_test=pr.free_cell_test,
+                                   exact_score=pr.exact_score)
         self.poses = np.zeros((self.n, 3))
         self.log_weights = np.zeros(self.n)
         self.weight_sum = np.zeros(self.n)
@@ -168,12 +170,14 @@ class GridSlamProcessor:
         parents = p
         pts = scan.match_points
         t1 = time.process_time()
-        matched, scores = self.matcher.optimize(p, self.poses, pts, prior=predicted)
+        matched, scores = self.matcher.optimize(p, self.poses, pts, prior=predicted,
+                                                dirs=scan.match_dirs)
         t2 = time.process_time()
         take = scores > pr.minimumScore
         self.poses[take] = matched[take]
         self.matched_last = int(take.sum())
-        self.last_scores, ll = self.matcher.score_and_likelihood(p, self.poses, pts)
+        self.last_scores, ll = self.matcher.score_and_likelihood(p, self.poses, pts,
+                                                                 scan.match_dirs)
         self.log_weights += ll
         self.weight_sum += ll
         w = normalize_log_weights(self.log_weights, 1.0 / (pr.ogain * self.n))
@@ -305,8 +309,33 @@ class GridSlamProcessor:
         """The best particle's map (or ``particle``'s) over its known area, as an
         :class:`OccupancyMap` (-1 unknown, 0 free, 100 hits / visits > occ_thresh)."""
         grid, k = self._map_source(particle)
-        hits, visits, origin = grid.known_dense(k)
-        data = np.full(hits.shape, -1, np.int8)
-        known = visits > 0
-        data[known] = np.where(hits[known] > self.params.occ_thresh * visits[known], 100, 0)
-        return OccupancyMap(data, self.params.delta, origin)
+        return _occupancy_map(grid, k, self.params)
+
+
+def _occupancy_map(grid: TiledGrids, k: int, params: GMappingParams) -> OccupancyMap:
+    """Grid ``k``'s known area as an OccupancyMap (occupied: hits / visits > occ_thresh)."""
+    hits, visits, origin = grid.known_dense(k)
+    data = np.full(hits.shape, -1, np.int8)
+    known = visits > 0
+    data[known] = np.where(hits[known] > params.occ_thresh * visits[known], 100, 0)
+    return OccupancyMap(data, params.delta, origin)
+
+
+def map_from_trajectory(params: GMappingParams, geometry: LaserGeometry, range_min: float,
+                        range_max: float, poses: ArrayLike, ranges: list) -> OccupancyMap:
+    """The map slam_gmapping's updateMap draws from a trajectory: every scan ``ranges[t]``
+    ray-cast at ``poses[t]`` (x, y, theta of the base, m and rad) into a fresh grid.
+
+    For maps of trajectories another SLAM made (C++ gmapping's, in the benchmark), so
+    that both are drawn and scored the same way."""
+    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+    if len(poses) != len(ranges) or len(poses) == 0:
+        raise ValueError('need one scan per pose, got %d poses and %d scans'
+                         % (len(poses), len(ranges)))
+    one = GridSlamProcessor(dataclasses.replace(params, particles=1))
+    one.configure_laser(geometry, range_min, range_max)
+    one.history_poses = [p[None, :] for p in poses]
+    one.history_parents = [np.zeros(1, np.int32) for _ in poses]
+    one.history_stamps = [0.0] * len(poses)
+    one.history_ranges = [np.asarray(r, dtype=np.float32) for r in ranges]
+    return _occupancy_map(one.trajectory_grid(0), 0, params)

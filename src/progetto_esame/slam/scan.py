@@ -77,6 +77,7 @@ class PreparedScan:
                                  # hull holds all the samples
     n_valid: int                 # beams with a usable reading
     n_no_return: int             # beams with +inf
+    match_dirs: np.ndarray = None  # (M, 2) unit direction of each matched beam (base frame)
 
 
 def prepare_scan(ranges: ArrayLike, geometry: LaserGeometry, range_min: float,
@@ -126,4 +127,4 @@ def prepare_scan(ranges: ArrayLike, geometry: LaserGeometry, range_min: float,
         ends = np.zeros((0, 2))
     outline = np.vstack([o[None, :], ends, hit_points])
     return PreparedScan(match_points, hit_points, free_points, hit_of_free, outline,
-                        int(valid.sum()), int(np.isposinf(r).sum()))
+                        int(valid.sum()), int(np.isposinf(r).sum()), d[match])
