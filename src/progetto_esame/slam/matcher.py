@@ -3,7 +3,11 @@
 Score of a pose: every end point e of the scan (base frame, placed with the pose)
 looks up the field of its cell, the mean hit point m of the closest occupied cell
 within ``kernelSize`` cells (see grid.py), and adds exp(-|e - m|^2 / sigma) (metres);
-end points with no occupied cell near add nothing. The particle weights use the
+end points with no occupied cell near add nothing. With ``exact_score`` (the
+extension of that name) the climb scores as gmapping's code does, each end point
+against the closest mean hit point among the occupied cells of its own kernel
+(kernels.py, compiled with numba): the released C++'s climb to the millimetre, as
+accurate over seeds as the field and twice its CPU (docs/slam.md). The particle weights use the
 log-likelihood of gmapping's likelihoodAndScore: each end point takes, among the
 occupied cells of the kernel around its own cell, the mean hit point closest to it
 (computed exactly per end point, not from the field) and adds -d^2 / lsigma, or
