@@ -78,5 +78,5 @@ free_cell_test: true
 # whose figures (docs/slam.md) were measured so
 particle_free_space: true
 # the climb's score against gmapping's exact closest mean hit point (off: the cell's
-# cached field; docs/slam.md: the same accuracy over seeds, half the CPU)
+# cached field; docs/slam.md: level medians over seeds, fewer divergences, half the CPU)
 exact_score: false

@@ -56,5 +56,5 @@ odom_prior_theta: 0.0
 free_cell_test: false
 particle_free_space: false
 # the climb's score against gmapping's exact closest mean hit point (off: the cell's
-# cached field; docs/slam.md: the same accuracy over seeds, half the CPU)
+# cached field; docs/slam.md: level medians over seeds, fewer divergences, half the CPU)
 exact_score: false

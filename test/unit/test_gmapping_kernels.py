@@ -139,7 +139,7 @@ def test_exact_climb_is_the_released_cpp_matchers_to_a_millimetre():
     follow C++ openslam_gmapping (0.2.1 as released, built apart and fed the same
     scans: test/data/slam/orebro_first40_cpp_match.csv) to under a millimetre over
     39 matches of a real log; the default field score parts from it at the first
-    match by about a centimetre (the two are equally accurate over random seeds:
+    match by about a centimetre (over random seeds their medians are level:
     docs/slam.md)."""
     want = np.loadtxt(os.path.join(DATA, 'orebro_first40_cpp_match.csv'), delimiter=',',
                       skiprows=1)

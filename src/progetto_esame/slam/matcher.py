@@ -6,8 +6,9 @@ within ``kernelSize`` cells (see grid.py), and adds exp(-|e - m|^2 / sigma) (met
 end points with no occupied cell near add nothing. With ``exact_score`` (the
 extension of that name) the climb scores as gmapping's code does, each end point
 against the closest mean hit point among the occupied cells of its own kernel
-(kernels.py, compiled with numba): the released C++'s climb to the millimetre, as
-accurate over seeds as the field and twice its CPU (docs/slam.md). The particle weights use the
+(kernels.py, compiled with numba): the released C++'s climb to the millimetre; over
+seeds on the real logs its median is the field's, 2 of its 20 runs diverged (none of
+the field's), at twice the CPU (docs/slam.md). The particle weights use the
 log-likelihood of gmapping's likelihoodAndScore: each end point takes, among the
 occupied cells of the kernel around its own cell, the mean hit point closest to it
 (computed exactly per end point, not from the field) and adds -d^2 / lsigma, or

@@ -71,8 +71,8 @@ class GMappingParams:
     # the hill climb scores each end point against the closest mean hit point of the
     # occupied cells around it, as gmapping's code does (with it the climb is the
     # released C++'s to the millimetre, docs/slam.md), instead of against its own
-    # cell's cached field (grid.py): the same accuracy over random seeds on the real
-    # logs, for about twice the CPU
+    # cell's cached field (grid.py): level medians over random seeds on the real logs,
+    # but 2 of its 20 runs there diverged (none of the field's), for twice the CPU
     exact_score: bool = False
 
     def validate(self) -> 'GMappingParams':
