@@ -7,7 +7,7 @@ end points with no occupied cell near add nothing. With ``exact_score`` (the
 extension of that name) the climb scores as gmapping's code does, each end point
 against the closest mean hit point among the occupied cells of its own kernel
 (kernels.py, compiled with numba): the released C++'s climb to the millimetre; over
-seeds on the real logs its median is the field's, 2 of its 20 runs diverged (none of
+seeds on the real logs its median is the field's, 2 of its 20 runs on orebro and fhw diverged (none of
 the field's), at twice the CPU (docs/slam.md). The particle weights use the
 log-likelihood of gmapping's likelihoodAndScore: each end point takes, among the
 occupied cells of the kernel around its own cell, the mean hit point closest to it

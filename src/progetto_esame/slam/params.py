@@ -72,7 +72,7 @@ class GMappingParams:
     # occupied cells around it, as gmapping's code does (with it the climb is the
     # released C++'s to the millimetre, docs/slam.md), instead of against its own
     # cell's cached field (grid.py): level medians over random seeds on the real logs,
-    # but 2 of its 20 runs there diverged (none of the field's), for twice the CPU
+    # but 2 of its 20 runs on orebro and fhw diverged (none of the field's), for twice the CPU
     exact_score: bool = False
 
     def validate(self) -> 'GMappingParams':
