@@ -127,8 +127,6 @@ def match_sums_numpy(ox, oy, th, krow, pcx, pcy, ux, uy, lut, wt, W, x0, y0, hit
     c, s = np.cos(th)[:, None], np.sin(th)[:, None]
     ex = c * pcx[None, :] - s * pcy[None, :] + ox[:, None]
     ey = s * pcx[None, :] + c * pcy[None, :] + oy[:, None]
-    dx = c * ux[None, :] - s * uy[None, :]
-    dy = s * ux[None, :] + c * uy[None, :]
     ix = np.floor(ex).astype(np.int64)
     iy = np.floor(ey).astype(np.int64)
     row = (krow * wt)[:, None]
@@ -154,9 +152,12 @@ def match_sums_numpy(ox, oy, th, krow, pcx, pcy, ux, uy, lut, wt, W, x0, y0, hit
             d2 = (mx - ex) ** 2 + (my - ey) ** 2
             better = occ & (d2 < best)
             best = np.where(better, d2, best)
-            bmx = np.where(better, mx, bmx)
-            bmy = np.where(better, my, bmy)
+            if front_test:                  # the matched point, for the test below
+                bmx = np.where(better, mx, bmx)
+                bmy = np.where(better, my, bmy)
     if front_test:
+        dx = c * ux[None, :] - s * uy[None, :]      # the beams in the map frame
+        dy = s * ux[None, :] + c * uy[None, :]
         q = flat(np.floor(bmy - dy).astype(np.int64), np.floor(bmx - dx).astype(np.int64))
         hq = hits[q].astype(np.float64)
         best = np.where(np.isfinite(best) & (hq > 0) & (hq > fullness * visits[q]),
