@@ -122,6 +122,32 @@ def test_minimum_score_keeps_the_odometry_pose(world):
     assert not np.allclose(pose[:2], odom[:2], atol=0.02)
 
 
+def test_motion_noise_is_drawn_at_every_scan_as_gmapping_does(world):
+    """gmapping moves every particle with a fresh noise draw at each scan, integrated or
+    not (gridslamprocessor.cpp, processScan), so ten 0.1 m steps spread the particles
+    by srr * 0.1 m * sqrt(10) along the travel, not srr * 1 m as one draw over the whole
+    increment would; the parameters of a yaml tuned for C++ then mean the same here."""
+    srr, n, k = 0.1, 3000, 10
+    slam = make_slam(particles=n, srr=srr, srt=0.0, str=0.0, stt=0.0, linearUpdate=1.0,
+                     angularUpdate=10.0, minimumScore=1e9, resampleThreshold=0.0)
+    odom = START.copy()
+    r = scan(world, odom)
+    assert slam.process_scan(r, odom, 0.0)
+    step = np.array([0.1, 0.0, 0.0])
+    done = [slam.process_scan(r, compose(odom, step * i), 0.1 * i) for i in range(1, k + 1)]
+    assert done == [False] * (k - 1) + [True]
+    along = (slam.poses[:, 0] - START[0]) * math.cos(START[2]) \
+        + (slam.poses[:, 1] - START[1]) * math.sin(START[2])
+    want = srr * 0.1 * math.sqrt(k)                 # 3.2 cm; one draw would give 10 cm
+    # the standard deviation of n samples is within 3 % of sigma (1 / sqrt(2 n) = 1.3 %)
+    assert np.std(along) == pytest.approx(want, rel=0.04)
+    assert np.mean(along) == pytest.approx(0.1 * k, abs=4 * want / math.sqrt(n))
+    # best_pose and map_to_odom stay those of the integrated scan between updates
+    best = slam.best_pose()
+    assert not slam.process_scan(r, compose(odom, step * (k + 1)), 0.1 * (k + 1))
+    assert np.array_equal(slam.best_pose(), best)
+
+
 def test_slam_beats_drifting_odometry_and_maps_the_world(world):
     """Start room to room 3 with odometry 2 % long, turns 4 % wide, 0.03 rad/m drift."""
     slam = make_slam(particles=15, seed=3)

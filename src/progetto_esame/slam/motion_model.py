@@ -18,9 +18,11 @@ sideways by 0.3 srr d. (This port had a constant 0.3 srr metres there, whatever 
 move: 3 cm per update with the default srr 0.1 along and across the travel even
 when the robot only turned, and too little sideways spread on long steps: on
 orebro's 2-3 m steps C++ draws 6-9 cm across, the constant 3 cm.)
-gmapping draws this at every laser scan, which makes the total noise depend on the
-laser rate; here it is drawn once per integrated scan, on the whole increment since
-the previous one, so the parameters mean what they say per metre and per radian.
+The processor draws it at every laser scan on that scan's increment, integrated or
+not, as gmapping's processScan does: n equal steps spread the particles sqrt(n) less
+than one draw on their sum, so the noise an update sees depends on the laser rate,
+and a yaml tuned for C++ means the same here (this port drew once per integrated
+scan until session 6; docs/slam.md).
 """
 import numpy as np
 

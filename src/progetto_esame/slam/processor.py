@@ -4,9 +4,11 @@ Each particle is a pose (x, y, theta of base_link in the map frame), a log weigh
 and an occupancy grid (in :class:`~.grid.TiledGrids`, shared copy-on-write). Per
 laser scan (:meth:`GridSlamProcessor.process_scan`), as gmapping does:
 
-1. accumulate the odometry travel since the last integrated scan; unless it exceeds
+1. move every particle with the motion model (motion_model.py), on this scan's
+   odometry increment, with a fresh noise draw (gmapping does so at every scan);
+   accumulate the odometry travel since the last integrated scan; unless it exceeds
    linearUpdate (m) or angularUpdate (rad), or temporalUpdate (s) passed, stop here;
-2. move every particle with the motion model (motion_model.py);
+2. take the particles' poses moved by the scans since the last integrated one;
 3. improved proposal: scan-match each particle's pose against its own map
    (matcher.py: gmapping's hill climbing, then a few least-squares steps); a match
    scoring below minimumScore keeps the odometry pose;
@@ -96,6 +98,7 @@ class GridSlamProcessor:
         self.last_scores = np.zeros(self.n)
         self.neff = float(self.n)
         self.last_odom = None          # odometry pose of the last scan seen
+        self.drawn = None              # the particles moved by every scan since the last update
         self.update_odom = None        # odometry pose of the last integrated scan
         self.last_update_time = None
         self.linear_distance = 0.0
@@ -147,6 +150,7 @@ class GridSlamProcessor:
             scan = self._prepare(ranges)
             self.poses[:] = odom
             self.last_odom = self.update_odom = odom
+            self.drawn = self.poses.copy()
             self.last_update_time = stamp
             self._register(scan, np.zeros(1, np.int64))
             self.grids.copy_particles(np.zeros(self.n, np.int64))
@@ -156,6 +160,8 @@ class GridSlamProcessor:
         move = relative(self.last_odom, odom)
         self.linear_distance += math.hypot(move[0], move[1])
         self.angular_distance += abs(move[2])
+        # gmapping draws the motion noise at every scan, integrated or not
+        self.drawn = self.motion.sample(self.drawn, self.last_odom, odom, self.rng)
         self.last_odom = odom
         due = (self.linear_distance >= pr.linearUpdate
                or self.angular_distance >= pr.angularUpdate
@@ -165,7 +171,7 @@ class GridSlamProcessor:
         t0 = time.process_time()
         scan = self._prepare(ranges)
         predicted = compose(self.poses, relative(self.update_odom, odom))
-        self.poses = self.motion.sample(self.poses, self.update_odom, odom, self.rng)
+        self.poses = self.drawn
         p = np.arange(self.n)
         parents = p
         pts = scan.match_points
@@ -200,6 +206,7 @@ class GridSlamProcessor:
         t4 = time.process_time()
         self.timing = {'prepare': t1 - t0, 'match': t2 - t1, 'weights': t3 - t2,
                        'integrate': t4 - t3, 'total': t4 - t0}
+        self.drawn = self.poses.copy()
         self.update_odom = odom
         self.last_update_time = stamp
         self.linear_distance = self.angular_distance = 0.0
