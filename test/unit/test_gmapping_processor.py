@@ -160,9 +160,10 @@ def test_slam_beats_drifting_odometry_and_maps_the_world(world):
     e_slam, th_slam = pose_error(slam.best_pose(), last_truth)
     e_odom, _ = pose_error(last_odom, last_truth)
     assert e_odom > 0.4
-    # 0.13 m: seeds 1-8 end 0.074-0.114 m off with srt/str as C++ gmapping uses them
-    # (the report's srt 0.02 is rotation noise per metre there); 0.078-0.112 m with
-    # the former reading, which drew half that rotation noise
+    # 0.13 m and 2 deg: seeds 1-8 end 0.097-0.113 m and 0.8-1.8 deg off with the motion
+    # noise drawn at every scan as gmapping does (five scans per update here, so
+    # sqrt(5) less noise per update than the former single draw, which gave
+    # 0.074-0.114 m); srt/str as C++ gmapping uses them (srt: rotation noise per metre)
     assert e_slam < 0.13 and math.degrees(th_slam) < 2.0
     # map -> odom turns the current odometry pose into the SLAM pose
     assert np.allclose(compose(slam.map_to_odom(), last_odom), slam.best_pose(), atol=1e-9)
@@ -170,8 +171,8 @@ def test_slam_beats_drifting_odometry_and_maps_the_world(world):
     agree = map_agreement(m.data, m.resolution, m.origin, world, path)
     # recall counts every wall surface in view of the true path (evaluation/scoring.py),
     # not only next to known cells as it used to: over filter seeds 1-8 this drive gives
-    # precision 0.881-0.914 and recall 0.832-0.862 (0.885-0.908 and 0.828-0.857 with the
-    # filter before C++'s srt/str reading: the same), so 0.80 sits under that spread
+    # precision 0.886-0.894 and recall 0.828-0.847 (0.881-0.914 and 0.832-0.862 with the
+    # noise drawn once per update), so 0.85 / 0.80 sit under that spread
     assert agree.precision >= 0.85 and agree.recall >= 0.80, str(agree)
     assert agree.known > 20000
 
