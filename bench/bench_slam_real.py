@@ -33,7 +33,15 @@ frame as the replay looks it up) and takes the same parameters and filter seed
 (``BIN DUMP --seed N --set name=value ... --trajectory CSV``, printing ``updates N,
 filter CPU ms/update X, max RSS MB Y``). Its trajectory's map is drawn as
 slam_gmapping's updateMap draws it (``slam.map_from_trajectory``, the code that draws
-ours) and scored by the same slam_score.py.
+ours) and scored by the same slam_score.py. ``--gmapping_ref_args "..."`` adds
+arguments to BIN's command, ``{seed}`` standing for the filter seed: slam_gmapping's
+seed does not reach the draws (it seeds srand, gmapping draws from drand48), so a
+spread of C++ over seeds needs a build that can seed drand48.
+
+With more than one filter seed the table is followed by the spread over them for
+each data set, bag seed and parameter set: the median and range of the ATE RMS and
+the map precision of ours and of C++, and how often ours is better, over every pair
+of one run of each (ATE lower, precision higher; ties count half): 0.5 is level.
 
 Run from a sourced workspace: /usr/bin/python3 bench/bench_slam_real.py
 """
@@ -174,9 +182,11 @@ def read_dump(dump: str):
     return head, scans
 
 
-def run_reference(binary: str, dump: str, params, prefix: str, filter_seed: int) -> dict:
-    """C++ gmapping (``binary``) over ``dump`` with the yaml's slam_gmapping parameters;
-    its summary, trajectory and the map drawn from it (``prefix``.yaml)."""
+def run_reference(binary: str, dump: str, params, prefix: str, filter_seed: int,
+                  extra=()) -> dict:
+    """C++ gmapping (``binary``, with arguments ``extra``) over ``dump`` with the yaml's
+    slam_gmapping parameters; its summary, trajectory and the map drawn from it
+    (``prefix``.yaml)."""
     import numpy as np
     import yaml
 
@@ -189,6 +199,7 @@ def run_reference(binary: str, dump: str, params, prefix: str, filter_seed: int)
         with open(params) as f:
             values = yaml.safe_load(f) or {}
     cmd = [binary, dump, '--seed', str(filter_seed), '--trajectory', prefix + '_trajectory.csv']
+    cmd += list(extra)
     for k in GMAPPING_NAMES:
         if k in values:
             cmd += ['--set', '%s=%s' % (k, values[k])]
@@ -222,6 +233,37 @@ def score(bag: str, poses: str, prefix: str) -> dict:
         return {}
 
 
+def prob_better(ours, theirs, lower=True) -> float:
+    """How often one of ``ours`` beats one of ``theirs`` over every pair (ties half):
+    the Mann-Whitney U statistic over the number of pairs; 0.5 is level."""
+    pairs = [(o < t if lower else o > t) + 0.5 * (o == t) for o in ours for t in theirs]
+    return sum(pairs) / len(pairs) if pairs else float('nan')
+
+
+def spread_table(results) -> str:
+    """Markdown table of the spread over filter seeds: ``results`` holds
+    ((data set, bag seed, params), who, ATE RMS m, precision) per run."""
+    import numpy as np
+
+    def cell(v):
+        v = np.asarray([x for x in v if x is not None], dtype=float)
+        if len(v) == 0:
+            return '-'
+        return '%.3f (%.3f-%.3f)' % (np.median(v), v.min(), v.max())
+    lines = ['| data set | bag seed | params | runs ours / C++ | ATE RMS m: ours median (range) '
+             '| C++ | ours better | precision: ours | C++ | ours better |', '|' + '---|' * 10]
+    for key in sorted({k for k, *_ in results}, key=str):
+        ours = [r for r in results if r[0] == key and r[1] == 'ours']
+        cpp = [r for r in results if r[0] == key and r[1] == 'C++']
+        pa = prob_better([r[2] for r in ours], [r[2] for r in cpp])
+        pp = prob_better([r[3] for r in ours if r[3] is not None],
+                         [r[3] for r in cpp if r[3] is not None], lower=False)
+        lines.append('| %s | %d | %s | %d / %d | %s | %s | %.2f | %s | %s | %.2f |' % (
+            key[0], key[1], key[2], len(ours), len(cpp), cell(r[2] for r in ours),
+            cell(r[2] for r in cpp), pa, cell(r[3] for r in ours), cell(r[3] for r in cpp), pp))
+    return '\n'.join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--datasets', nargs='+', default=CARMEN + [TURTLEBOT])
@@ -234,6 +276,8 @@ def main() -> None:
     ap.add_argument('--jsonl', default=None, help='append each row as JSON here')
     ap.add_argument('--gmapping_ref', default=None,
                     help='a C++ gmapping reference binary: its row in the same run (see above)')
+    ap.add_argument('--gmapping_ref_args', default='',
+                    help='more arguments for BIN, {seed} for the filter seed')
     ap.add_argument('--ours', default='yes', choices=['yes', 'no'],
                     help='no: the C++ reference rows only')
     a = ap.parse_args()
@@ -245,6 +289,7 @@ def main() -> None:
             'ATE |')
     print(head)
     print('|' + '---|' * 12)
+    results = []
     for seed in a.seeds:
         for name in a.datasets:
             if name == TURTLEBOT and seed != a.seeds[0]:
@@ -266,7 +311,8 @@ def main() -> None:
                         dump = os.path.join(a.work, os.path.basename(bag) + '.scans')
                         if not os.path.exists(dump):
                             export_scans(bag, dump)
-                        r = run_reference(a.gmapping_ref, dump, PARAMS[pname], prefix, fseed)
+                        r = run_reference(a.gmapping_ref, dump, PARAMS[pname], prefix, fseed,
+                                          a.gmapping_ref_args.format(seed=fseed).split())
                     label = pname if who == 'ours' else pname + ' (C++ here)'
                     if not r['ok']:
                         print('| %s | %d | %d | %s | failed: %s |' % (name, seed, fseed, label,
@@ -284,11 +330,16 @@ def main() -> None:
                         sc.get('precision', '-'), sc.get('recall_known', '-'),
                         ('%.3f / %.2f' % (ate['rms_m'], ate['max_m'])) if ate else '-',
                         ('%.2f' % oate['rms_m']) if oate else '-', cs), flush=True)
+                    if ate:
+                        results.append(((name, seed, pname), who, ate['rms_m'],
+                                        sc.get('precision')))
                     if a.jsonl:
                         with open(a.jsonl, 'a') as f:
                             f.write(json.dumps({'data': name, 'seed': seed, 'filter_seed': fseed,
                                                 'params': pname, 'who': who, 'replay': r,
                                                 'score': sc, 'cpp': c}) + '\n')
+    if len(a.filter_seeds) > 1:
+        print('\n' + spread_table(results))
     if 'mission' in a.params:
         print('\n' + MISSION_NOTE)
 
