@@ -7,7 +7,10 @@ gmapping's defaults, checks its outputs (map_server pair, one trajectory row per
 integrated scan) and scores them with ``slam_score.py``: the SLAM trajectory must be
 far nearer the reference than the bag's odometry.
 
-Tolerance: with the motion model's cross terms as motionmodel.cpp (commit 0349404)
+Tolerance: with the motion noise drawn at every scan as gmapping does (session 6),
+filter seeds 0-5 give ATE RMS 0.191, 0.647, 0.217, 0.133, 2.94, 0.192 m, map precision
+0.471, 0.310, 0.389, 0.640, 0.309, 0.467 (converging seeds 0.39-0.64, the two astray
+0.31). Before, with the motion model's cross terms as motionmodel.cpp (commit 0349404),
 filter seeds 0-5 on these 120 scans give ATE RMS 0.147, 0.186, 2.13, 0.347, 2.07,
 0.380 m against the odometry's 1.65 m, map precision 0.477, 0.509, 0.351, 0.408,
 0.333, 0.466: the converging seeds 0.41-0.51, the two that went astray 0.33-0.35.
