@@ -270,7 +270,8 @@ def main() -> None:
     ap.add_argument('--seeds', nargs='+', type=int, default=[0, 1, 2])
     ap.add_argument('--params', nargs='+', default=list(PARAMS), choices=list(PARAMS))
     ap.add_argument('--filter_seeds', nargs='+', type=int, default=[0],
-                    help="the filter's random seeds (replay --seed); C++'s rows are seed 0")
+                    help="the filter's random seeds (replay --seed); the data README's C++ "
+                         "figures stand beside seed 0 only")
     ap.add_argument('--max_scans', type=int, default=0, help='first N scans only (0: all)')
     ap.add_argument('--work', default='/tmp/bench_slam_real')
     ap.add_argument('--jsonl', default=None, help='append each row as JSON here')
