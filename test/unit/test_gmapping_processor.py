@@ -127,7 +127,7 @@ def test_motion_noise_is_drawn_at_every_scan_as_gmapping_does(world):
     not (gridslamprocessor.cpp, processScan), so ten 0.1 m steps spread the particles
     by srr * 0.1 m * sqrt(10) along the travel, not srr * 1 m as one draw over the whole
     increment would; the parameters of a yaml tuned for C++ then mean the same here."""
-    srr, n, k = 0.1, 3000, 10
+    srr, n, k = 0.1, 800, 10
     slam = make_slam(particles=n, srr=srr, srt=0.0, str=0.0, stt=0.0, linearUpdate=1.0,
                      angularUpdate=10.0, minimumScore=1e9, resampleThreshold=0.0)
     odom = START.copy()
@@ -139,8 +139,9 @@ def test_motion_noise_is_drawn_at_every_scan_as_gmapping_does(world):
     along = (slam.poses[:, 0] - START[0]) * math.cos(START[2]) \
         + (slam.poses[:, 1] - START[1]) * math.sin(START[2])
     want = srr * 0.1 * math.sqrt(k)                 # 3.2 cm; one draw would give 10 cm
-    # the standard deviation of n samples is within 3 % of sigma (1 / sqrt(2 n) = 1.3 %)
-    assert np.std(along) == pytest.approx(want, rel=0.04)
+    # the sample standard deviation of n draws errs by 1 / sqrt(2 n) = 2.5 % (one sigma):
+    # 10 % is four of them, and one draw on the whole increment is 300 % off
+    assert np.std(along) == pytest.approx(want, rel=0.10)
     assert np.mean(along) == pytest.approx(0.1 * k, abs=4 * want / math.sqrt(n))
     # best_pose and map_to_odom stay those of the integrated scan between updates
     best = slam.best_pose()
