@@ -49,7 +49,11 @@ class MotionModel:
     def sample(self, poses: np.ndarray, odom_from: np.ndarray, odom_to: np.ndarray,
                rng: np.random.Generator) -> np.ndarray:
         """New poses (N, 3): each of ``poses`` moved by a noisy copy of odom_from -> odom_to."""
+        return self.apply(poses, relative(odom_from, odom_to), rng)
+
+    def apply(self, poses: np.ndarray, u: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """New poses (N, 3): each of ``poses`` moved by a noisy copy of increment ``u`` (3,)."""
         poses = np.asarray(poses, dtype=float)
-        u = relative(odom_from, odom_to)
+        u = np.asarray(u, dtype=float)
         noise = rng.normal(0.0, 1.0, poses.shape) * self.sigmas(u)
         return compose(poses, u + noise)

@@ -161,7 +161,7 @@ class GridSlamProcessor:
         self.linear_distance += math.hypot(move[0], move[1])
         self.angular_distance += abs(move[2])
         # gmapping draws the motion noise at every scan, integrated or not
-        self.drawn = self.motion.sample(self.drawn, self.last_odom, odom, self.rng)
+        self.drawn = self.motion.apply(self.drawn, move, self.rng)
         self.last_odom = odom
         due = (self.linear_distance >= pr.linearUpdate
                or self.angular_distance >= pr.angularUpdate
