@@ -41,7 +41,10 @@ spread of C++ over seeds needs a build that can seed drand48.
 With more than one filter seed the table is followed by the spread over them for
 each data set, bag seed and parameter set: the median and range of the ATE RMS and
 the map precision of ours and of C++, and how often ours is better, over every pair
-of one run of each (ATE lower, precision higher; ties count half): 0.5 is level.
+of one run of each (ATE lower, precision higher; ties count half): 0.5 is level;
+beside it the two-sided p of the Mann-Whitney U test (scipy), the chance of a
+difference that large between two filters that are the same but for their seeds;
+under the table, on how many rows ours is ahead and behind, and with p < 0.05.
 
 Run from a sourced workspace: /usr/bin/python3 bench/bench_slam_real.py
 """
@@ -240,6 +243,16 @@ def prob_better(ours, theirs, lower=True) -> float:
     return sum(pairs) / len(pairs) if pairs else float('nan')
 
 
+def p_value(ours, theirs) -> float:
+    """Two-sided p of the Mann-Whitney U test that ``ours`` and ``theirs`` come from one
+    distribution (exact for small samples without ties): how likely a ``prob_better``
+    this far from 0.5 is by the luck of the seeds alone; NaN with an empty side."""
+    from scipy.stats import mannwhitneyu
+    if len(ours) == 0 or len(theirs) == 0:
+        return float('nan')
+    return float(mannwhitneyu(list(ours), list(theirs), alternative='two-sided').pvalue)
+
+
 def spread_table(results) -> str:
     """Markdown table of the spread over filter seeds: ``results`` holds
     ((data set, bag seed, params), who, ATE RMS m, precision) per run."""
@@ -250,17 +263,34 @@ def spread_table(results) -> str:
         if len(v) == 0:
             return '-'
         return '%.3f (%.3f-%.3f)' % (np.median(v), v.min(), v.max())
+    tally = {'ATE': [], 'precision': []}
+
+    def better(what, o, t, lower=True):
+        pb, pv = prob_better(o, t, lower), p_value(o, t)
+        if pb == pb:
+            tally[what].append((pb, pv))
+        return '%.2f (p %.2f)' % (pb, pv)
     lines = ['| data set | bag seed | params | runs ours / C++ | ATE RMS m: ours median (range) '
-             '| C++ | ours better | precision: ours | C++ | ours better |', '|' + '---|' * 10]
+             '| C++ | ours better (p) | precision: ours | C++ | ours better (p) |',
+             '|' + '---|' * 10]
     for key in sorted({k for k, *_ in results}, key=str):
         ours = [r for r in results if r[0] == key and r[1] == 'ours']
         cpp = [r for r in results if r[0] == key and r[1] == 'C++']
-        pa = prob_better([r[2] for r in ours], [r[2] for r in cpp])
-        pp = prob_better([r[3] for r in ours if r[3] is not None],
-                         [r[3] for r in cpp if r[3] is not None], lower=False)
-        lines.append('| %s | %d | %s | %d / %d | %s | %s | %.2f | %s | %s | %.2f |' % (
+        pa = better('ATE', [r[2] for r in ours], [r[2] for r in cpp])
+        pp = better('precision', [r[3] for r in ours if r[3] is not None],
+                    [r[3] for r in cpp if r[3] is not None], lower=False)
+        lines.append('| %s | %d | %s | %d / %d | %s | %s | %s | %s | %s | %s |' % (
             key[0], key[1], key[2], len(ours), len(cpp), cell(r[2] for r in ours),
             cell(r[2] for r in cpp), pa, cell(r[3] for r in ours), cell(r[3] for r in cpp), pp))
+    lines.append('')
+    for what, rows in tally.items():
+        if rows:
+            lines.append('%s: ours ahead on %d of %d rows, level on %d, behind on %d; with p < 0.05 '
+                         'ahead on %d, behind on %d' % (
+                             what, sum(b > 0.5 for b, _ in rows), len(rows),
+                             sum(b == 0.5 for b, _ in rows), sum(b < 0.5 for b, _ in rows),
+                             sum(b > 0.5 and v < 0.05 for b, v in rows),
+                             sum(b < 0.5 and v < 0.05 for b, v in rows)))
     return '\n'.join(lines)
 
 

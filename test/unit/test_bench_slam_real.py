@@ -23,11 +23,34 @@ def test_spread_table_has_one_row_per_case_with_medians_and_ranges():
     rows += [(('aces', 0, 'defaults'), 'C++', a, p) for a, p in ((0.5, 0.4), (0.25, 0.8))]
     rows += [(('csail', 1, 'report'), 'ours', 0.1, 0.7)]
     t = bench.spread_table(rows).splitlines()
-    assert len(t) == 4
+    assert len(t) == 7 and t[4] == ''
     aces = [c.strip() for c in t[2].strip('|').split('|')]
     assert aces[:4] == ['aces', '0', 'defaults', '3 / 2']
     assert aces[4] == '0.300 (0.200-0.400)' and aces[5] == '0.375 (0.250-0.500)'
-    assert aces[6] == '%.2f' % (4 / 6)        # all three under 0.5, only 0.2 under 0.25
-    assert aces[9] == '%.2f' % (3 / 6)        # all three over 0.4, none over 0.8
+    # all three under 0.5, only 0.2 under 0.25; all three over 0.4, none over 0.8
+    assert aces[6] == '%.2f (p %.2f)' % (4 / 6, bench.p_value([0.2, 0.4, 0.3], [0.5, 0.25]))
+    assert aces[9] == '%.2f (p %.2f)' % (3 / 6, bench.p_value([0.5, 0.6, 0.7], [0.4, 0.8]))
     csail = [c.strip() for c in t[3].strip('|').split('|')]
-    assert csail[5] == '-' and csail[6] == 'nan'    # no C++ run: no range, no pairs
+    assert csail[5] == '-' and csail[6] == 'nan (p nan)'    # no C++ run: no range, no pairs
+    # the tally leaves the row without pairs out; three runs against two cannot give p < 0.05
+    assert t[5] == 'ATE: ours ahead on 1 of 1 rows, level on 0, behind on 0; with p < 0.05 ahead on 0, behind on 0'
+    assert t[6].startswith('precision: ours ahead on 0 of 1 rows, level on 1, behind on 0;')
+
+
+def test_p_value_is_small_only_for_a_difference_seeds_rarely_give():
+    # eight runs each, fully apart: the exact two-sided p is 2 / C(16, 8)
+    a, b = [0.1 + 0.01 * i for i in range(8)], [0.5 + 0.01 * i for i in range(8)]
+    assert bench.p_value(a, b) == pytest.approx(2 / 12870)
+    assert bench.p_value(b, a) == pytest.approx(2 / 12870)
+    # interleaved: no evidence either way
+    assert bench.p_value(a[::2] + b[::2], a[1::2] + b[1::2]) > 0.5
+    assert bench.p_value([], b) != bench.p_value([], b)     # NaN without runs
+
+
+def test_the_tally_counts_a_row_ahead_with_p_under_0_05():
+    key = ('orebro', 0, 'report')
+    rows = [(key, 'ours', 0.1 + 0.01 * i, 0.6) for i in range(8)]
+    rows += [(key, 'C++', 0.5 + 0.01 * i, 0.6) for i in range(8)]
+    tally = bench.spread_table(rows).splitlines()[-2:]
+    assert tally[0] == 'ATE: ours ahead on 1 of 1 rows, level on 0, behind on 0; with p < 0.05 ahead on 1, behind on 0'
+    assert tally[1].startswith('precision: ours ahead on 0 of 1 rows, level on 1,')
