@@ -38,6 +38,12 @@ arguments to BIN's command, ``{seed}`` standing for the filter seed: slam_gmappi
 seed does not reach the draws (it seeds srand, gmapping draws from drand48), so a
 spread of C++ over seeds needs a build that can seed drand48.
 
+The last column is the ceiling of the map precision: the precision of the map drawn
+the same way from the same integrated scans at their reference poses (a perfect
+trajectory), once per data set, bag seed and parameter set (``--ceiling no``: not).
+Single-scan returns, moving people and walls seen only beyond the reference's 25 m
+keep it under 1: a SLAM trajectory can only come close to it.
+
 With more than one filter seed the table is followed by the spread over them for
 each data set, bag seed and parameter set: the median and range of the ATE RMS and
 the map precision of ours and of C++, and how often ours is better, over every pair
@@ -192,11 +198,6 @@ def run_reference(binary: str, dump: str, params, prefix: str, filter_seed: int,
     (``prefix``.yaml)."""
     import numpy as np
     import yaml
-
-    from progetto_esame.common.map_io import MapData, save_map
-    from progetto_esame.slam import LaserGeometry
-    from progetto_esame.slam.params import GMappingParams
-    from progetto_esame.slam.processor import map_from_trajectory
     values = {}
     if params:
         with open(params) as f:
@@ -211,8 +212,23 @@ def run_reference(binary: str, dump: str, params, prefix: str, filter_seed: int,
                   proc.stdout)
     if proc.returncode != 0 or not m:
         return {'ok': False, 'line': (proc.stdout + proc.stderr)[-300:]}
-    head, scans = read_dump(dump)
     traj = np.loadtxt(prefix + '_trajectory.csv', delimiter=',', skiprows=1, ndmin=2)
+    draw_map(dump, values, traj, prefix)
+    return {'ok': True, 'updates': int(m.group(1)), 'ms': float(m.group(2)),
+            'rss': float(m.group(3))}
+
+
+def draw_map(dump: str, values: dict, traj, prefix: str) -> None:
+    """Draws the map of trajectory ``traj`` (rows stamp, x, y, theta) from ``dump``'s scans
+    as slam_gmapping's updateMap does (``slam.map_from_trajectory``, the code that draws
+    ours) with the yaml ``values``, and saves it as ``prefix``.yaml / .pgm."""
+    import numpy as np
+
+    from progetto_esame.common.map_io import MapData, save_map
+    from progetto_esame.slam import LaserGeometry
+    from progetto_esame.slam.params import GMappingParams
+    from progetto_esame.slam.processor import map_from_trajectory
+    head, scans = read_dump(dump)
     n, amin, ainc, rmin, rmax, lx, ly, lyaw = (float(v) for v in head[1:])
     gp = GMappingParams(**{k: v for k, v in values.items()
                            if k in GMappingParams.__dataclass_fields__}).validate()
@@ -221,8 +237,34 @@ def run_reference(binary: str, dump: str, params, prefix: str, filter_seed: int,
                               [scans[round(t, 6)] for t in traj[:, 0]])
     folder, name = os.path.split(os.path.abspath(prefix))
     save_map(folder, name, MapData(occ.data, occ.resolution, (occ.origin[0], occ.origin[1], 0.0)))
-    return {'ok': True, 'updates': int(m.group(1)), 'ms': float(m.group(2)),
-            'rss': float(m.group(3))}
+
+
+def reference_precision(bag: str, poses: str, params, stamps, prefix: str) -> float:
+    """Precision of the map drawn, as ours, at the reference poses of the scans at
+    ``stamps`` (a run's integrated scans) with the yaml ``params``: what a perfect
+    trajectory would score, the ceiling of the map precision on that data set."""
+    import csv
+
+    import numpy as np
+    import yaml
+    values = {}
+    if params:
+        with open(params) as f:
+            values = yaml.safe_load(f) or {}
+    dump = bag + '.scans'
+    if not os.path.exists(dump):
+        export_scans(bag, dump)
+    with open(poses) as f:
+        rows = list(csv.DictReader(f))
+    cs = np.array([float(r['stamp']) for r in rows])
+    ref = np.array([[float(r[k]) for k in ('ref_x', 'ref_y', 'ref_theta')] for r in rows])
+    stamps = np.asarray(stamps, dtype=float)
+    nearest = np.abs(cs[None, :] - stamps[:, None]).argmin(1)
+    traj = np.column_stack([stamps, ref[nearest]])
+    np.savetxt(prefix + '_trajectory.csv', traj, delimiter=',', header='stamp,x,y,theta',
+               comments='', fmt='%.6f')
+    draw_map(dump, values, traj, prefix)
+    return score(bag, poses, prefix).get('precision', float('nan'))
 
 
 def score(bag: str, poses: str, prefix: str) -> dict:
@@ -311,16 +353,21 @@ def main() -> None:
                     help='more arguments for BIN, {seed} for the filter seed')
     ap.add_argument('--ours', default='yes', choices=['yes', 'no'],
                     help='no: the C++ reference rows only')
+    ap.add_argument('--ceiling', default='yes', choices=['yes', 'no'],
+                    help='yes: the precision of the map drawn at the reference poses, once '
+                         'per data set, bag seed and parameter set (last column)')
     a = ap.parse_args()
+    import numpy as np
     data = find_data()
     os.makedirs(a.work, exist_ok=True)
     cpp = cpp_rows(os.path.join(data, 'README.md'))
     head = ('| data set | seed | filter seed | params | updates | ms/update (CPU) | max RSS MB | precision | '
             'recall (known) | ATE RMS / max m | odometry ATE m | C++: updates, ms, MB, P, R, '
-            'ATE |')
+            'ATE | precision at the reference poses |')
     print(head)
-    print('|' + '---|' * 12)
+    print('|' + '---|' * 13)
     results = []
+    ceiling = {}
     for seed in a.seeds:
         for name in a.datasets:
             if name == TURTLEBOT and seed != a.seeds[0]:
@@ -356,11 +403,19 @@ def main() -> None:
                     cs = ('%s, %s, %s, %s, %s, %s' % (c['updates'], c['ms'], c['rss'],
                                                       c['precision'], c['recall'], c['ate'])
                           ) if c else ''
-                    print('| %s | %d | %d | %s | %d | %d | %d | %s | %s | %s | %s | %s |' % (
+                    key = (name, seed, pname)
+                    if poses and a.ceiling == 'yes' and key not in ceiling:
+                        stamps = np.loadtxt(prefix + '_trajectory.csv', delimiter=',',
+                                            skiprows=1, ndmin=2)[:, 0]
+                        ceiling[key] = reference_precision(
+                            bag, poses, PARAMS[pname], stamps,
+                            os.path.join(a.work, '%s_s%d_%s_ref' % key))
+                    print('| %s | %d | %d | %s | %d | %d | %d | %s | %s | %s | %s | %s | %s |' % (
                         name, seed, fseed, label, r['updates'], r['ms'], r['rss'],
                         sc.get('precision', '-'), sc.get('recall_known', '-'),
                         ('%.3f / %.2f' % (ate['rms_m'], ate['max_m'])) if ate else '-',
-                        ('%.2f' % oate['rms_m']) if oate else '-', cs), flush=True)
+                        ('%.2f' % oate['rms_m']) if oate else '-', cs,
+                        ('%.4f' % ceiling[key]) if key in ceiling else '-'), flush=True)
                     if ate:
                         results.append(((name, seed, pname), who, ate['rms_m'],
                                         sc.get('precision')))
