@@ -50,7 +50,9 @@ the map precision of ours and of C++, and how often ours is better, over every p
 of one run of each (ATE lower, precision higher; ties count half): 0.5 is level;
 beside it the two-sided p of the Mann-Whitney U test (scipy), the chance of a
 difference that large between two filters that are the same but for their seeds;
-under the table, on how many rows ours is ahead and behind, and with p < 0.05.
+under the table, on how many rows ours is ahead and behind, and with p < 0.05, and
+the mean of "ours better" over all rows with the p of a permutation test stratified
+by row (``pooled_better``): the whole table's verdict.
 
 Run from a sourced workspace: /usr/bin/python3 bench/bench_slam_real.py
 """
@@ -295,6 +297,33 @@ def p_value(ours, theirs) -> float:
     return float(mannwhitneyu(list(ours), list(theirs), alternative='two-sided').pvalue)
 
 
+def pooled_better(groups, lower=True, permutations=4000, seed=0):
+    """(mean of ``prob_better`` over ``groups``, two-sided p): ``groups`` holds one
+    (ours, theirs) pair of run lists per row. The p comes from a permutation test
+    stratified by row (runs shuffled between the filters within each row only, as
+    rows differ in scale): how often seeds alone put the mean this far from 0.5."""
+    import numpy as np
+    groups = [(np.asarray(o, float), np.asarray(t, float)) for o, t in groups
+              if len(o) and len(t)]
+    if not groups:
+        return float('nan'), float('nan')
+
+    def frac(o, t):
+        d = (t[None, :] - o[:, None]) if lower else (o[:, None] - t[None, :])
+        return float(np.mean((d > 0) + 0.5 * (d == 0)))
+    observed = float(np.mean([frac(o, t) for o, t in groups]))
+    rng = np.random.default_rng(seed)
+    pooled = [(np.concatenate([o, t]), len(o)) for o, t in groups]
+    hits = 0
+    for _ in range(permutations):
+        m = 0.0
+        for v, n in pooled:
+            v = rng.permutation(v)
+            m += frac(v[:n], v[n:])
+        hits += abs(m / len(pooled) - 0.5) >= abs(observed - 0.5) - 1e-12
+    return observed, (hits + 1) / (permutations + 1)
+
+
 def spread_table(results) -> str:
     """Markdown table of the spread over filter seeds: ``results`` holds
     ((data set, bag seed, params), who, ATE RMS m, precision) per run."""
@@ -306,11 +335,13 @@ def spread_table(results) -> str:
             return '-'
         return '%.3f (%.3f-%.3f)' % (np.median(v), v.min(), v.max())
     tally = {'ATE': [], 'precision': []}
+    runs = {'ATE': [], 'precision': []}
 
     def better(what, o, t, lower=True):
         pb, pv = prob_better(o, t, lower), p_value(o, t)
         if pb == pb:
             tally[what].append((pb, pv))
+            runs[what].append((o, t))
         return '%.2f (p %.2f)' % (pb, pv)
     lines = ['| data set | bag seed | params | runs ours / C++ | ATE RMS m: ours median (range) '
              '| C++ | ours better (p) | precision: ours | C++ | ours better (p) |',
@@ -333,6 +364,8 @@ def spread_table(results) -> str:
                              sum(b == 0.5 for b, _ in rows), sum(b < 0.5 for b, _ in rows),
                              sum(b > 0.5 and v < 0.05 for b, v in rows),
                              sum(b < 0.5 and v < 0.05 for b, v in rows)))
+            mean, pv = pooled_better(runs[what], lower=what == 'ATE')
+            lines[-1] += '; over all rows ours better in %.2f of the pairs (p %.3f)' % (mean, pv)
     return '\n'.join(lines)
 
 

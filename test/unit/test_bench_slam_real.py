@@ -1,5 +1,6 @@
 """bench/bench_slam_real.py's spread over seeds: how often ours beats C++, pair by pair."""
 import importlib.util
+import math
 import os
 
 import pytest
@@ -33,7 +34,8 @@ def test_spread_table_has_one_row_per_case_with_medians_and_ranges():
     csail = [c.strip() for c in t[3].strip('|').split('|')]
     assert csail[5] == '-' and csail[6] == 'nan (p nan)'    # no C++ run: no range, no pairs
     # the tally leaves the row without pairs out; three runs against two cannot give p < 0.05
-    assert t[5] == 'ATE: ours ahead on 1 of 1 rows, level on 0, behind on 0; with p < 0.05 ahead on 0, behind on 0'
+    assert t[5].startswith('ATE: ours ahead on 1 of 1 rows, level on 0, behind on 0; with p < 0.05 '
+                           'ahead on 0, behind on 0; over all rows ours better in 0.67 of the pairs (p ')
     assert t[6].startswith('precision: ours ahead on 0 of 1 rows, level on 1, behind on 0;')
 
 
@@ -52,5 +54,23 @@ def test_the_tally_counts_a_row_ahead_with_p_under_0_05():
     rows = [(key, 'ours', 0.1 + 0.01 * i, 0.6) for i in range(8)]
     rows += [(key, 'C++', 0.5 + 0.01 * i, 0.6) for i in range(8)]
     tally = bench.spread_table(rows).splitlines()[-2:]
-    assert tally[0] == 'ATE: ours ahead on 1 of 1 rows, level on 0, behind on 0; with p < 0.05 ahead on 1, behind on 0'
+    assert tally[0].startswith('ATE: ours ahead on 1 of 1 rows, level on 0, behind on 0; with p < 0.05 '
+                               'ahead on 1, behind on 0; over all rows ours better in 1.00')
     assert tally[1].startswith('precision: ours ahead on 0 of 1 rows, level on 1,')
+
+
+def test_pooled_better_weighs_every_row_and_tests_by_permutation_within_rows():
+    apart = ([0.1 + 0.01 * i for i in range(8)], [0.5 + 0.01 * i for i in range(8)])
+    mixed = ([0.1, 0.3, 0.5, 0.7], [0.2, 0.4, 0.6, 0.8])
+    # three rows fully ahead: no permutation of 4000 comes as far from 0.5
+    mean, p = bench.pooled_better([apart] * 3)
+    assert mean == 1.0 and p == pytest.approx(1 / 4001)
+    # higher is better for precision: the same runs read the other way
+    assert bench.pooled_better([apart] * 3, lower=False)[0] == 0.0
+    # one row ahead and one behind: level on the whole, and nothing to see
+    mean, p = bench.pooled_better([apart, apart[::-1]])
+    assert mean == 0.5 and p > 0.9
+    # interleaved rows: near 0.5 and a large p; rows without runs are left out
+    mean, p = bench.pooled_better([mixed, mixed, ([], [0.3])])
+    assert mean == pytest.approx(10 / 16) and p > 0.3
+    assert all(math.isnan(v) for v in bench.pooled_better([]))     # no pairs at all
