@@ -199,11 +199,7 @@ def run_reference(binary: str, dump: str, params, prefix: str, filter_seed: int,
     slam_gmapping parameters; its summary, trajectory and the map drawn from it
     (``prefix``.yaml)."""
     import numpy as np
-    import yaml
-    values = {}
-    if params:
-        with open(params) as f:
-            values = yaml.safe_load(f) or {}
+    values = yaml_values(params)
     cmd = [binary, dump, '--seed', str(filter_seed), '--trajectory', prefix + '_trajectory.csv']
     cmd += list(extra)
     for k in GMAPPING_NAMES:
@@ -241,31 +237,41 @@ def draw_map(dump: str, values: dict, traj, prefix: str) -> None:
     save_map(folder, name, MapData(occ.data, occ.resolution, (occ.origin[0], occ.origin[1], 0.0)))
 
 
-def reference_precision(bag: str, poses: str, params, stamps, prefix: str) -> float:
-    """Precision of the map drawn, as ours, at the reference poses of the scans at
-    ``stamps`` (a run's integrated scans) with the yaml ``params``: what a perfect
-    trajectory would score, the ceiling of the map precision on that data set."""
+def yaml_values(params) -> dict:
+    """The parameters of the yaml file ``params`` (None: none, gmapping's defaults)."""
+    import yaml
+    if not params:
+        return {}
+    with open(params) as f:
+        return yaml.safe_load(f) or {}
+
+
+def scans_dump(bag: str, work: str) -> str:
+    """The ``export_scans`` file of ``bag`` in ``work``, written on first use."""
+    dump = os.path.join(work, os.path.basename(bag) + '.scans')
+    if not os.path.exists(dump):
+        export_scans(bag, dump)
+    return dump
+
+
+def reference_precision(bag: str, poses: str, dump: str, params, trajectory: str,
+                        prefix: str) -> float:
+    """Precision of the map drawn, as ours, at the reference poses of the scans of
+    ``trajectory`` (a run's CSV: its integrated scans) with the yaml ``params``: what a
+    perfect trajectory would score, the ceiling of the map precision on that data set."""
     import csv
 
     import numpy as np
-    import yaml
-    values = {}
-    if params:
-        with open(params) as f:
-            values = yaml.safe_load(f) or {}
-    dump = bag + '.scans'
-    if not os.path.exists(dump):
-        export_scans(bag, dump)
     with open(poses) as f:
         rows = list(csv.DictReader(f))
     cs = np.array([float(r['stamp']) for r in rows])
     ref = np.array([[float(r[k]) for k in ('ref_x', 'ref_y', 'ref_theta')] for r in rows])
-    stamps = np.asarray(stamps, dtype=float)
+    stamps = np.loadtxt(trajectory, delimiter=',', skiprows=1, ndmin=2)[:, 0]
     nearest = np.abs(cs[None, :] - stamps[:, None]).argmin(1)
     traj = np.column_stack([stamps, ref[nearest]])
     np.savetxt(prefix + '_trajectory.csv', traj, delimiter=',', header='stamp,x,y,theta',
                comments='', fmt='%.6f')
-    draw_map(dump, values, traj, prefix)
+    draw_map(dump, yaml_values(params), traj, prefix)
     return score(bag, poses, prefix).get('precision', float('nan'))
 
 
@@ -390,7 +396,6 @@ def main() -> None:
                     help='yes: the precision of the map drawn at the reference poses, once '
                          'per data set, bag seed and parameter set (last column)')
     a = ap.parse_args()
-    import numpy as np
     data = find_data()
     os.makedirs(a.work, exist_ok=True)
     cpp = cpp_rows(os.path.join(data, 'README.md'))
@@ -419,10 +424,7 @@ def main() -> None:
                     if who == 'ours':
                         r = run_replay(bag, PARAMS[pname], prefix, a.max_scans, fseed)
                     else:
-                        dump = os.path.join(a.work, os.path.basename(bag) + '.scans')
-                        if not os.path.exists(dump):
-                            export_scans(bag, dump)
-                        r = run_reference(a.gmapping_ref, dump, PARAMS[pname], prefix, fseed,
+                        r = run_reference(a.gmapping_ref, scans_dump(bag, a.work), PARAMS[pname], prefix, fseed,
                                           a.gmapping_ref_args.format(seed=fseed).split())
                     label = pname if who == 'ours' else pname + ' (C++ here)'
                     if not r['ok']:
@@ -438,10 +440,9 @@ def main() -> None:
                           ) if c else ''
                     key = (name, seed, pname)
                     if poses and a.ceiling == 'yes' and key not in ceiling:
-                        stamps = np.loadtxt(prefix + '_trajectory.csv', delimiter=',',
-                                            skiprows=1, ndmin=2)[:, 0]
                         ceiling[key] = reference_precision(
-                            bag, poses, PARAMS[pname], stamps,
+                            bag, poses, scans_dump(bag, a.work), PARAMS[pname],
+                            prefix + '_trajectory.csv',
                             os.path.join(a.work, '%s_s%d_%s_ref' % key))
                     print('| %s | %d | %d | %s | %d | %d | %d | %s | %s | %s | %s | %s | %s |' % (
                         name, seed, fseed, label, r['updates'], r['ms'], r['rss'],
