@@ -424,7 +424,8 @@ def main() -> None:
                     if who == 'ours':
                         r = run_replay(bag, PARAMS[pname], prefix, a.max_scans, fseed)
                     else:
-                        r = run_reference(a.gmapping_ref, scans_dump(bag, a.work), PARAMS[pname], prefix, fseed,
+                        r = run_reference(a.gmapping_ref, scans_dump(bag, a.work), PARAMS[pname],
+                                          prefix, fseed,
                                           a.gmapping_ref_args.format(seed=fseed).split())
                     label = pname if who == 'ours' else pname + ' (C++ here)'
                     if not r['ok']:
