@@ -289,8 +289,12 @@ def score(bag: str, poses: str, prefix: str) -> dict:
 def prob_better(ours, theirs, lower=True) -> float:
     """How often one of ``ours`` beats one of ``theirs`` over every pair (ties half):
     the Mann-Whitney U statistic over the number of pairs; 0.5 is level."""
-    pairs = [(o < t if lower else o > t) + 0.5 * (o == t) for o in ours for t in theirs]
-    return sum(pairs) / len(pairs) if pairs else float('nan')
+    import numpy as np
+    o, t = np.asarray(ours, float), np.asarray(theirs, float)
+    if o.size == 0 or t.size == 0:
+        return float('nan')
+    d = (t[None, :] - o[:, None]) if lower else (o[:, None] - t[None, :])
+    return float(np.mean((d > 0) + 0.5 * (d == 0)))
 
 
 def p_value(ours, theirs) -> float:
@@ -313,11 +317,7 @@ def pooled_better(groups, lower=True, permutations=4000, seed=0):
               if len(o) and len(t)]
     if not groups:
         return float('nan'), float('nan')
-
-    def frac(o, t):
-        d = (t[None, :] - o[:, None]) if lower else (o[:, None] - t[None, :])
-        return float(np.mean((d > 0) + 0.5 * (d == 0)))
-    observed = float(np.mean([frac(o, t) for o, t in groups]))
+    observed = float(np.mean([prob_better(o, t, lower) for o, t in groups]))
     rng = np.random.default_rng(seed)
     pooled = [(np.concatenate([o, t]), len(o)) for o, t in groups]
     hits = 0
@@ -325,7 +325,7 @@ def pooled_better(groups, lower=True, permutations=4000, seed=0):
         m = 0.0
         for v, n in pooled:
             v = rng.permutation(v)
-            m += frac(v[:n], v[n:])
+            m += prob_better(v[:n], v[n:], lower)
         hits += abs(m / len(pooled) - 0.5) >= abs(observed - 0.5) - 1e-12
     return observed, (hits + 1) / (permutations + 1)
 
