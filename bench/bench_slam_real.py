@@ -38,6 +38,11 @@ arguments to BIN's command, ``{seed}`` standing for the filter seed: slam_gmappi
 seed does not reach the draws (it seeds srand, gmapping draws from drand48), so a
 spread of C++ over seeds needs a build that can seed drand48.
 
+``--close_loops`` runs the replay with ``--close_loops`` (the offline pose graph of
+``slam/posegraph.py``): under each of our rows, the same run after loop closure
+(``params + loop closure``), both scored; with several filter seeds the spread table
+pairs each with C++ and tallies them apart.
+
 The last column is the ceiling of the map precision: the precision of the map drawn
 the same way from the same integrated scans at their reference poses (a perfect
 trajectory), once per data set, bag seed and parameter set (``--ceiling no``: not).
@@ -136,14 +141,19 @@ def convert(data: str, work: str, name: str, seed: int):
     return bag, poses
 
 
-def run_replay(bag: str, params, prefix: str, max_scans: int, filter_seed: int = 0) -> dict:
-    """Runs slam_gmapping_replay in a child process; its summary and max RSS (MB)."""
+def run_replay(bag: str, params, prefix: str, max_scans: int, filter_seed: int = 0,
+               close_loops: bool = False) -> dict:
+    """Runs slam_gmapping_replay in a child process; its summary and max RSS (MB).
+    With ``close_loops`` the filter's own map and trajectory go to PREFIX_raw, the
+    loop-closed ones to PREFIX."""
     cmd = [PY, os.path.join(ROOT, 'nodes', 'slam_gmapping_replay'), '--bag_filename', bag,
            '--scan_topic', '/scan', '--seed', str(filter_seed), '--map_file', prefix,
            '--trajectory_file', prefix + '_trajectory.csv', '--no_master',
            '--max_scans', str(max_scans)]
     if params:
         cmd += ['--params', params]
+    if close_loops:
+        cmd += ['--close_loops', '--raw_map_file', prefix + '_raw']
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     out, _ = proc.communicate()
     line = [s for s in out.splitlines() if 'integrated' in s]
@@ -340,38 +350,37 @@ def spread_table(results) -> str:
         if len(v) == 0:
             return '-'
         return '%.3f (%.3f-%.3f)' % (np.median(v), v.min(), v.max())
-    tally = {'ATE': [], 'precision': []}
-    runs = {'ATE': [], 'precision': []}
+    tally, runs = {}, {}                     # per (figure, our variant): rows, runs
 
     def better(what, o, t, lower=True):
         pb, pv = prob_better(o, t, lower), p_value(o, t)
         if pb == pb:
-            tally[what].append((pb, pv))
-            runs[what].append((o, t))
+            tally.setdefault(what, []).append((pb, pv))
+            runs.setdefault(what, []).append((o, t))
         return '%.2f (p %.2f)' % (pb, pv)
     lines = ['| data set | bag seed | params | runs ours / C++ | ATE RMS m: ours median (range) '
              '| C++ | ours better (p) | precision: ours | C++ | ours better (p) |',
              '|' + '---|' * 10]
-    for key in sorted({k for k, *_ in results}, key=str):
+    for key in sorted({k for k, *_ in results}, key=lambda k: (str(k[0]), k[1], str(k[2]))):
         ours = [r for r in results if r[0] == key and r[1] == 'ours']
         cpp = [r for r in results if r[0] == key and r[1] == 'C++']
-        pa = better('ATE', [r[2] for r in ours], [r[2] for r in cpp])
-        pp = better('precision', [r[3] for r in ours if r[3] is not None],
+        variant = ' + loop closure' if key[2].endswith(' + loop closure') else ''
+        pa = better(('ATE', variant), [r[2] for r in ours], [r[2] for r in cpp])
+        pp = better(('precision', variant), [r[3] for r in ours if r[3] is not None],
                     [r[3] for r in cpp if r[3] is not None], lower=False)
         lines.append('| %s | %d | %s | %d / %d | %s | %s | %s | %s | %s | %s |' % (
             key[0], key[1], key[2], len(ours), len(cpp), cell(r[2] for r in ours),
             cell(r[2] for r in cpp), pa, cell(r[3] for r in ours), cell(r[3] for r in cpp), pp))
     lines.append('')
-    for what, rows in tally.items():
-        if rows:
-            lines.append('%s: ours ahead on %d of %d rows, level on %d, behind on %d; with p < 0.05 '
-                         'ahead on %d, behind on %d' % (
-                             what, sum(b > 0.5 for b, _ in rows), len(rows),
-                             sum(b == 0.5 for b, _ in rows), sum(b < 0.5 for b, _ in rows),
-                             sum(b > 0.5 and v < 0.05 for b, v in rows),
-                             sum(b < 0.5 and v < 0.05 for b, v in rows)))
-            mean, pv = pooled_better(runs[what], lower=what == 'ATE')
-            lines[-1] += '; over all rows ours better in %.2f of the pairs (p %.3f)' % (mean, pv)
+    for (what, variant), rows in sorted(tally.items(), key=lambda kv: (kv[0][1], kv[0][0] != 'ATE')):
+        lines.append('%s%s: ours ahead on %d of %d rows, level on %d, behind on %d; with p < 0.05 '
+                     'ahead on %d, behind on %d' % (
+                         what, variant, sum(b > 0.5 for b, _ in rows), len(rows),
+                         sum(b == 0.5 for b, _ in rows), sum(b < 0.5 for b, _ in rows),
+                         sum(b > 0.5 and v < 0.05 for b, v in rows),
+                         sum(b < 0.5 and v < 0.05 for b, v in rows)))
+        mean, pv = pooled_better(runs[(what, variant)], lower=what == 'ATE')
+        lines[-1] += '; over all rows ours better in %.2f of the pairs (p %.3f)' % (mean, pv)
     return '\n'.join(lines)
 
 
@@ -392,6 +401,9 @@ def main() -> None:
                     help='more arguments for BIN, {seed} for the filter seed')
     ap.add_argument('--ours', default='yes', choices=['yes', 'no'],
                     help='no: the C++ reference rows only')
+    ap.add_argument('--close_loops', action='store_true',
+                    help="replay --close_loops: under each of our rows, the same run after "
+                         "the offline loop closure")
     ap.add_argument('--ceiling', default='yes', choices=['yes', 'no'],
                     help='yes: the precision of the map drawn at the reference poses, once '
                          'per data set, bag seed and parameter set (last column)')
@@ -422,7 +434,8 @@ def main() -> None:
                                                      % (name, seed, pname, fseed))))
                 for who, prefix in runs:
                     if who == 'ours':
-                        r = run_replay(bag, PARAMS[pname], prefix, a.max_scans, fseed)
+                        r = run_replay(bag, PARAMS[pname], prefix, a.max_scans, fseed,
+                                       a.close_loops)
                     else:
                         r = run_reference(a.gmapping_ref, scans_dump(bag, a.work), PARAMS[pname],
                                           prefix, fseed,
@@ -432,33 +445,42 @@ def main() -> None:
                         print('| %s | %d | %d | %s | failed: %s |' % (name, seed, fseed, label,
                                                                       r['line']), flush=True)
                         continue
-                    sc = score(bag, poses, prefix) if poses else {}
-                    ate, oate = sc.get('ate', {}), sc.get('odom_ate', {})
-                    c = (cpp.get((name, CPP_ROW[pname])) if seed == 0 and fseed == 0
-                         and who == 'ours' else None)
-                    cs = ('%s, %s, %s, %s, %s, %s' % (c['updates'], c['ms'], c['rss'],
-                                                      c['precision'], c['recall'], c['ate'])
-                          ) if c else ''
-                    key = (name, seed, pname)
-                    if poses and a.ceiling == 'yes' and key not in ceiling:
-                        ceiling[key] = reference_precision(
-                            bag, poses, scans_dump(bag, a.work), PARAMS[pname],
-                            prefix + '_trajectory.csv',
-                            os.path.join(a.work, '%s_s%d_%s_ref' % key))
-                    print('| %s | %d | %d | %s | %d | %d | %d | %s | %s | %s | %s | %s | %s |' % (
-                        name, seed, fseed, label, r['updates'], r['ms'], r['rss'],
-                        sc.get('precision', '-'), sc.get('recall_known', '-'),
-                        ('%.3f / %.2f' % (ate['rms_m'], ate['max_m'])) if ate else '-',
-                        ('%.2f' % oate['rms_m']) if oate else '-', cs,
-                        ('%.4f' % ceiling[key]) if key in ceiling else '-'), flush=True)
-                    if ate:
-                        results.append(((name, seed, pname), who, ate['rms_m'],
-                                        sc.get('precision')))
-                    if a.jsonl:
-                        with open(a.jsonl, 'a') as f:
-                            f.write(json.dumps({'data': name, 'seed': seed, 'filter_seed': fseed,
-                                                'params': pname, 'who': who, 'replay': r,
-                                                'score': sc, 'cpp': c}) + '\n')
+                    outputs = [(label, prefix)]
+                    if who == 'ours' and a.close_loops:
+                        outputs = [(label, prefix + '_raw'),
+                                   (label + ' + loop closure', prefix)]
+                    for row, out in outputs:
+                        sc = score(bag, poses, out) if poses else {}
+                        ate, oate = sc.get('ate', {}), sc.get('odom_ate', {})
+                        c = (cpp.get((name, CPP_ROW[pname])) if seed == 0 and fseed == 0
+                             and who == 'ours' else None)
+                        cs = ('%s, %s, %s, %s, %s, %s' % (c['updates'], c['ms'], c['rss'],
+                                                          c['precision'], c['recall'], c['ate'])
+                              ) if c else ''
+                        key = (name, seed, pname)
+                        if poses and a.ceiling == 'yes' and key not in ceiling:
+                            ceiling[key] = reference_precision(
+                                bag, poses, scans_dump(bag, a.work), PARAMS[pname],
+                                out + '_trajectory.csv',
+                                os.path.join(a.work, '%s_s%d_%s_ref' % key))
+                        print('| %s | %d | %d | %s | %d | %d | %d | %s | %s | %s | %s | %s | %s |' % (
+                            name, seed, fseed, row, r['updates'], r['ms'], r['rss'],
+                            sc.get('precision', '-'), sc.get('recall_known', '-'),
+                            ('%.3f / %.2f' % (ate['rms_m'], ate['max_m'])) if ate else '-',
+                            ('%.2f' % oate['rms_m']) if oate else '-', cs,
+                            ('%.4f' % ceiling[key]) if key in ceiling else '-'), flush=True)
+                        # the spread table pairs each of our rows with C++'s on the same input
+                        rows = ([row] if who == 'ours' else
+                                [pname] + ([pname + ' + loop closure'] if a.close_loops else []))
+                        for variant in rows if ate else []:
+                            results.append(((name, seed, variant), who, ate['rms_m'],
+                                            sc.get('precision')))
+                        if a.jsonl:
+                            with open(a.jsonl, 'a') as f:
+                                f.write(json.dumps({'data': name, 'seed': seed,
+                                                    'filter_seed': fseed, 'params': pname,
+                                                    'who': who, 'row': row, 'replay': r,
+                                                    'score': sc, 'cpp': c}) + '\n')
     if len(a.filter_seeds) > 1:
         print('\n' + spread_table(results))
     if 'mission' in a.params:

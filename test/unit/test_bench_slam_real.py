@@ -74,3 +74,19 @@ def test_pooled_better_weighs_every_row_and_tests_by_permutation_within_rows():
     mean, p = bench.pooled_better([mixed, mixed, ([], [0.3])])
     assert mean == pytest.approx(10 / 16) and p > 0.3
     assert all(math.isnan(v) for v in bench.pooled_better([]))     # no pairs at all
+
+
+def test_loop_closure_rows_get_their_own_tally():
+    # --close_loops: the filter's row and the loop-closed row are both paired with
+    # C++'s runs, and each variant's verdict is counted apart (not pooled together)
+    rows = []
+    for variant, ate in (('report', 0.5), ('report + loop closure', 0.1)):
+        key = ('csail', 0, variant)
+        rows += [(key, 'ours', ate + 0.01 * i, 0.6) for i in range(8)]
+        rows += [(key, 'C++', 0.3 + 0.01 * i, 0.6) for i in range(8)]
+    t = bench.spread_table(rows).splitlines()
+    assert sum(line.startswith('| csail | 0 | report') for line in t) == 2
+    tally = [line for line in t if line.startswith('ATE')]
+    assert tally[0].startswith('ATE: ours ahead on 0 of 1 rows, level on 0, behind on 1')
+    assert tally[1].startswith('ATE + loop closure: ours ahead on 1 of 1 rows, level on 0, '
+                               'behind on 0')

@@ -1,7 +1,8 @@
 """slam_gmapping_replay: the filter run offline over a bag, as C++'s slam_gmapping_replay.
 
 ``rosrun progetto_esame slam_gmapping_replay --bag_filename B --scan_topic /scan
-[--seed N] [--map_file PREFIX] [--trajectory_file PATH] [--params YAML]``
+[--seed N] [--map_file PREFIX] [--trajectory_file PATH] [--params YAML]
+[--close_loops [--raw_map_file PREFIX]]``
 
 Every scan of ``--scan_topic`` is fed to the filter with the odometry pose
 ``odom_frame -> base_frame`` that the bag's /tf (and /tf_static) give at its stamp;
@@ -11,6 +12,14 @@ gmapping's defaults. Frame ids with a leading slash (tf1 style) are accepted. At
 end it writes the best particle's map in map_server format (``PREFIX.yaml`` +
 ``PREFIX.pgm``) and its whole trajectory, ``stamp,x,y,theta`` one row per integrated
 scan, and prints one summary line (updates, CPU ms per update, max RSS).
+
+``--close_loops`` (not in C++'s tool) runs the offline loop closure of
+:mod:`progetto_esame.slam.posegraph` over the best particle's trajectory and writes
+the map drawn at the corrected poses and the corrected trajectory instead (the
+graph: the filter's increments, the bag's odometry with its error measured against
+the filter's trajectory, and the loops its scans close);
+``--raw_map_file PREFIX`` keeps the filter's own map and trajectory
+(``PREFIX.yaml``, ``PREFIX_trajectory.csv``) beside them.
 """
 import argparse
 import math
@@ -148,7 +157,7 @@ def replay(bag_filename: str, scan_topic: str, params: SlamNodeParams,
     import rosbag
     slam = GridSlamProcessor(params, seed=seed)
     out = {'slam': slam, 'scans': 0, 'integrated': 0, 'no_tf': 0, 'refused': 0,
-           'filter_cpu_s': 0.0}
+           'filter_cpu_s': 0.0, 'odometry': []}
     with rosbag.Bag(bag_filename) as bag:
         n = None
         for msg, odom, laser in bag_scans(bag, params, scan_topic, out, log):
@@ -165,6 +174,7 @@ def replay(bag_filename: str, scan_topic: str, params: SlamNodeParams,
             if slam.process_scan(np.asarray(msg.ranges, dtype=float), odom,
                                  msg.header.stamp.to_sec()):
                 out['integrated'] += 1
+                out['odometry'].append(odom)
             out['filter_cpu_s'] += time.process_time() - c0
             if max_scans and out['scans'] >= max_scans:
                 break
@@ -181,6 +191,34 @@ def write_trajectory(path: str, traj: np.ndarray) -> None:
             f.write('%.6f,%.6f,%.6f,%.6f\n' % tuple(row))
 
 
+def _write_map(prefix: str, m) -> None:
+    folder, name = os.path.split(os.path.abspath(prefix))
+    save_map(folder, name, MapData(m.data, m.resolution, (m.origin[0], m.origin[1], 0.0)))
+
+
+def close_trajectory_loops(slam: GridSlamProcessor, traj: np.ndarray,
+                           odometry: Optional[np.ndarray] = None, lp=None):
+    """(trajectory, map, stats) after offline loop closure of the filter's best
+    trajectory ``traj`` (rows stamp, x, y, theta), with the odometry poses at the same
+    scans as edges whose stds are measured against the filter's trajectory
+    (``posegraph.odometry_noise``: srr..stt are the filter's sampling noise, inflated
+    on purpose, not the odometry's): the map is drawn at the corrected poses from the
+    scans the filter integrated, as slam_gmapping's updateMap."""
+    from progetto_esame.slam.posegraph import close_loops, scan_points
+    from progetto_esame.slam.processor import map_from_trajectory
+    c0 = time.process_time()
+    points = [scan_points(r, slam.geometry, slam.range_min, slam.range_max, slam.max_urange)
+              for r in slam.history_ranges]
+    use_odom = odometry is not None and len(odometry) == len(traj)
+    poses, st = close_loops(traj[:, 1:], points, lp, odometry=odometry if use_odom else None)
+    m = map_from_trajectory(slam.params, slam.geometry, slam.range_min, slam.range_max,
+                            poses, slam.history_ranges)
+    st['cpu_s'] = time.process_time() - c0
+    out = traj.copy()
+    out[:, 1:] = poses
+    return out, m, st
+
+
 def main(argv=None) -> int:
     """Command line entry point (see the module docstring)."""
     import rospy
@@ -195,6 +233,10 @@ def main(argv=None) -> int:
                     help='YAML of slam_gmapping parameters, used when no master is running')
     ap.add_argument('--no_master', action='store_true', help='do not read parameters from a master')
     ap.add_argument('--max_scans', type=int, default=0, help='stop after N scans (0: all)')
+    ap.add_argument('--close_loops', action='store_true',
+                    help='correct the trajectory by offline loop closure (a pose graph)')
+    ap.add_argument('--raw_map_file', default=None,
+                    help="with --close_loops: also write the filter's own map and trajectory")
     a = ap.parse_args(argv)
     try:
         params, source = load_params(a.params, use_master=not a.no_master)
@@ -210,17 +252,31 @@ def main(argv=None) -> int:
         print('slam_gmapping_replay: no scan integrated (%d read, %d without transform)'
               % (r['scans'], r['no_tf']), file=sys.stderr)
         return 1
-    m = slam.occupancy_grid()
-    folder, name = os.path.split(os.path.abspath(a.map_file))
-    save_map(folder, name, MapData(m.data, m.resolution, (m.origin[0], m.origin[1], 0.0)))
-    write_trajectory(a.trajectory_file, slam.trajectory())
+    try:
+        traj = slam.trajectory()
+        m = slam.occupancy_grid()
+        loops = ''
+        if a.close_loops:
+            if a.raw_map_file:
+                _write_map(a.raw_map_file, m)
+                write_trajectory(a.raw_map_file + '_trajectory.csv', traj)
+            traj, m, st = close_trajectory_loops(slam, traj, np.asarray(r['odometry']))
+            loops = ('; loop closure: %d loop edges of %d matched (%d tried), odometry '
+                     'error measured %.3f m/m %.3f m/rad %.4f rad/m %.3f rad/rad, %.1f s CPU'
+                     % ((st['loops'], st['accepted'], st['tried'])
+                        + st.get('odometry_sigma', (math.nan,) * 4) + (st['cpu_s'],)))
+        _write_map(a.map_file, m)
+        write_trajectory(a.trajectory_file, traj)
+    except OSError as e:
+        print('slam_gmapping_replay: cannot write the results: %s' % e, file=sys.stderr)
+        return 1
     cpu = time.process_time() - c0
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     updates = max(1, slam.count - 1)
     print('slam_gmapping_replay: %d scans, %d integrated (%d updates), %d without transform; '
           'filter %.0f ms CPU per update, whole run %.1f s CPU (%.1f s wall), max RSS %.0f MB; '
-          'map %s.yaml, trajectory %s'
+          'map %s.yaml, trajectory %s%s'
           % (r['scans'], slam.count, slam.count - 1, r['no_tf'],
              1000.0 * r['filter_cpu_s'] / updates, cpu, time.time() - w0, rss_mb,
-             a.map_file, a.trajectory_file))
+             a.map_file, a.trajectory_file, loops))
     return 0 if math.isfinite(cpu) else 1

@@ -1,0 +1,474 @@
+"""Offline loop closure for a finished gmapping run: a pose graph over its trajectory.
+
+gmapping closes a loop only when a particle that happens to sit near the true pose
+survives the resamplings; when none does, the map is left doubled and nothing
+corrects it later. This is the standard graph-SLAM back end (Lu and Milios 1997;
+Olson's correlative matching, ICRA 2009; the tutorial of Grisetti, Kuemmerle,
+Stachniss and Burgard, IEEE ITS Magazine 2010) run once over the best particle's
+trajectory, as an option of the offline replay, never inside the filter:
+
+1. nodes: the pose at every integrated scan; sequential edges: the filter's own
+   increments between them (the filter matched each scan, so they are locally good)
+   and, when given, the odometry's, its systematic errors calibrated out and weighed
+   by its error, both measured against the filter's trajectory
+   (``calibrate_odometry``, ``odometry_noise``): over a few scans the
+   odometry is often the better of the two, over many the filter;
+2. loop edges: every ``stride``-th node is matched against the scans around the
+   nearest earlier node that is far along the path but near in space: a brute-force
+   correlative search (coarse, then fine) of its neighbourhood's end points over a
+   likelihood field of the other neighbourhood's end points. A match is kept when
+   its mean field value reaches ``min_score`` and no distant offset scores nearly as
+   well (``ambiguity``): a corridor, which slides, gives no edge;
+3. Gauss-Newton on SE(2) with a sparse solver (scipy), node 0 fixed; loop edges that
+   stay inconsistent with the rest (chi^2 above ``chi2_max``) are removed one batch
+   at a time and the graph solved again from the filter's poses;
+4. the search and the solve are repeated (``rounds``): a first correction brings
+   more loops inside the search window.
+
+Units: metres and radians. Pure numpy + scipy (scipy.ndimage for the distance
+transform, scipy.sparse for the solve).
+"""
+from dataclasses import dataclass, field
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+from ..common.geometry import compose, inverse, relative, wrap_angle
+
+__all__ = ['LoopClosureParams', 'PoseGraph', 'optimize_pose_graph', 'scan_points',
+           'match_correlative', 'calibrate_odometry', 'odometry_noise', 'close_loops']
+
+
+@dataclass
+class LoopClosureParams:
+    """Parameters of the offline loop closure (defaults measured on the shared logs)."""
+    window: int = 5                 # scans either side of a node in its neighbourhood
+    stride: int = 3                 # query every stride-th node
+    min_path: float = 8.0           # m of travel between two nodes before they may close a loop
+    max_distance: float = 3.0       # m between the current estimates of the two nodes
+    search_xy: float = 1.2          # m, half-width of the translation search
+    search_theta: float = 0.21      # rad, half-width of the rotation search (12 deg)
+    resolution: float = 0.05        # m, cells of the likelihood field
+    sigma: float = 0.07             # m, the field's exp(-d^2 / 2 sigma^2)
+    voxel: float = 0.1              # m, the query's end points are thinned to one per voxel
+    min_points: int = 60            # fewer query points: no match
+    min_score: float = 0.55         # mean field value a match must reach (0..1)
+    ambiguity: float = 0.9          # reject when an offset farther than 3 sigma...
+                                    # ...scores above ambiguity x the best
+    sigma_loop_xy: float = 0.05     # m, std of a loop edge's translation
+    sigma_loop_theta: float = 0.01  # rad
+    sigma_seq_xy: float = 0.03      # m, std of the filter's increment between two scans
+    sigma_seq_theta: float = 0.0075  # rad
+    chi2_max: float = 16.3          # 3 dof, p = 0.001
+    rounds: int = 2
+    iterations: int = 20            # Gauss-Newton iterations per solve
+    max_range: float = 30.0         # m, end points farther than this are not used
+    # the least odometry error an edge assumes (m/m, m/rad, rad/m, rad/rad): where the
+    # filter's own error hides the odometry's, odometry_noise can measure ~0
+    odometry_floor: tuple = (0.01, 0.0, 0.001, 0.01)
+
+
+@dataclass
+class PoseGraph:
+    """Nodes (N, 3) and edges: i, j, measured pose of j in i's frame z, information."""
+    poses: np.ndarray
+    i: List[int] = field(default_factory=list)
+    j: List[int] = field(default_factory=list)
+    z: List[np.ndarray] = field(default_factory=list)
+    info: List[np.ndarray] = field(default_factory=list)
+    loop: List[bool] = field(default_factory=list)
+
+    def add(self, i: int, j: int, z: Sequence[float], info: np.ndarray, loop: bool) -> None:
+        """Adds the edge "pose j seen from pose i is z" with 3x3 information ``info``."""
+        self.i.append(int(i))
+        self.j.append(int(j))
+        self.z.append(np.asarray(z, dtype=float))
+        self.info.append(np.asarray(info, dtype=float))
+        self.loop.append(bool(loop))
+
+    def arrays(self, keep: Optional[np.ndarray] = None):
+        """The edges as arrays (i, j, z (E, 3), info (E, 3, 3)), optionally a subset."""
+        i, j = np.asarray(self.i, np.int64), np.asarray(self.j, np.int64)
+        z = np.asarray(self.z, float).reshape(-1, 3)
+        info = np.asarray(self.info, float).reshape(-1, 3, 3)
+        if keep is not None:
+            i, j, z, info = i[keep], j[keep], z[keep], info[keep]
+        return i, j, z, info
+
+
+def _errors(poses, i, j, z):
+    """Edge errors t2v(Z^-1 (X_i^-1 X_j)) (E, 3) and their Jacobians A, B (E, 3, 3)."""
+    xi, xj = poses[i], poses[j]
+    ci, si = np.cos(xi[:, 2]), np.sin(xi[:, 2])
+    cz, sz = np.cos(z[:, 2]), np.sin(z[:, 2])
+    dx, dy = xj[:, 0] - xi[:, 0], xj[:, 1] - xi[:, 1]
+    # R_i^T (t_j - t_i) and its derivative by theta_i
+    lx, ly = ci * dx + si * dy, -si * dx + ci * dy
+    dlx, dly = -si * dx + ci * dy, -ci * dx - si * dy
+    ux, uy = lx - z[:, 0], ly - z[:, 1]
+    e = np.stack([cz * ux + sz * uy, -sz * ux + cz * uy,
+                  wrap_angle(xj[:, 2] - xi[:, 2] - z[:, 2])], axis=1)
+    E = len(i)
+    # M = Rz^T Ri^T
+    m00, m01 = cz * ci - sz * si, cz * si + sz * ci
+    m10, m11 = -sz * ci - cz * si, -sz * si + cz * ci
+    A = np.zeros((E, 3, 3))
+    B = np.zeros((E, 3, 3))
+    A[:, 0, 0], A[:, 0, 1] = -m00, -m01
+    A[:, 1, 0], A[:, 1, 1] = -m10, -m11
+    A[:, 0, 2] = cz * dlx + sz * dly
+    A[:, 1, 2] = -sz * dlx + cz * dly
+    A[:, 2, 2] = -1.0
+    B[:, 0, 0], B[:, 0, 1] = m00, m01
+    B[:, 1, 0], B[:, 1, 1] = m10, m11
+    B[:, 2, 2] = 1.0
+    return e, A, B
+
+
+def chi2(poses: np.ndarray, i, j, z, info) -> np.ndarray:
+    """Per-edge e^T Omega e at ``poses``."""
+    e, _, _ = _errors(np.asarray(poses, float), i, j, z)
+    return np.einsum('ea,eab,eb->e', e, info, e)
+
+
+def optimize_pose_graph(poses: np.ndarray, i, j, z, info, iterations: int = 20,
+                        tol: float = 1e-6) -> np.ndarray:
+    """Least-squares poses (N, 3) of the graph by Gauss-Newton; node 0 stays fixed."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.linalg import spsolve
+    x = np.array(poses, dtype=float)
+    n = len(x)
+    if n < 2 or len(i) == 0:
+        return x
+    i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
+    r3 = np.arange(3)
+    for _ in range(iterations):
+        e, A, B = _errors(x, i, j, z)
+        OA, OB = info @ A, info @ B
+        blocks = [(i, i, np.einsum('eba,ebc->eac', A, OA)),
+                  (i, j, np.einsum('eba,ebc->eac', A, OB)),
+                  (j, i, np.einsum('eba,ebc->eac', B, OA)),
+                  (j, j, np.einsum('eba,ebc->eac', B, OB))]
+        rows, cols, vals = [], [], []
+        for bi, bj, h in blocks:
+            rows.append((3 * bi[:, None, None] + r3[None, :, None]).repeat(3, 2).ravel())
+            cols.append((3 * bj[:, None, None] + r3[None, None, :]).repeat(3, 1).ravel())
+            vals.append(h.ravel())
+        rows.append(r3)                      # the fixed first node: a stiff prior
+        cols.append(r3)
+        vals.append(np.full(3, 1e12))
+        H = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                       shape=(3 * n, 3 * n)).tocsc()
+        Oe = np.einsum('eab,eb->ea', info, e)
+        b = np.zeros(3 * n)
+        np.add.at(b, (3 * i[:, None] + r3).ravel(), np.einsum('eba,eb->ea', A, Oe).ravel())
+        np.add.at(b, (3 * j[:, None] + r3).ravel(), np.einsum('eba,eb->ea', B, Oe).ravel())
+        dx = spsolve(H, -b).reshape(n, 3)
+        if not np.all(np.isfinite(dx)):
+            break
+        x += dx
+        x[:, 2] = wrap_angle(x[:, 2])
+        if np.max(np.abs(dx)) < tol:
+            break
+    return x
+
+
+def scan_points(ranges, geometry, range_min: float, range_max: float,
+                max_range: float) -> np.ndarray:
+    """End points (M, 2) in the base frame of the beams with a return below max_range."""
+    r = np.asarray(ranges, dtype=float)
+    with np.errstate(invalid='ignore'):
+        ok = np.isfinite(r) & (r > range_min) & (r < range_max - 0.01) & (r <= max_range)
+    return geometry.offset + geometry.dirs[ok] * r[ok, None]
+
+
+def _voxel(points, size):
+    """One point (the first) per ``size`` voxel: evens out the density of a query."""
+    if len(points) == 0:
+        return points
+    keys = np.floor(points / size).astype(np.int64)
+    _, first = np.unique(keys[:, 0] * 1000003 + keys[:, 1], return_index=True)
+    return points[np.sort(first)]
+
+
+def _neighbourhood(poses, points, k, window, frame):
+    """End points of scans k-window..k+window in the frame of pose ``frame``."""
+    lo, hi = max(0, k - window), min(len(poses), k + window + 1)
+    inv = inverse(frame)
+    out = []
+    for t in range(lo, hi):
+        p = compose(inv, poses[t])
+        c, s = np.cos(p[2]), np.sin(p[2])
+        q = points[t]
+        out.append(np.stack([p[0] + c * q[:, 0] - s * q[:, 1],
+                             p[1] + s * q[:, 0] + c * q[:, 1]], axis=1))
+    return np.vstack(out) if out else np.zeros((0, 2))
+
+
+class _Field:
+    """exp(-d^2 / 2 sigma^2) of the distance d to the nearest target end point."""
+
+    def __init__(self, target, resolution, sigma, margin):
+        from scipy.ndimage import distance_transform_edt
+        self.res = resolution
+        self.origin = target.min(axis=0) - margin
+        size = np.ceil((target.max(axis=0) + margin - self.origin) / resolution).astype(int) + 1
+        occ = np.ones((size[1], size[0]), bool)
+        c = np.floor((target - self.origin) / resolution).astype(int)
+        occ[c[:, 1], c[:, 0]] = False
+        d = distance_transform_edt(occ) * resolution
+        self.value = np.exp(-0.5 * (d / sigma) ** 2)
+        # the coarse level: the best value within 2 cells, so that a step of 2 cells
+        # cannot step over the peak
+        from scipy.ndimage import maximum_filter
+        self.coarse = maximum_filter(self.value, size=3)
+
+    def cells(self, x, y, border):
+        """Flat cell indices of points, kept ``border`` cells inside the grid (a point
+        clipped there lies over 1 m from every target point: its value is 0)."""
+        h, w = self.value.shape
+        cx = np.clip(np.floor((x - self.origin[0]) / self.res).astype(np.int64), border,
+                     w - 1 - border)
+        cy = np.clip(np.floor((y - self.origin[1]) / self.res).astype(np.int64), border,
+                     h - 1 - border)
+        return cy * w + cx
+
+
+def _search(fld, grid, q, guess, thetas, offsets):
+    """Mean field value (T, O) of query points q (M, 2) at guess (+) each rotation, shifted
+    by each offset (O, 2) in cells of the target frame."""
+    w = fld.value.shape[1]
+    flat = grid.ravel()
+    shift = offsets[:, 1] * w + offsets[:, 0]
+    border = int(np.abs(offsets).max())
+    out = np.empty((len(thetas), len(offsets)))
+    for a, th in enumerate(thetas):
+        c, s = np.cos(guess[2] + th), np.sin(guess[2] + th)
+        base = fld.cells(guess[0] + c * q[:, 0] - s * q[:, 1],
+                         guess[1] + s * q[:, 0] + c * q[:, 1], border)
+        out[a] = flat[base[None, :] + shift[:, None]].mean(axis=1)
+    return out
+
+
+def match_correlative(query: np.ndarray, target: np.ndarray, guess: Sequence[float],
+                      lp: LoopClosureParams):
+    """Pose of the query's frame in the target's frame that best lays ``query`` (M, 2)
+    over ``target`` (K, 2), searched around ``guess``: (pose, score, ambiguous)."""
+    guess = np.asarray(guess, dtype=float)
+    res = lp.resolution
+    fld = _Field(target, res, lp.sigma, lp.search_xy + 1.0)
+    q = _voxel(query, lp.voxel)
+    # coarse: 2 cells, 1 deg
+    n = int(round(lp.search_xy / (2 * res)))
+    g = np.arange(-n, n + 1) * 2
+    offsets = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
+    na = int(round(lp.search_theta / np.radians(1.0)))
+    thetas = np.arange(-na, na + 1) * np.radians(1.0)
+    s = _search(fld, fld.coarse, q, guess, thetas, offsets)
+    a, o = np.unravel_index(np.argmax(s), s.shape)
+    best_th, best_off = thetas[a], offsets[o]
+    # fine: 1 cell, 0.2 deg around the coarse peak
+    g = np.arange(-2, 3)
+    off_f = best_off + np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
+    th_f = best_th + np.arange(-5, 6) * np.radians(0.2)
+    sf = _search(fld, fld.value, q, guess, th_f, off_f)
+    af, of = np.unravel_index(np.argmax(sf), sf.shape)
+    th, off = th_f[af], off_f[of] * res
+    score = float(sf[af, of])
+    # ambiguity on the exact field at the best rotation: any offset farther than
+    # 3 sigma from the peak that scores nearly as well
+    exact = _search(fld, fld.value, q, guess, np.array([th]), offsets)[0]
+    far = np.hypot(*(offsets * res - off).T) > 3 * lp.sigma + res
+    ambiguous = bool(np.any(exact[far] > lp.ambiguity * score))
+    pose = np.array([guess[0] + off[0], guess[1] + off[1], wrap_angle(guess[2] + th)])
+    return pose, score, ambiguous, len(q)
+
+
+def solve_robust(graph: PoseGraph, x0: np.ndarray, chi2_max: float, iterations: int = 20,
+                 removed: Optional[set] = None):
+    """((poses, kept edges mask), number removed): the graph solved from ``x0`` after
+    removing, worst half first, the loop edges whose chi^2 stays above ``chi2_max``
+    (an edge in ``removed`` stays out; the set is updated)."""
+    removed = set() if removed is None else removed
+    loop = np.asarray(graph.loop, bool)
+    keep = np.ones(len(loop), bool)
+    keep[list(removed)] = False
+    dropped = 0
+    while True:
+        x = optimize_pose_graph(x0, *graph.arrays(keep), iterations=iterations)
+        c2 = chi2(x, *graph.arrays())
+        bad = loop & keep & (c2 > chi2_max)
+        if not bad.any():
+            return (x, keep), dropped
+        worst = np.flatnonzero(bad)
+        worst = worst[np.argsort(-c2[worst])][:max(1, len(worst) // 2)]
+        keep[worst] = False
+        removed.update(int(w) for w in worst)
+        dropped += len(worst)
+
+
+def _relative_many(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rows of increments from poses ``a`` to poses ``b`` (N, 3), each in its ``a``'s frame."""
+    dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
+    return np.stack([c * dx + s * dy, -s * dx + c * dy, wrap_angle(b[:, 2] - a[:, 2])], 1)
+
+
+def calibrate_odometry(poses: np.ndarray, odometry: np.ndarray, trim: float = 4.0):
+    """Odometry poses (N, 3) with their systematic errors taken out, and the
+    calibration (translation scale, turn gain, heading drift rad per m): fitted by
+    least squares of the odometry's increments to the filter's ``poses`` (increments
+    beyond ``trim`` x the median residual dropped: a filter that jumped). A
+    mis-set wheel radius or wheel base biases every increment the same way; a
+    graph's edges must carry zero-mean errors, so the bias goes before the noise is
+    measured (``odometry_noise``)."""
+    x, od = np.asarray(poses, float), np.asarray(odometry, float)
+    uo, uf = _relative_many(od[:-1], od[1:]), _relative_many(x[:-1], x[1:])
+    dist = np.hypot(uo[:, 0], uo[:, 1])
+    use = np.ones(len(uo), bool)
+    for _ in range(3):
+        scale = float((uf[use, :2] * uo[use, :2]).sum() / max((uo[use, :2] ** 2).sum(), 1e-12))
+        A = np.stack([uo[:, 2], dist], 1)
+        (gain, drift), *_ = np.linalg.lstsq(A[use], uf[use, 2], rcond=None)
+        r_xy = np.hypot(*(uf[:, :2] - scale * uo[:, :2]).T)
+        r_th = np.abs(wrap_angle(uf[:, 2] - A @ [gain, drift]))
+        use = ((r_xy <= trim * max(np.median(r_xy[use]), 1e-9))
+               & (r_th <= trim * max(np.median(r_th[use]), 1e-9)))
+    uc = np.column_stack([scale * uo[:, :2], gain * uo[:, 2] + drift * dist])
+    out = [od[0]]
+    for u in uc:
+        out.append(compose(out[-1], u))
+    return np.array(out), (scale, float(gain), float(drift))
+
+
+def odometry_noise(poses: np.ndarray, odometry: np.ndarray,
+                   windows: Sequence[int] = (1, 2, 4, 8, 16), trim: float = 4.0):
+    """The odometry's error stds (a: m per m, b: m per rad, c: rad per m, d: rad per
+    rad of motion, gmapping's motion model), measured against the filter's trajectory
+    ``poses``, so that the odometry edges weigh what the bag's odometry is worth
+    rather than what a yaml says (gmapping's srr..stt are inflated on purpose, for
+    the particles' diversity).
+
+    Over every window of k scans, the squared difference of the two relative motions
+    is fitted (weighted non-negative least squares, both axes at once) by its
+    expectation under that model: per scan, a translation error of variance
+    a^2 dist^2 + b^2 rot^2 and a rotation error of variance c^2 dist^2 + d^2 rot^2,
+    the rotation's propagated to the window's end (its lever arm), plus the filter's
+    own error at the window's ends. Windows whose residual is beyond ``trim`` times
+    the expected spread are dropped (a filter that jumped) and the fit repeated."""
+    from scipy.optimize import nnls
+    x, od = np.asarray(poses, float), np.asarray(odometry, float)
+    n = len(x)
+    if n < 4 or len(od) != n:
+        raise ValueError('odometry_noise: %d poses, %d odometry poses' % (n, len(od)))
+    inc = _relative_many(od[:-1], od[1:])
+    dd, rr = inc[:, 0] ** 2 + inc[:, 1] ** 2, inc[:, 2] ** 2     # per scan
+    rows, ys, kinds = [], [], []
+    for k in windows:
+        if k >= n:
+            continue
+        t = np.arange(n - k)
+        e = _relative_many(od[t], od[t + k]) - _relative_many(x[t], x[t + k])
+        e[:, 2] = wrap_angle(e[:, 2])
+        f = np.zeros((len(t), 6))                # a^2, b^2, c^2, d^2, filter xy, filter theta
+        g = np.zeros((len(t), 6))
+        for j in range(k):                       # the scan t+j -> t+j+1 of each window
+            lever2 = ((od[t + k, :2] - od[t + j + 1, :2]) ** 2).sum(1)
+            f[:, 0] += dd[t + j]
+            f[:, 1] += rr[t + j]
+            f[:, 2] += 0.5 * dd[t + j] * lever2
+            f[:, 3] += 0.5 * rr[t + j] * lever2
+            g[:, 2] += dd[t + j]
+            g[:, 3] += rr[t + j]
+        f[:, 4] = 1.0
+        f[:, 5] = 0.5 * ((od[t + k, :2] - od[t, :2]) ** 2).sum(1)
+        g[:, 5] = 2.0
+        rows += [f, g]
+        ys += [0.5 * (e[:, 0] ** 2 + e[:, 1] ** 2), e[:, 2] ** 2]
+        kinds += [np.zeros(len(t), bool), np.ones(len(t), bool)]
+    A, y, is_th = np.concatenate(rows), np.concatenate(ys), np.concatenate(kinds)
+    # start: each axis weighted by its typical size, then by the expected variance
+    expect = np.where(is_th, np.median(y[is_th]), np.median(y[~is_th])) + 1e-12
+    use = np.ones(len(y), bool)
+    for _ in range(4):
+        w = 1.0 / expect
+        coef, _ = nnls(A[use] * w[use, None], y[use] * w[use])
+        expect = np.maximum(A @ coef, 1e-12)
+        use = y <= trim ** 2 * expect            # y ~ expect x chi^2: beyond trim sigmas
+    a, b, c, d = np.sqrt(coef[:4])
+    return float(a), float(b), float(c), float(d)
+
+
+def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
+                lp: Optional[LoopClosureParams] = None, log=None, odometry=None,
+                odometry_sigma=None):
+    """Poses (N, 3) of the trajectory after loop closure, and what was done (a dict:
+    loop edges tried, accepted, removed as inconsistent). ``odometry`` (N, 3): the
+    odometry poses at the same scans, added as edges with stds ``odometry_sigma``
+    (a, b, c, d: translation per m, translation per rad, rotation per m, rotation
+    per rad; None: the odometry calibrated (``calibrate_odometry``) and its noise
+    measured (``odometry_noise``) against ``poses``)."""
+    lp = lp or LoopClosureParams()
+    x0 = np.array(poses, dtype=float).reshape(-1, 3)
+    n = len(x0)
+    stats = {'nodes': n, 'tried': 0, 'accepted': 0, 'ambiguous': 0, 'weak': 0,
+             'removed': 0, 'loops': 0}
+    if n < 3:
+        return x0.copy(), stats
+    graph = PoseGraph(x0)
+    seq_info = np.diag([lp.sigma_seq_xy ** -2] * 2 + [lp.sigma_seq_theta ** -2])
+    loop_info = np.diag([lp.sigma_loop_xy ** -2] * 2 + [lp.sigma_loop_theta ** -2])
+    for t in range(n - 1):
+        graph.add(t, t + 1, relative(x0[t], x0[t + 1]), seq_info, False)
+    if odometry is not None:
+        od = np.asarray(odometry, float)
+        if odometry_sigma is None:
+            od, stats['odometry_calibration'] = calibrate_odometry(x0, od)
+            odometry_sigma = np.maximum(odometry_noise(x0, od), lp.odometry_floor)
+        stats['odometry_sigma'] = tuple(float(v) for v in odometry_sigma)
+        a, b, c, d = odometry_sigma
+        for t in range(n - 1):
+            u = relative(od[t], od[t + 1])
+            dist, rot = np.hypot(u[0], u[1]), abs(u[2])
+            sxy = a * dist + b * rot + 0.002
+            sth = c * dist + d * rot + 0.001
+            graph.add(t, t + 1, u, np.diag([sxy ** -2, sxy ** -2, sth ** -2]), False)
+    step = np.hypot(*np.diff(x0[:, :2], axis=0).T)
+    path = np.concatenate([[0.0], np.cumsum(step)])
+    x = x0.copy()
+    tried, removed = set(), set()
+    for rnd in range(lp.rounds):
+        for k in range(0, n, lp.stride):
+            far = np.flatnonzero(path[k] - path[:k + 1] >= lp.min_path)
+            if len(far) == 0:
+                continue
+            d = np.hypot(*(x[far, :2] - x[k, :2]).T)
+            if d.min() > lp.max_distance:
+                continue
+            m = int(far[np.argmin(d)])
+            if (m, k) in tried:
+                continue
+            tried.add((m, k))
+            stats['tried'] += 1
+            query = _neighbourhood(x, points, k, lp.window, x[k])
+            target = _neighbourhood(x, points, m, lp.window, x[m])
+            if len(query) < lp.min_points or len(target) < lp.min_points:
+                stats['weak'] += 1
+                continue
+            pose, score, ambiguous, nq = match_correlative(query, target, relative(x[m], x[k]), lp)
+            if nq < lp.min_points or score < lp.min_score:
+                stats['weak'] += 1
+                continue
+            if ambiguous:
+                stats['ambiguous'] += 1
+                continue
+            graph.add(m, k, pose, loop_info, True)
+            stats['accepted'] += 1
+        (x, keep), dropped = solve_robust(graph, x0, lp.chi2_max, lp.iterations, removed)
+        stats['removed'] += dropped
+        loop = np.asarray(graph.loop, bool)
+        if log:
+            log('loop closure round %d: %d loop edges kept of %d'
+                % (rnd + 1, int((loop & keep).sum()), int(loop.sum())))
+        stats['loops'] = int((loop & keep).sum())
+    return x, stats

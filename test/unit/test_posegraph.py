@@ -1,0 +1,242 @@
+"""The offline loop closure (slam/posegraph.py): solver, matcher, and a drifting drive."""
+import math
+
+import numpy as np
+import pytest
+
+from progetto_esame.common.world import load_world
+from progetto_esame.slam import LaserGeometry, compose, relative, synthetic
+from progetto_esame.slam.posegraph import (
+    LoopClosureParams,
+    PoseGraph,
+    _errors,
+    close_loops,
+    match_correlative,
+    odometry_noise,
+    optimize_pose_graph,
+    scan_points,
+    solve_robust,
+)
+
+
+def test_edge_jacobians_are_the_derivatives_of_the_error():
+    rng = np.random.default_rng(3)
+    x = rng.normal(0.0, 2.0, (2, 3))
+    z = rng.normal(0.0, 1.0, (1, 3))
+    i, j = np.array([0]), np.array([1])
+    _, A, B = _errors(x, i, j, z)
+    h = 1e-6
+    for node, J in ((0, A[0]), (1, B[0])):
+        for k in range(3):
+            xp, xm = x.copy(), x.copy()
+            xp[node, k] += h
+            xm[node, k] -= h
+            num = (_errors(xp, i, j, z)[0][0] - _errors(xm, i, j, z)[0][0]) / (2 * h)
+            np.testing.assert_allclose(J[:, k], num, atol=1e-6)
+
+
+def _square(n_side=10, side=4.0):
+    """True poses around a square, first pose again at the end."""
+    poses, p = [], np.zeros(3)
+    for _ in range(4):
+        for _ in range(n_side):
+            poses.append(p.copy())
+            p = compose(p, [side / n_side, 0.0, 0.0])
+        p = compose(p, [0.0, 0.0, math.pi / 2])
+    poses.append(p.copy())
+    return np.array(poses)
+
+
+def test_one_exact_loop_edge_pulls_a_drifted_square_back():
+    truth = _square()
+    rng = np.random.default_rng(0)
+    u = [relative(truth[t], truth[t + 1]) for t in range(len(truth) - 1)]
+    odo = [truth[0]]
+    for d in u:                              # 2 deg of heading error per edge
+        odo.append(compose(odo[-1], d + [0.0, 0.0, math.radians(2.0)] + rng.normal(0, 1e-3, 3)))
+    odo = np.array(odo)
+    g = PoseGraph(odo)
+    for t, d in enumerate(u):
+        g.add(t, t + 1, relative(odo[t], odo[t + 1]), np.diag([1e4, 1e4, 1e3]), False)
+    g.add(0, len(truth) - 1, relative(truth[0], truth[-1]), np.diag([1e6] * 3), True)
+    x = optimize_pose_graph(odo, *g.arrays())
+    before = np.hypot(*(odo[-1, :2] - truth[-1, :2]))
+    after = np.hypot(*(x[-1, :2] - truth[-1, :2]))
+    assert before > 2.0                      # 80 deg of drift: the square does not close
+    assert after < 0.01
+    np.testing.assert_allclose(x[0], odo[0], atol=1e-9)   # node 0 is fixed
+
+
+def test_an_inconsistent_loop_edge_is_removed_and_the_good_ones_kept():
+    truth = _square()
+    g = PoseGraph(truth.copy())
+    for t in range(len(truth) - 1):
+        g.add(t, t + 1, relative(truth[t], truth[t + 1]), np.diag([1e4, 1e4, 1e3]), False)
+    n = len(truth) - 1
+    for a, b in ((0, n), (1, n - 1), (5, 25)):
+        g.add(a, b, relative(truth[a], truth[b]), np.diag([400.0, 400.0, 1e4]), True)
+    g.add(10, 30, relative(truth[10], truth[30]) + [1.5, 0.0, 0.3],
+          np.diag([400.0, 400.0, 1e4]), True)                        # a false match
+    (x, keep), dropped = solve_robust(g, truth, 16.3)
+    assert dropped == 1 and not keep[-1] and keep[-4:-1].all()
+    assert np.abs(x[:, :2] - truth[:, :2]).max() < 1e-3
+
+
+def _box_points(rng, n=400):
+    """End points of a 6 x 4 m room with a pillar, in the room's frame (1 cm noise)."""
+    t = rng.uniform(0, 1, n)
+    side = rng.integers(0, 5, n)
+    xy = np.where(side[:, None] == 0, np.stack([6 * t, 0 * t], 1),
+         np.where(side[:, None] == 1, np.stack([6 + 0 * t, 4 * t], 1),
+         np.where(side[:, None] == 2, np.stack([6 * t, 4 + 0 * t], 1),
+         np.where(side[:, None] == 3, np.stack([0 * t, 4 * t], 1),
+                  np.stack([2 + 0.5 * np.cos(6.3 * t), 1.5 + 0.5 * np.sin(6.3 * t)], 1)))))
+    return xy - [3.0, 2.0] + rng.normal(0.0, 0.01, xy.shape)
+
+
+def _in_frame(points, pose):
+    """The points (world frame) as seen from ``pose``."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    d = points - pose[:2]
+    return np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], 1)
+
+
+def test_the_correlative_match_finds_the_pose_from_a_wrong_guess():
+    rng = np.random.default_rng(1)
+    target = _box_points(rng)
+    true = np.array([0.4, -0.3, math.radians(7.0)])
+    query = _in_frame(_box_points(rng), true)
+    lp = LoopClosureParams()
+    pose, score, ambiguous, _ = match_correlative(query, target, [0.0, 0.2, 0.0], lp)
+    assert np.hypot(*(pose[:2] - true[:2])) < 0.03
+    assert abs(pose[2] - true[2]) < math.radians(0.5)
+    # seeds 1-5 of the points: 0 mm and 0-0.4 deg off, score 0.83-0.87 (measured)
+    assert score > 0.75 and not ambiguous
+
+
+def test_a_corridor_is_ambiguous():
+    rng = np.random.default_rng(2)
+    x = rng.uniform(-6, 6, 300)
+    target = np.stack([x, np.where(rng.uniform(size=300) < 0.5, -1.0, 1.0)], 1)
+    x = rng.uniform(-3, 3, 200)
+    query = np.stack([x, np.where(rng.uniform(size=200) < 0.5, -1.0, 1.0)], 1)
+    pose, score, ambiguous, _ = match_correlative(query, target, [0.3, 0.0, 0.0],
+                                                  LoopClosureParams())
+    assert score > 0.8 and ambiguous
+
+
+@pytest.mark.parametrize('drift', [0.005, 0.01, 0.015])
+def test_loop_closure_cuts_the_error_of_a_drifting_loop(drift):
+    # a loop around the default world's corridor, twice along its first leg, with
+    # the odometry's poses as the trajectory (`drift` rad/m of heading drift, 3 % scale)
+    world = load_world()
+    route = [(6.0, 3.6), (9.0, 4.0), (9.0, 10.0), (5.0, 10.0), (5.0, 4.0), (9.0, 4.0),
+             (9.0, 8.0)]
+    geo = LaserGeometry.from_pose(synthetic.LASER_ANGLES, synthetic.LASER_X)
+    truth, odom, points, last = [], [], [], None
+    for _, tr, od, r in synthetic.drive(world, route, scale=(0.03, 0.01), drift=drift,
+                                        dt=0.2, seed=1):
+        if last is None or np.hypot(*(od[:2] - last[:2])) > 0.4 or abs(od[2] - last[2]) > 0.4:
+            truth.append(tr)
+            odom.append(od)
+            points.append(scan_points(r, geo, synthetic.RANGE_MIN, synthetic.RANGE_MAX, 4.0))
+            last = od
+    truth, odom = np.array(truth), np.array(odom)
+    x, stats = close_loops(odom, points, LoopClosureParams())
+
+    def ate(est):
+        a, b = est[:, :2] - est[:, :2].mean(0), truth[:, :2] - truth[:, :2].mean(0)
+        u, _, vt = np.linalg.svd(a.T @ b)
+        return float(np.sqrt(((((u @ vt).T @ a.T).T - b) ** 2).sum(1).mean()))
+    # measured (laser seeds 1-5 alike, the drift is deterministic): drift 0.005 and
+    # 0.01 rad/m: odometry 0.22 and 0.35 m, after 0.074-0.078 m, 18 loop edges of 19
+    # tried; 0.015 rad/m puts the heading >12 deg off at the closure, outside the
+    # search window (search_theta 0.21 rad): no edge may pass then, nothing moves
+    assert ate(odom) > 0.2
+    if drift < 0.015:
+        assert ate(x) < 0.5 * ate(odom)
+        assert stats['loops'] >= 8 and stats['removed'] == 0
+    else:
+        assert stats['loops'] == 0
+        assert np.allclose(x, odom, atol=1e-6)
+
+
+def _noisy_odometry(truth, a, c, d, rng):
+    """Odometry integrated from the true increments, each with a translation error of
+    std a per m and a rotation error of c per m plus d per rad."""
+    od = [truth[0]]
+    for p, q in zip(truth[:-1], truth[1:]):
+        u = relative(p, q)
+        dist, rot = np.hypot(u[0], u[1]), abs(u[2])
+        u = u + rng.normal(0.0, 1.0, 3) * [a * dist, a * dist, c * dist + d * rot]
+        od.append(compose(od[-1], u))
+    return np.array(od)
+
+
+@pytest.mark.parametrize('a, c, d', [(0.02, 0.002, 0.02), (0.05, 0.005, 0.05),
+                                     (0.03, 0.001, 0.01)])
+def test_odometry_noise_is_measured_against_the_filter_and_ignores_its_jumps(a, c, d):
+    rng = np.random.default_rng(3)
+    # a wandering path, 0.3-0.5 m and up to 0.5 rad between scans
+    truth = [np.zeros(3)]
+    for _ in range(600):
+        truth.append(compose(truth[-1], [rng.uniform(0.3, 0.5), 0.0, rng.uniform(-0.5, 0.5)]))
+    truth = np.array(truth)
+    odom = _noisy_odometry(truth, a, c, d, rng)
+    # the filter: 2 cm and 0.3 deg of error per pose, and two relocalisation jumps
+    # (the rest of its trajectory moved rigidly)
+    poses = truth + rng.normal(0.0, 1.0, truth.shape) * [0.02, 0.02, 0.005]
+    poses[200:260, :2] += 0.8
+    poses[400:] = [compose([1.0, -2.0, 0.3], p) for p in poses[400:]]
+    est = odometry_noise(poses, odom)
+    # what weighs an edge: the std per scan on this path, estimated over true
+    u = np.array([relative(p, q) for p, q in zip(truth[:-1], truth[1:])])
+    dist, rot = np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])
+    xy = np.sqrt(((est[0] * dist) ** 2 + (est[1] * rot) ** 2).mean() / ((a * dist) ** 2).mean())
+    th = np.sqrt(((est[2] * dist) ** 2 + (est[3] * rot) ** 2).mean()
+                 / ((c * dist) ** 2 + (d * rot) ** 2).mean())
+    # measured over rng seeds 0-4 and these three cases: xy 0.65-1.16, theta 0.95-1.82
+    # (theta high: the filter's own heading error is partly taken for the odometry's;
+    # the split between the per-m and per-rad terms is not identifiable, their sum is)
+    assert 0.6 < xy < 1.3
+    assert 0.9 < th < 1.9
+
+
+def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it():
+    # slam_gmapping_replay --close_loops on the filter's own output: a loop of the
+    # default world's corridor with drifting odometry, the report's filter (20
+    # particles); the corrected trajectory keeps its stamps, the map is drawn at it
+    from progetto_esame.nodes.slam_gmapping_replay import close_trajectory_loops
+    from progetto_esame.slam import GMappingParams, GridSlamProcessor
+    world = load_world()
+    slam = GridSlamProcessor(GMappingParams(particles=20, srr=0.01, srt=0.02, str=0.01,
+                                            stt=0.02, linearUpdate=0.4, angularUpdate=0.4),
+                             seed=1)
+    slam.configure_laser(LaserGeometry.from_pose(synthetic.LASER_ANGLES, synthetic.LASER_X),
+                         synthetic.RANGE_MIN, synthetic.RANGE_MAX)
+    route = [(6.0, 3.6), (9.0, 4.0), (9.0, 10.0), (5.0, 10.0), (5.0, 4.0), (9.0, 4.0)]
+    truth, odometry = {}, []
+    for t, tr, od, r in synthetic.drive(world, route, scale=(0.03, 0.01), drift=0.01,
+                                        dt=0.2, seed=1):
+        if slam.process_scan(r, od, t):
+            truth[round(t, 3)] = tr
+            odometry.append(od)
+    traj = slam.trajectory()
+    out, grid, st = close_trajectory_loops(slam, traj, np.array(odometry))
+    assert out.shape == traj.shape and np.array_equal(out[:, 0], traj[:, 0])
+    assert grid.data.size > 0
+    assert st['loops'] >= 3 and len(st['odometry_sigma']) == 4
+
+    def err(est):
+        ref = np.array([truth[round(s, 3)] for s in est[:, 0]])
+        return float(np.sqrt((np.hypot(*(est[:, 1:3] - ref[:, :2]).T) ** 2).mean()))
+    # the odometry's bias (3 % long, 1 % over-turning, 0.01 rad/m of drift) found
+    # from the filter's trajectory: measured over filter seeds 1-4, scale 0.970-0.973,
+    # gain 0.988-0.990, drift -0.0084..-0.0095 rad/m
+    scale, gain, drift = st['odometry_calibration']
+    assert scale == pytest.approx(1 / 1.03, abs=0.005)
+    assert gain == pytest.approx(1 / 1.01, abs=0.005)
+    assert drift == pytest.approx(-0.01, abs=0.0025)
+    # position RMS, filter seeds 1-4: the filter's own 0.029-0.055 m, after 0.007-0.015
+    # (ratio 0.18-0.52; at 0.02 rad/m of drift 0.039-0.067 m -> 0.013-0.046, 0.19-0.72)
+    assert err(out) < 0.75 * err(traj)
