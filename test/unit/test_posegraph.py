@@ -240,3 +240,15 @@ def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it():
     # position RMS, filter seeds 1-4: the filter's own 0.029-0.055 m, after 0.007-0.015
     # (ratio 0.18-0.52; at 0.02 rad/m of drift 0.039-0.067 m -> 0.013-0.046, 0.19-0.72)
     assert err(out) < 0.75 * err(traj)
+
+
+def test_without_a_loop_the_trajectory_is_left_as_the_filter_made_it():
+    # a straight 40-scan drive never comes back: no loop edge, so the odometry
+    # (biased 5 % here) must not re-weigh the filter's increments on its own
+    rng = np.random.default_rng(4)
+    truth = np.array([[0.4 * k, 0.0, 0.0] for k in range(40)])
+    odom = truth * [1.05, 1.0, 1.0] + rng.normal(0.0, 0.01, truth.shape)
+    points = [_box_points(rng) for _ in truth]
+    x, st = close_loops(truth, points, LoopClosureParams(), odometry=odom)
+    assert st['tried'] == 0 and st['loops'] == 0
+    assert np.array_equal(x, truth)

@@ -66,6 +66,7 @@ class LoopClosureParams:
     # the least odometry error an edge assumes (m/m, m/rad, rad/m, rad/rad): where the
     # filter's own error hides the odometry's, odometry_noise can measure ~0
     odometry_floor: tuple = (0.01, 0.0, 0.001, 0.01)
+    min_odometry_nodes: int = 30    # fewer nodes: too few increments to calibrate on
 
 
 @dataclass
@@ -420,7 +421,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     loop_info = np.diag([lp.sigma_loop_xy ** -2] * 2 + [lp.sigma_loop_theta ** -2])
     for t in range(n - 1):
         graph.add(t, t + 1, relative(x0[t], x0[t + 1]), seq_info, False)
-    if odometry is not None:
+    if odometry is not None and n > lp.min_odometry_nodes:
         od = np.asarray(odometry, float)
         if odometry_sigma is None:
             od, stats['odometry_calibration'] = calibrate_odometry(x0, od)
@@ -471,4 +472,8 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             log('loop closure round %d: %d loop edges kept of %d'
                 % (rnd + 1, int((loop & keep).sum()), int(loop.sum())))
         stats['loops'] = int((loop & keep).sum())
+    if stats['loops'] == 0:
+        # nothing closed: the odometry edges alone would only re-weigh the filter's
+        # own increments, which its scan matching already did
+        return x0.copy(), stats
     return x, stats
