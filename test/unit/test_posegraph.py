@@ -149,7 +149,7 @@ def test_loop_closure_cuts_the_error_of_a_drifting_loop(drift):
         u, _, vt = np.linalg.svd(a.T @ b)
         return float(np.sqrt(((((u @ vt).T @ a.T).T - b) ** 2).sum(1).mean()))
     # measured (laser seeds 1-5 alike, the drift is deterministic): drift 0.005 and
-    # 0.01 rad/m: odometry 0.22 and 0.35 m, after 0.074-0.078 m, 18 loop edges of 19
+    # 0.01 rad/m: odometry 0.22 and 0.35 m, after 0.074-0.078 m, 18 loop edges of 20-21
     # tried; 0.015 rad/m puts the heading >12 deg off at the closure, outside the
     # search window (search_theta 0.21 rad): no edge may pass then, nothing moves
     assert ate(odom) > 0.2

@@ -45,8 +45,8 @@ class LoopClosureParams:
     window: int = 5                 # scans either side of a node in its neighbourhood
     stride: int = 3                 # query every stride-th node
     min_path: float = 8.0           # m of travel between two nodes before they may close a loop
-    max_distance: float = 3.0       # m between the current estimates of the two nodes
-    search_xy: float = 1.2          # m, half-width of the translation search
+    max_distance: float = 5.0       # m between the current estimates of the two nodes
+    search_xy: float = 2.0          # m, half-width of the translation search
     search_theta: float = 0.21      # rad, half-width of the rotation search (12 deg)
     resolution: float = 0.05        # m, cells of the likelihood field
     sigma: float = 0.07             # m, the field's exp(-d^2 / 2 sigma^2)
@@ -60,7 +60,7 @@ class LoopClosureParams:
     sigma_seq_xy: float = 0.03      # m, std of the filter's increment between two scans
     sigma_seq_theta: float = 0.0075  # rad
     chi2_max: float = 16.3          # 3 dof, p = 0.001
-    rounds: int = 2
+    rounds: int = 3                 # search + solve, each from the last solution
     iterations: int = 20            # Gauss-Newton iterations per solve
     max_range: float = 30.0         # m, end points farther than this are not used
     # the least odometry error an edge assumes (m/m, m/rad, rad/m, rad/rad): where the
@@ -254,7 +254,8 @@ def _search(fld, grid, q, guess, thetas, offsets):
 def match_correlative(query: np.ndarray, target: np.ndarray, guess: Sequence[float],
                       lp: LoopClosureParams):
     """Pose of the query's frame in the target's frame that best lays ``query`` (M, 2)
-    over ``target`` (K, 2), searched around ``guess``: (pose, score, ambiguous)."""
+    over ``target`` (K, 2), searched around ``guess``: (pose, score, ambiguous, number
+    of query points after thinning)."""
     guess = np.asarray(guess, dtype=float)
     res = lp.resolution
     fld = _Field(target, res, lp.sigma, lp.search_xy + 1.0)
