@@ -309,13 +309,6 @@ def solve_robust(graph: PoseGraph, x0: np.ndarray, chi2_max: float, iterations: 
         dropped += len(worst)
 
 
-def _relative_many(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Rows of increments from poses ``a`` to poses ``b`` (N, 3), each in its ``a``'s frame."""
-    dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
-    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
-    return np.stack([c * dx + s * dy, -s * dx + c * dy, wrap_angle(b[:, 2] - a[:, 2])], 1)
-
-
 def calibrate_odometry(poses: np.ndarray, odometry: np.ndarray, trim: float = 4.0):
     """Odometry poses (N, 3) with their systematic errors taken out, and the
     calibration (translation scale, turn gain, heading drift rad per m): fitted by
@@ -325,7 +318,7 @@ def calibrate_odometry(poses: np.ndarray, odometry: np.ndarray, trim: float = 4.
     graph's edges must carry zero-mean errors, so the bias goes before the noise is
     measured (``odometry_noise``)."""
     x, od = np.asarray(poses, float), np.asarray(odometry, float)
-    uo, uf = _relative_many(od[:-1], od[1:]), _relative_many(x[:-1], x[1:])
+    uo, uf = relative(od[:-1], od[1:]), relative(x[:-1], x[1:])
     dist = np.hypot(uo[:, 0], uo[:, 1])
     use = np.ones(len(uo), bool)
     for _ in range(3):
@@ -363,14 +356,14 @@ def odometry_noise(poses: np.ndarray, odometry: np.ndarray,
     n = len(x)
     if n < 4 or len(od) != n:
         raise ValueError('odometry_noise: %d poses, %d odometry poses' % (n, len(od)))
-    inc = _relative_many(od[:-1], od[1:])
+    inc = relative(od[:-1], od[1:])
     dd, rr = inc[:, 0] ** 2 + inc[:, 1] ** 2, inc[:, 2] ** 2     # per scan
     rows, ys, kinds = [], [], []
     for k in windows:
         if k >= n:
             continue
         t = np.arange(n - k)
-        e = _relative_many(od[t], od[t + k]) - _relative_many(x[t], x[t + k])
+        e = relative(od[t], od[t + k]) - relative(x[t], x[t + k])
         e[:, 2] = wrap_angle(e[:, 2])
         f = np.zeros((len(t), 6))                # a^2, b^2, c^2, d^2, filter xy, filter theta
         g = np.zeros((len(t), 6))
