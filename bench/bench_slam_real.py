@@ -38,10 +38,11 @@ arguments to BIN's command, ``{seed}`` standing for the filter seed: slam_gmappi
 seed does not reach the draws (it seeds srand, gmapping draws from drand48), so a
 spread of C++ over seeds needs a build that can seed drand48.
 
-``--close_loops`` runs the replay with ``--close_loops`` (the offline pose graph of
+The replay runs with ``--close_loops`` (the offline pose graph of
 ``slam/posegraph.py``): under each of our rows, the same run after loop closure
 (``params + loop closure``), both scored; with several filter seeds the spread table
-pairs each with C++ and tallies them apart.
+pairs each with C++ and tallies them apart (``--close_loops no``: the filter's rows
+only, the replay exactly as C++'s).
 
 The last column is the ceiling of the map precision: the precision of the map drawn
 the same way from the same integrated scans at their reference poses (a perfect
@@ -401,9 +402,9 @@ def main() -> None:
                     help='more arguments for BIN, {seed} for the filter seed')
     ap.add_argument('--ours', default='yes', choices=['yes', 'no'],
                     help='no: the C++ reference rows only')
-    ap.add_argument('--close_loops', action='store_true',
-                    help="replay --close_loops: under each of our rows, the same run after "
-                         "the offline loop closure")
+    ap.add_argument('--close_loops', nargs='?', const='yes', default='yes', choices=['yes', 'no'],
+                    help="yes (default): replay --close_loops, under each of our rows the "
+                         "same run after the offline loop closure")
     ap.add_argument('--ceiling', default='yes', choices=['yes', 'no'],
                     help='yes: the precision of the map drawn at the reference poses, once '
                          'per data set, bag seed and parameter set (last column)')
@@ -435,7 +436,7 @@ def main() -> None:
                 for who, prefix in runs:
                     if who == 'ours':
                         r = run_replay(bag, PARAMS[pname], prefix, a.max_scans, fseed,
-                                       a.close_loops)
+                                       a.close_loops == 'yes')
                     else:
                         r = run_reference(a.gmapping_ref, scans_dump(bag, a.work), PARAMS[pname],
                                           prefix, fseed,
@@ -446,7 +447,7 @@ def main() -> None:
                                                                       r['line']), flush=True)
                         continue
                     outputs = [(label, prefix)]
-                    if who == 'ours' and a.close_loops:
+                    if who == 'ours' and a.close_loops == 'yes':
                         outputs = [(label, prefix + '_raw'),
                                    (label + ' + loop closure', prefix)]
                     for row, out in outputs:
@@ -471,7 +472,7 @@ def main() -> None:
                             ('%.4f' % ceiling[key]) if key in ceiling else '-'), flush=True)
                         # the spread table pairs each of our rows with C++'s on the same input
                         rows = ([row] if who == 'ours' else
-                                [pname] + ([pname + ' + loop closure'] if a.close_loops else []))
+                                [pname] + ([pname + ' + loop closure'] if a.close_loops == 'yes' else []))
                         for variant in rows if ate else []:
                             results.append(((name, seed, variant), who, ate['rms_m'],
                                             sc.get('precision')))

@@ -9,7 +9,11 @@ from progetto_esame.slam import LaserGeometry, compose, relative, synthetic
 from progetto_esame.slam.posegraph import (
     LoopClosureParams,
     PoseGraph,
+    _branch_and_bound,
     _errors,
+    _Field,
+    _search,
+    _voxel,
     close_loops,
     match_correlative,
     odometry_noise,
@@ -113,6 +117,69 @@ def test_the_correlative_match_finds_the_pose_from_a_wrong_guess():
     assert abs(pose[2] - true[2]) < math.radians(0.5)
     # seeds 1-5 of the points: 0 mm and 0-0.4 deg off, score 0.83-0.87 (measured)
     assert score > 0.75 and not ambiguous
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_the_branch_and_bound_finds_the_brute_force_optimum(seed):
+    # boxes (a peak), corridors (a ridge) and clutter (many peaks), guesses up to 1.5 m off
+    rng = np.random.default_rng(seed)
+    kind = seed % 3
+    if kind == 0:
+        target = _box_points(rng)
+    elif kind == 1:
+        x = rng.uniform(-6, 6, 300)
+        target = np.stack([x, np.where(rng.uniform(size=300) < 0.5, -1.0, 1.0)], 1)
+    else:
+        target = rng.uniform(-4, 4, (250, 2))
+    true = np.array([*rng.uniform(-1.5, 1.5, 2), rng.uniform(-0.15, 0.15)])
+    query = _in_frame(target[rng.permutation(len(target))[:200]], true)
+    lp = LoopClosureParams()
+    fld = _Field(target, lp.resolution, lp.sigma, lp.search_xy + 1.0)
+    q = _voxel(query, lp.voxel)
+    g = np.arange(-40, 41, 2)
+    thetas = np.radians(np.arange(-12, 13))
+    guess = np.zeros(3)
+    th, off = _branch_and_bound(fld, q, guess, thetas, g, 42)
+    offsets = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
+    brute = _search(fld, fld.coarse, q, guess, thetas, offsets, 42)
+    found = _search(fld, fld.coarse, q, guess, np.array([th]), off[None, :], 42)[0, 0]
+    assert found == pytest.approx(brute.max(), abs=1e-12)
+
+
+def test_a_field_cut_to_a_region_keeps_the_values_of_the_whole_field():
+    # a long-range target (40 m across) cut to a 6 m box
+    rng = np.random.default_rng(4)
+    target = rng.uniform(-20.0, 20.0, (2000, 2))
+    whole = _Field(target, 0.05, 0.07, 4.76)
+    cut = _Field(target, 0.05, 0.07, 4.76, (np.array([-1.3, 2.1]), np.array([4.7, 8.1])))
+    assert cut.value.size < 0.05 * whole.value.size
+    off = np.round((cut.origin - whole.origin) / 0.05).astype(int)
+    np.testing.assert_allclose(cut.origin, whole.origin + off * 0.05, atol=1e-9)
+    # the region's cells (and 8 sigma of margin beyond it) in both grids
+    y0, x0 = np.floor((np.array([2.1, -1.3]) - cut.origin[::-1]) / 0.05).astype(int)
+    y1, x1 = np.floor((np.array([8.1, 4.7]) - cut.origin[::-1]) / 0.05).astype(int)
+    assert y0 >= 11 and x0 >= 11 and y1 < cut.value.shape[0] - 11 and x1 < cut.value.shape[1] - 11
+    np.testing.assert_allclose(cut.value[y0:y1, x0:x1],
+                               whole.value[off[1] + y0:off[1] + y1, off[0] + x0:off[0] + x1],
+                               atol=1e-12)
+
+
+def test_the_peak_is_interpolated_between_the_search_steps():
+    # poses off the search's 5 cm / 0.2 deg grid, point seeds 1-20
+    errors = {False: [], True: []}
+    for seed in range(1, 21):
+        rng = np.random.default_rng(seed)
+        target = _box_points(rng)
+        true = np.array([0.4 + rng.uniform(-0.05, 0.05), -0.3 + rng.uniform(-0.05, 0.05),
+                         math.radians(7.0 + rng.uniform(-1.0, 1.0))])
+        query = _in_frame(_box_points(rng), true)
+        for subcell in errors:
+            pose, _, _, _ = match_correlative(query, target, [0.0, 0.2, 0.0],
+                                              LoopClosureParams(subcell=subcell))
+            errors[subcell].append(np.hypot(*(pose[:2] - true[:2])))
+    # measured: median 21 mm (max 35) on the grid's steps, 7.9 mm (max 19) interpolated
+    assert np.median(errors[True]) < 0.012
+    assert np.median(errors[True]) < 0.6 * np.median(errors[False])
 
 
 def test_a_corridor_is_ambiguous():

@@ -51,6 +51,7 @@ class LoopClosureParams:
     resolution: float = 0.05        # m, cells of the likelihood field
     sigma: float = 0.07             # m, the field's exp(-d^2 / 2 sigma^2)
     voxel: float = 0.1              # m, the query's end points are thinned to one per voxel
+    subcell: bool = True            # interpolate the peak between the fine search's steps
     min_points: int = 60            # fewer query points: no match
     min_score: float = 0.55         # mean field value a match must reach (0..1)
     ambiguity: float = 0.9          # reject when an offset farther than 3 sigma...
@@ -206,27 +207,45 @@ def _neighbourhood(poses, points, k, window, frame):
     return np.vstack(out) if out else np.zeros((0, 2))
 
 
+_BLOCK = 4        # offsets of the coarse level per block side in the branch-and-bound search
+
+
 class _Field:
     """exp(-d^2 / 2 sigma^2) of the distance d to the nearest target end point."""
 
-    def __init__(self, target, resolution, sigma, margin):
+    def __init__(self, target, resolution, sigma, margin, region=None):
+        """``region`` (lo (2,), hi (2,)): only this box is needed (where the query can
+        land); the grid is cut to it and 8 sigma more (the field of a target point
+        farther out is below 1e-13 there), so that long-range scans do not cost a
+        field of their whole extent."""
         from scipy.ndimage import distance_transform_edt
         self.res = resolution
-        self.origin = target.min(axis=0) - margin
-        size = np.ceil((target.max(axis=0) + margin - self.origin) / resolution).astype(int) + 1
+        lo, hi = target.min(axis=0) - margin, target.max(axis=0) + margin
+        if region is not None:
+            # on the cells of the uncut grid, so that cutting changes no cell's value
+            lo_cut = np.asarray(region[0], float) - 8 * sigma
+            lo = lo + np.maximum(np.floor((lo_cut - lo) / resolution), 0) * resolution
+            hi = np.maximum(np.minimum(hi, np.asarray(region[1], float) + 8 * sigma), lo)
+        self.origin = lo
+        size = np.ceil((hi - lo) / resolution).astype(int) + 1
         occ = np.ones((size[1], size[0]), bool)
         c = np.floor((target - self.origin) / resolution).astype(int)
-        occ[c[:, 1], c[:, 0]] = False
+        inside = np.all((c >= 0) & (c < size), axis=1)
+        occ[c[inside, 1], c[inside, 0]] = False
         d = distance_transform_edt(occ) * resolution
         self.value = np.exp(-0.5 * (d / sigma) ** 2)
         # the coarse level: the best value within 2 cells, so that a step of 2 cells
         # cannot step over the peak
         from scipy.ndimage import maximum_filter
         self.coarse = maximum_filter(self.value, size=3)
+        # the bound of the branch-and-bound level: a block of BLOCK x BLOCK offsets of
+        # the coarse level (steps of 2 cells) reaches cells up to BLOCK + 1 away
+        self.bound = maximum_filter(self.coarse, size=2 * _BLOCK + 1)
 
     def cells(self, x, y, border):
-        """Flat cell indices of points, kept ``border`` cells inside the grid (a point
-        clipped there lies over 1 m from every target point: its value is 0)."""
+        """Flat cell indices of points, kept ``border`` cells inside the grid, so that
+        any offset up to ``border`` stays on it (match_correlative's margin keeps the
+        clipped points' values 0)."""
         h, w = self.value.shape
         cx = np.clip(np.floor((x - self.origin[0]) / self.res).astype(np.int64), border,
                      w - 1 - border)
@@ -235,13 +254,15 @@ class _Field:
         return cy * w + cx
 
 
-def _search(fld, grid, q, guess, thetas, offsets):
+def _search(fld, grid, q, guess, thetas, offsets, border=None):
     """Mean field value (T, O) of query points q (M, 2) at guess (+) each rotation, shifted
-    by each offset (O, 2) in cells of the target frame."""
+    by each offset (O, 2) in cells of the target frame (points off the grid clipped
+    ``border`` >= any offset cells inside it: the same cells for every call that
+    passes the same border)."""
     w = fld.value.shape[1]
     flat = grid.ravel()
     shift = offsets[:, 1] * w + offsets[:, 0]
-    border = int(np.abs(offsets).max())
+    border = int(np.abs(offsets).max()) if border is None else border
     out = np.empty((len(thetas), len(offsets)))
     for a, th in enumerate(thetas):
         c, s = np.cos(guess[2] + th), np.sin(guess[2] + th)
@@ -251,6 +272,54 @@ def _search(fld, grid, q, guess, thetas, offsets):
     return out
 
 
+def _branch_and_bound(fld, q, guess, thetas, g, border):
+    """(rotation, offset) of the best mean coarse-field value over the offsets g x g
+    (cells, steps of 2) and ``thetas``: the same optimum as trying every pair, found
+    by first scoring blocks of _BLOCK x _BLOCK offsets on an upper bound of the field
+    (its maximum over the block's reach) and opening blocks best bound first, until no
+    unopened block's bound beats the best offset found (Olson 2009's multi-resolution
+    search, two levels)."""
+    nb = -(-len(g) // _BLOCK)
+    starts = np.arange(nb) * _BLOCK
+    # a block's centre (in cells) and its members (indices into g)
+    centre_idx = np.minimum(starts + _BLOCK // 2, len(g) - 1)
+    cb = g[centre_idx]
+    centres = np.stack(np.meshgrid(cb, cb), axis=-1).reshape(-1, 2)
+    bound = _search(fld, fld.bound, q, guess, thetas, centres, border)
+    order = np.argsort(bound, axis=None)[::-1]
+    best, best_th, best_off = -np.inf, thetas[len(thetas) // 2], np.zeros(2, int)
+    for flat in order:
+        if bound.flat[flat] <= best:
+            break
+        a, c = np.unravel_index(flat, bound.shape)
+        by, bx = divmod(int(c), nb)
+        mx = g[starts[bx]:starts[bx] + _BLOCK]
+        my = g[starts[by]:starts[by] + _BLOCK]
+        members = np.stack(np.meshgrid(mx, my), axis=-1).reshape(-1, 2)
+        v = _search(fld, fld.coarse, q, guess, thetas[a:a + 1], members, border)[0]
+        o = int(np.argmax(v))
+        if v[o] > best:
+            best, best_th, best_off = v[o], thetas[a], members[o]
+    return best_th, best_off
+
+
+def _peak_offsets(v: np.ndarray, at) -> tuple:
+    """Sub-step position of the peak of ``v`` at index ``at`` along each axis, in
+    steps (-0.5..0.5): the vertex of the parabola through the peak and its two
+    neighbours (0 at an edge of the array or where the values are not a peak)."""
+    out = []
+    for axis in range(v.ndim):
+        k = at[axis]
+        if k == 0 or k == v.shape[axis] - 1:
+            out.append(0.0)
+            continue
+        lo, mid, hi = (v[tuple(k + d if a == axis else at[a] for a in range(v.ndim))]
+                       for d in (-1, 0, 1))
+        curv = lo - 2.0 * mid + hi
+        out.append(float(np.clip(0.5 * (lo - hi) / curv, -0.5, 0.5)) if curv < 0 else 0.0)
+    return tuple(out)
+
+
 def match_correlative(query: np.ndarray, target: np.ndarray, guess: Sequence[float],
                       lp: LoopClosureParams):
     """Pose of the query's frame in the target's frame that best lays ``query`` (M, 2)
@@ -258,7 +327,6 @@ def match_correlative(query: np.ndarray, target: np.ndarray, guess: Sequence[flo
     of query points after thinning)."""
     guess = np.asarray(guess, dtype=float)
     res = lp.resolution
-    fld = _Field(target, res, lp.sigma, lp.search_xy + 1.0)
     q = _voxel(query, lp.voxel)
     # coarse: 2 cells, 1 deg
     n = int(round(lp.search_xy / (2 * res)))
@@ -266,20 +334,43 @@ def match_correlative(query: np.ndarray, target: np.ndarray, guess: Sequence[flo
     offsets = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
     na = int(round(lp.search_theta / np.radians(1.0)))
     thetas = np.arange(-na, na + 1) * np.radians(1.0)
-    s = _search(fld, fld.coarse, q, guess, thetas, offsets)
-    a, o = np.unravel_index(np.argmax(s), s.shape)
-    best_th, best_off = thetas[a], offsets[o]
+    border = int(g.max()) + 2                # cells: the largest offset tried
+    # a point clipped to the border lies beyond the target's box by margin - border
+    # cells and any offset keeps it 8 sigma from every target point: its value is 0
+    # as if unclipped
+    margin = 2 * border * res + 8 * lp.sigma
+    region = None
+    if len(q):
+        # where the query's points can land: every rotation tried (the fine ones lie
+        # within 1 deg of them), shifted by up to the border, and half a metre more
+        reach = []
+        for th in np.concatenate([thetas, thetas[[0, -1]] + np.radians([-1.0, 1.0])]):
+            c, s = np.cos(guess[2] + th), np.sin(guess[2] + th)
+            px = guess[0] + c * q[:, 0] - s * q[:, 1]
+            py = guess[1] + s * q[:, 0] + c * q[:, 1]
+            reach.append([px.min(), py.min(), px.max(), py.max()])
+        reach = np.array(reach)
+        pad = border * res + 0.5
+        region = (reach[:, :2].min(axis=0) - pad, reach[:, 2:].max(axis=0) + pad)
+    fld = _Field(target, res, lp.sigma, margin, region)
+    best_th, best_off = _branch_and_bound(fld, q, guess, thetas, g, border)
     # fine: 1 cell, 0.2 deg around the coarse peak
     g = np.arange(-2, 3)
     off_f = best_off + np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
     th_f = best_th + np.arange(-5, 6) * np.radians(0.2)
-    sf = _search(fld, fld.value, q, guess, th_f, off_f)
+    sf = _search(fld, fld.value, q, guess, th_f, off_f, border)
     af, of = np.unravel_index(np.argmax(sf), sf.shape)
     th, off = th_f[af], off_f[of] * res
     score = float(sf[af, of])
+    if lp.subcell:
+        cube = sf.reshape(len(th_f), len(g), len(g))        # theta, y, x
+        iy, ix = divmod(int(of), len(g))
+        d_th, d_y, d_x = _peak_offsets(cube, (int(af), iy, ix))
+        th = th + d_th * np.radians(0.2)
+        off = off + np.array([d_x, d_y]) * res
     # ambiguity on the exact field at the best rotation: any offset farther than
     # 3 sigma from the peak that scores nearly as well
-    exact = _search(fld, fld.value, q, guess, np.array([th]), offsets)[0]
+    exact = _search(fld, fld.value, q, guess, np.array([th]), offsets, border)[0]
     far = np.hypot(*(offsets * res - off).T) > 3 * lp.sigma + res
     ambiguous = bool(np.any(exact[far] > lp.ambiguity * score))
     pose = np.array([guess[0] + off[0], guess[1] + off[1], wrap_angle(guess[2] + th)])
