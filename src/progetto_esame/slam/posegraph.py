@@ -272,34 +272,48 @@ def _search(fld, grid, q, guess, thetas, offsets, border=None):
     return out
 
 
-def _branch_and_bound(fld, q, guess, thetas, g, border):
+def _branch_and_bound(fld, q, guess, thetas, g, border, batch: int = 64):
     """(rotation, offset) of the best mean coarse-field value over the offsets g x g
     (cells, steps of 2) and ``thetas``: the same optimum as trying every pair, found
     by first scoring blocks of _BLOCK x _BLOCK offsets on an upper bound of the field
-    (its maximum over the block's reach) and opening blocks best bound first, until no
-    unopened block's bound beats the best offset found (Olson 2009's multi-resolution
-    search, two levels)."""
+    (its maximum over the block's reach) and opening blocks best bound first, ``batch``
+    at a time, until no unopened block's bound beats the best offset found (Olson
+    2009's multi-resolution search, two levels)."""
     nb = -(-len(g) // _BLOCK)
     starts = np.arange(nb) * _BLOCK
-    # a block's centre (in cells) and its members (indices into g)
-    centre_idx = np.minimum(starts + _BLOCK // 2, len(g) - 1)
-    cb = g[centre_idx]
+    cb = g[np.minimum(starts + _BLOCK // 2, len(g) - 1)]      # block centres, cells
     centres = np.stack(np.meshgrid(cb, cb), axis=-1).reshape(-1, 2)
-    bound = _search(fld, fld.bound, q, guess, thetas, centres, border)
+    w = fld.value.shape[1]
+    # the query's cells at each rotation, shared by the bound and the blocks
+    base = np.empty((len(thetas), len(q)), np.int64)
+    for a, th in enumerate(thetas):
+        c, s = np.cos(guess[2] + th), np.sin(guess[2] + th)
+        base[a] = fld.cells(guess[0] + c * q[:, 0] - s * q[:, 1],
+                            guess[1] + s * q[:, 0] + c * q[:, 1], border)
+    bound_flat, coarse_flat = fld.bound.ravel(), fld.coarse.ravel()
+    shift_c = centres[:, 1] * w + centres[:, 0]
+    bound = np.stack([bound_flat[b[None, :] + shift_c[:, None]].mean(axis=1) for b in base])
+    # each block's members: offsets (cells) padded to _BLOCK^2 with a repeat of the first
+    members = np.empty((nb * nb, _BLOCK * _BLOCK, 2), np.int64)
+    for by in range(nb):
+        for bx in range(nb):
+            mx, my = g[starts[bx]:starts[bx] + _BLOCK], g[starts[by]:starts[by] + _BLOCK]
+            m = np.stack(np.meshgrid(mx, my), axis=-1).reshape(-1, 2)
+            members[by * nb + bx] = np.concatenate([m, np.repeat(m[:1], _BLOCK ** 2 - len(m), 0)])
+    shift_m = members[..., 1] * w + members[..., 0]
     order = np.argsort(bound, axis=None)[::-1]
-    best, best_th, best_off = -np.inf, thetas[len(thetas) // 2], np.zeros(2, int)
-    for flat in order:
-        if bound.flat[flat] <= best:
+    best, best_th, best_off = -np.inf, thetas[len(thetas) // 2], np.zeros(2, np.int64)
+    for k in range(0, len(order), batch):
+        chunk = order[k:k + batch]
+        chunk = chunk[bound.flat[chunk] > best]
+        if len(chunk) == 0:
             break
-        a, c = np.unravel_index(flat, bound.shape)
-        by, bx = divmod(int(c), nb)
-        mx = g[starts[bx]:starts[bx] + _BLOCK]
-        my = g[starts[by]:starts[by] + _BLOCK]
-        members = np.stack(np.meshgrid(mx, my), axis=-1).reshape(-1, 2)
-        v = _search(fld, fld.coarse, q, guess, thetas[a:a + 1], members, border)[0]
-        o = int(np.argmax(v))
-        if v[o] > best:
-            best, best_th, best_off = v[o], thetas[a], members[o]
+        a, c = np.unravel_index(chunk, bound.shape)
+        # (chunk, members, points) -> the mean over the points
+        v = coarse_flat[base[a][:, None, :] + shift_m[c][:, :, None]].mean(axis=2)
+        i, o = np.unravel_index(np.argmax(v), v.shape)
+        if v[i, o] > best:
+            best, best_th, best_off = v[i, o], thetas[a[i]], members[c[i], o]
     return best_th, best_off
 
 
