@@ -254,6 +254,12 @@ class _Field:
         return cy * w + cx
 
 
+def _placed(q, guess, th):
+    """x, y of the query points q (M, 2) at pose ``guess`` turned by ``th`` more."""
+    c, s = np.cos(guess[2] + th), np.sin(guess[2] + th)
+    return guess[0] + c * q[:, 0] - s * q[:, 1], guess[1] + s * q[:, 0] + c * q[:, 1]
+
+
 def _search(fld, grid, q, guess, thetas, offsets, border=None):
     """Mean field value (T, O) of query points q (M, 2) at guess (+) each rotation, shifted
     by each offset (O, 2) in cells of the target frame (points off the grid clipped
@@ -265,9 +271,7 @@ def _search(fld, grid, q, guess, thetas, offsets, border=None):
     border = int(np.abs(offsets).max()) if border is None else border
     out = np.empty((len(thetas), len(offsets)))
     for a, th in enumerate(thetas):
-        c, s = np.cos(guess[2] + th), np.sin(guess[2] + th)
-        base = fld.cells(guess[0] + c * q[:, 0] - s * q[:, 1],
-                         guess[1] + s * q[:, 0] + c * q[:, 1], border)
+        base = fld.cells(*_placed(q, guess, th), border)
         out[a] = flat[base[None, :] + shift[:, None]].mean(axis=1)
     return out
 
@@ -287,9 +291,7 @@ def _branch_and_bound(fld, q, guess, thetas, g, border, batch: int = 64):
     # the query's cells at each rotation, shared by the bound and the blocks
     base = np.empty((len(thetas), len(q)), np.int64)
     for a, th in enumerate(thetas):
-        c, s = np.cos(guess[2] + th), np.sin(guess[2] + th)
-        base[a] = fld.cells(guess[0] + c * q[:, 0] - s * q[:, 1],
-                            guess[1] + s * q[:, 0] + c * q[:, 1], border)
+        base[a] = fld.cells(*_placed(q, guess, th), border)
     bound_flat, coarse_flat = fld.bound.ravel(), fld.coarse.ravel()
     shift_c = centres[:, 1] * w + centres[:, 0]
     bound = np.stack([bound_flat[b[None, :] + shift_c[:, None]].mean(axis=1) for b in base])
@@ -359,9 +361,7 @@ def match_correlative(query: np.ndarray, target: np.ndarray, guess: Sequence[flo
         # within 1 deg of them), shifted by up to the border, and half a metre more
         reach = []
         for th in np.concatenate([thetas, thetas[[0, -1]] + np.radians([-1.0, 1.0])]):
-            c, s = np.cos(guess[2] + th), np.sin(guess[2] + th)
-            px = guess[0] + c * q[:, 0] - s * q[:, 1]
-            py = guess[1] + s * q[:, 0] + c * q[:, 1]
+            px, py = _placed(q, guess, th)
             reach.append([px.min(), py.min(), px.max(), py.max()])
         reach = np.array(reach)
         pad = border * res + 0.5
