@@ -260,20 +260,26 @@ def _placed(q, guess, th):
     return guess[0] + c * q[:, 0] - s * q[:, 1], guess[1] + s * q[:, 0] + c * q[:, 1]
 
 
-def _search(fld, grid, q, guess, thetas, offsets, border=None):
+def _query_cells(fld, q, guess, thetas, border):
+    """Flat cells (T, M) of the query points q (M, 2) at guess (+) each rotation, kept
+    ``border`` cells inside the grid (the same cells for every call with that border)."""
+    base = np.empty((len(thetas), len(q)), np.int64)
+    for a, th in enumerate(thetas):
+        base[a] = fld.cells(*_placed(q, guess, th), border)
+    return base
+
+
+def _search(fld, grid, q, guess, thetas, offsets, border=None, base=None):
     """Mean field value (T, O) of query points q (M, 2) at guess (+) each rotation, shifted
-    by each offset (O, 2) in cells of the target frame (points off the grid clipped
-    ``border`` >= any offset cells inside it: the same cells for every call that
-    passes the same border)."""
+    by each offset (O, 2) in cells of the target frame (``border`` >= any offset:
+    see _query_cells; ``base``: its cells, when already computed)."""
     w = fld.value.shape[1]
     flat = grid.ravel()
     shift = offsets[:, 1] * w + offsets[:, 0]
     border = int(np.abs(offsets).max()) if border is None else border
-    out = np.empty((len(thetas), len(offsets)))
-    for a, th in enumerate(thetas):
-        base = fld.cells(*_placed(q, guess, th), border)
-        out[a] = flat[base[None, :] + shift[:, None]].mean(axis=1)
-    return out
+    if base is None:
+        base = _query_cells(fld, q, guess, thetas, border)
+    return np.stack([flat[b[None, :] + shift[:, None]].mean(axis=1) for b in base])
 
 
 def _branch_and_bound(fld, q, guess, thetas, g, border, batch: int = 64):
@@ -289,12 +295,9 @@ def _branch_and_bound(fld, q, guess, thetas, g, border, batch: int = 64):
     centres = np.stack(np.meshgrid(cb, cb), axis=-1).reshape(-1, 2)
     w = fld.value.shape[1]
     # the query's cells at each rotation, shared by the bound and the blocks
-    base = np.empty((len(thetas), len(q)), np.int64)
-    for a, th in enumerate(thetas):
-        base[a] = fld.cells(*_placed(q, guess, th), border)
-    bound_flat, coarse_flat = fld.bound.ravel(), fld.coarse.ravel()
-    shift_c = centres[:, 1] * w + centres[:, 0]
-    bound = np.stack([bound_flat[b[None, :] + shift_c[:, None]].mean(axis=1) for b in base])
+    base = _query_cells(fld, q, guess, thetas, border)
+    bound = _search(fld, fld.bound, q, guess, thetas, centres, border, base)
+    coarse_flat = fld.coarse.ravel()
     # each block's members: offsets (cells) padded to _BLOCK^2 with a repeat of the first
     members = np.empty((nb * nb, _BLOCK * _BLOCK, 2), np.int64)
     for by in range(nb):
