@@ -40,7 +40,8 @@ spread of C++ over seeds needs a build that can seed drand48.
 
 The replay runs with ``--close_loops`` (the offline pose graph of
 ``slam/posegraph.py``): under each of our rows, the same run after loop closure
-(``params + loop closure``), both scored; with several filter seeds the spread table
+(``params + loop closure``), both scored, its ms/update column the filter's plus the
+back end's CPU spread over the updates; with several filter seeds the spread table
 pairs each with C++ and tallies them apart (``--close_loops no``: the filter's rows
 only, the replay exactly as C++'s).
 
@@ -160,9 +161,18 @@ def run_replay(bag: str, params, prefix: str, max_scans: int, filter_seed: int =
     line = [s for s in out.splitlines() if 'integrated' in s]
     r = {'ok': proc.returncode == 0 and bool(line), 'line': line[-1] if line else out[-300:]}
     if r['ok']:
-        m = re.search(r'\((\d+) updates\).*filter (\d+) ms CPU per update.*max RSS (\d+) MB',
-                      r['line'])
-        r.update(updates=int(m.group(1)), ms=int(m.group(2)), rss=int(m.group(3)))
+        r.update(parse_replay_summary(r['line']))
+    return r
+
+
+def parse_replay_summary(line: str) -> dict:
+    """Updates, filter CPU ms per update, max RSS MB and, after ``--close_loops``, the
+    back end's CPU in ms per update (``lc_ms``) from slam_gmapping_replay's summary line."""
+    m = re.search(r'\((\d+) updates\).*filter (\d+) ms CPU per update.*max RSS (\d+) MB', line)
+    r = {'updates': int(m.group(1)), 'ms': int(m.group(2)), 'rss': int(m.group(3))}
+    lc = re.search(r'loop closure:.*, ([\d.]+) s CPU', line)
+    if lc:
+        r['lc_ms'] = 1000.0 * float(lc.group(1)) / max(1, r['updates'])
     return r
 
 
@@ -464,8 +474,11 @@ def main() -> None:
                                 bag, poses, scans_dump(bag, a.work), PARAMS[pname],
                                 out + '_trajectory.csv',
                                 os.path.join(a.work, '%s_s%d_%s_ref' % key))
-                        print('| %s | %d | %d | %s | %d | %d | %d | %s | %s | %s | %s | %s | %s |' % (
-                            name, seed, fseed, row, r['updates'], r['ms'], r['rss'],
+                        ms = '%d' % r['ms']
+                        if row.endswith(' + loop closure') and 'lc_ms' in r:
+                            ms += ' + %.0f' % r['lc_ms']     # the filter's, then the back end's
+                        print('| %s | %d | %d | %s | %d | %s | %d | %s | %s | %s | %s | %s | %s |' % (
+                            name, seed, fseed, row, r['updates'], ms, r['rss'],
                             sc.get('precision', '-'), sc.get('recall_known', '-'),
                             ('%.3f / %.2f' % (ate['rms_m'], ate['max_m'])) if ate else '-',
                             ('%.2f' % oate['rms_m']) if oate else '-', cs,

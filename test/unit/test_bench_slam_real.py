@@ -90,3 +90,15 @@ def test_loop_closure_rows_get_their_own_tally():
     assert tally[0].startswith('ATE: ours ahead on 0 of 1 rows, level on 0, behind on 1')
     assert tally[1].startswith('ATE + loop closure: ours ahead on 1 of 1 rows, level on 0, '
                                'behind on 0')
+
+
+def test_replay_summary_gives_the_back_ends_cpu_per_update_apart():
+    line = ('slam_gmapping_replay: 1000 scans, 401 integrated (400 updates), 0 without '
+            'transform; filter 75 ms CPU per update, whole run 40.0 s CPU (41.0 s wall), max '
+            'RSS 300 MB; map m.yaml, trajectory t.csv; loop closure: 30 loop edges of 33 '
+            'matched (120 tried), odometry error measured 0.010 m/m 0.000 m/rad 0.0010 rad/m '
+            '0.010 rad/rad, 4.8 s CPU')
+    r = bench.parse_replay_summary(line)
+    assert (r['updates'], r['ms'], r['rss']) == (400, 75, 300)
+    assert abs(r['lc_ms'] - 12.0) < 1e-9
+    assert 'lc_ms' not in bench.parse_replay_summary(line.split('; loop closure')[0])
