@@ -15,10 +15,12 @@ from progetto_esame.slam.posegraph import (
     _search,
     _voxel,
     close_loops,
+    in_view,
     match_correlative,
     odometry_noise,
     optimize_pose_graph,
     scan_points,
+    score_in_view,
     solve_robust,
 )
 
@@ -194,7 +196,7 @@ def test_a_corridor_is_ambiguous():
     assert score > 0.8 and ambiguous
 
 
-@pytest.mark.parametrize('drift', [0.005, 0.01, 0.015])
+@pytest.mark.parametrize('drift', [0.005, 0.01, 0.015, 0.03])
 def test_loop_closure_cuts_the_error_of_a_drifting_loop(drift):
     # a loop around the default world's corridor, twice along its first leg, with
     # the odometry's poses as the trajectory (`drift` rad/m of heading drift, 3 % scale)
@@ -217,12 +219,15 @@ def test_loop_closure_cuts_the_error_of_a_drifting_loop(drift):
         a, b = est[:, :2] - est[:, :2].mean(0), truth[:, :2] - truth[:, :2].mean(0)
         u, _, vt = np.linalg.svd(a.T @ b)
         return float(np.sqrt(((((u @ vt).T @ a.T).T - b) ** 2).sum(1).mean()))
-    # measured (laser seeds 1-5 alike, the drift is deterministic): drift 0.005 and
-    # 0.01 rad/m: odometry 0.22 and 0.35 m, after 0.074-0.078 m, 18 loop edges of 20-21
-    # tried; 0.015 rad/m puts the heading >12 deg off at the closure, outside the
-    # search window (search_theta 0.21 rad): no edge may pass then, nothing moves
+    # measured (laser seeds 1-3, the drift is deterministic): drift 0.005, 0.01 and
+    # 0.015 rad/m: odometry 0.22, 0.35 and 0.49 m, after 0.056-0.079 m, 17-23 loop edges
+    # of 21-29 tried. At 0.015 only the matches judged on what both scans could see
+    # pass (min_view_score; on all the query's points none did, 0 of 13): the first
+    # closures within the search window (search_theta 0.21 rad) bring the rest in. At
+    # 0.03 rad/m (0.88 m) every closure is >12 deg off, outside the window: no edge
+    # may pass then (seeds 1-5: 0 of 14), nothing moves
     assert ate(odom) > 0.2
-    if drift < 0.015:
+    if drift < 0.03:
         assert ate(x) < 0.5 * ate(odom)
         assert stats['loops'] >= 8 and stats['removed'] == 0
     else:
@@ -321,3 +326,76 @@ def test_without_a_loop_the_trajectory_is_left_as_the_filter_made_it():
     x, st = close_loops(truth, points, LoopClosureParams(), odometry=odom)
     assert st['tried'] == 0 and st['loops'] == 0
     assert np.array_equal(x, truth)
+
+
+def test_a_point_is_in_view_on_a_beam_short_of_its_return():
+    # one scan from (1, 0) facing +y: a wall at y = 5 seen over bearings 60..120 deg
+    bearings = np.radians(np.arange(60.0, 120.5, 1.0))
+    wall = np.stack([5.0 / np.tan(bearings), np.full(len(bearings), 5.0)], 1)
+    pose = np.array([1.0, 0.0, math.pi / 2])
+    scan = _in_frame(wall + pose[:2], pose) * 0 + np.stack(
+        [5.0 / np.sin(bearings) * np.cos(bearings - math.pi / 2),
+         5.0 / np.sin(bearings) * np.sin(bearings - math.pi / 2)], 1)
+    # the query's frame: the world; scan 0 sits at ``pose`` in it
+    pts = np.array([[1.0, 3.0],      # in front of the wall, on a beam: seen
+                    [1.2, 5.2],      # 0.2 m behind it, within the slack: seen
+                    [1.0, 6.0],      # 1 m behind the wall: hidden
+                    [6.0, 0.5],      # no beam that way (bearing 6 deg): unseen
+                    [1.0, -3.0]])    # behind the laser
+    seen = in_view(pts, pose[None, :], [scan], 0, 1, [0.0, 0.0, 0.0], slack=0.3)
+    assert seen.tolist() == [True, True, False, False, False]
+    # the same points seen from a frame moved and turned: the same answer
+    frame = np.array([2.0, -1.0, 0.7])
+    moved = _in_frame(pts, frame)
+    assert in_view(moved, pose[None, :], [scan], 0, 1, frame, slack=0.3).tolist() == \
+        seen.tolist()
+
+
+@pytest.mark.parametrize('seed', range(5, 10))
+def test_a_revisit_facing_another_way_scores_high_on_what_both_could_see(seed):
+    # two 180-deg scans in a corner of the default world, 0.22 m and 92 deg apart: the
+    # query sees walls the target's scan could not; only the shared part counts
+    world = load_world()
+    rng = np.random.default_rng(seed)
+    angles = np.radians(np.arange(-90.0, 90.5, 1.0))
+    geo = LaserGeometry.from_pose(angles, synthetic.LASER_X)
+    tp, qp = np.array([3.0, 3.0, 0.0]), np.array([3.2, 3.1, 1.6])
+    target, query = (scan_points(synthetic.laser_scan(world, p, noise=0.01, rng=rng, angles=angles),
+                                 geo, synthetic.RANGE_MIN, synthetic.RANGE_MAX, 30.0)
+                     for p in (tp, qp))
+    true = relative(tp, qp)
+    lp = LoopClosureParams()
+    pose, full, _, _ = match_correlative(query, target, true + [0.2, -0.1, 0.03], lp)
+
+    def seen(p):
+        return in_view(p, np.zeros((1, 3)), [target], 0, 1, np.zeros(3), lp.view_slack)
+    s_match, n_match = score_in_view(query, pose, target, seen, lp)
+    s_shifted, _ = score_in_view(query, true + [0.0, -0.3, 0.0], target, seen, lp)
+    # measured, rng seeds 5-14: the match 1-43 mm off; the mean over all query points
+    # 0.26-0.29, under min_score; over the 19-22 in view 0.92-0.96 at the match and
+    # 0.07-0.17 with the query 0.3 m off sideways
+    assert np.hypot(*(pose[:2] - true[:2])) < 0.06
+    assert full < lp.min_score
+    assert s_match > 0.85 and n_match >= 15
+    assert s_shifted < 0.3
+
+
+@pytest.mark.parametrize('jump_deg', [6.0, 11.0])
+def test_a_filter_jump_the_odometry_contradicts_is_left_out(jump_deg):
+    # the filter's trajectory has one pose turned by jump_deg and shifted 0.2 m (a scan
+    # matched into the wrong place, then back); the odometry is good there
+    truth = _square()
+    rng = np.random.default_rng(6)
+    odom = _noisy_odometry(truth, 0.01, 0.001, 0.01, rng)
+    poses = truth + rng.normal(0.0, 1.0, truth.shape) * [0.01, 0.01, 0.002]
+    poses[17] = compose(poses[17], [0.2, 0.0, math.radians(jump_deg)])
+    empty = [np.zeros((0, 2))] * len(truth)      # no scans: no loop edge either way
+    x_off, _ = close_loops(poses, empty, LoopClosureParams(gate_sequential=False),
+                           odometry=odom)
+    x_on, st = close_loops(poses, empty, LoopClosureParams(), odometry=odom)
+    err = lambda x: math.degrees(abs(x[17, 2] - truth[17, 2]))
+    # measured: ungated, the jump stays (no loop: the filter's trajectory as it was);
+    # gated, the two increments around pose 17 are left out and it follows the odometry
+    assert st['sequential_gated'] == 2
+    assert err(x_off) > jump_deg - 1.0
+    assert err(x_on) < 1.0

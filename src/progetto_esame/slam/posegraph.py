@@ -42,7 +42,8 @@ __all__ = ['LoopClosureParams', 'PoseGraph', 'optimize_pose_graph', 'scan_points
 @dataclass
 class LoopClosureParams:
     """Parameters of the offline loop closure (defaults measured on the shared logs)."""
-    window: int = 5                 # scans either side of a node in its neighbourhood
+    window: int = 5                 # scans either side of a query node in its neighbourhood
+    target_window: int = 5          # scans either side of the earlier node matched against
     stride: int = 3                 # query every stride-th node
     min_path: float = 8.0           # m of travel between two nodes before they may close a loop
     max_distance: float = 5.0       # m between the current estimates of the two nodes
@@ -53,7 +54,12 @@ class LoopClosureParams:
     voxel: float = 0.1              # m, the query's end points are thinned to one per voxel
     subcell: bool = True            # interpolate the peak between the fine search's steps
     min_points: int = 60            # fewer query points: no match
-    min_score: float = 0.55         # mean field value a match must reach (0..1)
+    min_score: float = 0.55         # mean field value a match must reach (0..1)...
+    # ...or, when min_view_score > 0, the mean over the query's points that the target's
+    # scans could have seen (on one of their beams, short of its return + view_slack):
+    # a place revisited from another side shares only part of what each saw
+    min_view_score: float = 0.65    # 0: judge on all the query's points (min_score)
+    view_slack: float = 0.3         # m
     ambiguity: float = 0.9          # reject when an offset farther than 3 sigma...
                                     # ...scores above ambiguity x the best
     sigma_loop_xy: float = 0.05     # m, std of a loop edge's translation
@@ -62,6 +68,9 @@ class LoopClosureParams:
     sigma_seq_theta: float = 0.0075  # rad
     chi2_max: float = 16.3          # 3 dof, p = 0.001
     rounds: int = 3                 # search + solve, each from the last solution
+    # where the filter's increment and the odometry's disagree beyond chi2_max (their
+    # stds together), the filter's is left out: a scan matched into the wrong place
+    gate_sequential: bool = True
     iterations: int = 20            # Gauss-Newton iterations per solve
     max_range: float = 30.0         # m, end points farther than this are not used
     # the least odometry error an edge assumes (m/m, m/rad, rad/m, rad/rad): where the
@@ -394,6 +403,50 @@ def match_correlative(query: np.ndarray, target: np.ndarray, guess: Sequence[flo
     return pose, score, ambiguous, len(q)
 
 
+def in_view(pts: np.ndarray, poses: np.ndarray, points: Sequence[np.ndarray], lo: int, hi: int,
+            frame: Sequence[float], slack: float) -> np.ndarray:
+    """Mask of the points ``pts`` (M, 2, in the frame of pose ``frame``) that one of the
+    scans lo..hi-1 (end points ``points`` in their base frames at ``poses``) could have
+    seen: within two beam spacings of one of its returns' bearings and no farther than
+    that return + ``slack``. A match is judged on these only: the rest lies where the
+    target has no evidence either way."""
+    seen = np.zeros(len(pts), bool)
+    for t in range(max(0, lo), min(len(poses), hi)):
+        if len(points[t]) < 2:
+            continue
+        p = compose(inverse(poses[t]), frame)
+        c, s = np.cos(p[2]), np.sin(p[2])
+        qx = p[0] + c * pts[:, 0] - s * pts[:, 1]
+        qy = p[1] + s * pts[:, 0] + c * pts[:, 1]
+        tb = np.arctan2(points[t][:, 1], points[t][:, 0])
+        order = np.argsort(tb)
+        tb, tr = tb[order], np.hypot(*points[t][order].T)
+        gap = 2.0 * max(float(np.median(np.diff(tb))), 1e-3)
+        b = np.arctan2(qy, qx)
+        i = np.clip(np.searchsorted(tb, b), 1, len(tb) - 1)
+        j = np.where(np.abs(b - tb[i - 1]) < np.abs(tb[i] - b), i - 1, i)
+        seen |= (np.abs(b - tb[j]) <= gap) & (np.hypot(qx, qy) <= tr[j] + slack)
+    return seen
+
+
+def score_in_view(query: np.ndarray, pose: Sequence[float], target: np.ndarray, seen_mask,
+                  lp: LoopClosureParams):
+    """(mean field value, count) over the thinned query points (``query`` in its own
+    frame, laid at ``pose`` in the target's) that ``seen_mask`` (a function of points in
+    the target's frame, e.g. ``in_view``) keeps."""
+    from scipy.spatial import cKDTree
+    q = _voxel(query, lp.voxel)
+    if len(q) == 0 or len(target) == 0:
+        return 0.0, 0
+    px, py = _placed(q, pose, 0.0)
+    placed = np.stack([px, py], axis=1)
+    keep = seen_mask(placed)
+    if not keep.any():
+        return 0.0, 0
+    d, _ = cKDTree(target).query(placed[keep])
+    return float(np.mean(np.exp(-0.5 * (d / lp.sigma) ** 2))), int(keep.sum())
+
+
 def solve_robust(graph: PoseGraph, x0: np.ndarray, chi2_max: float, iterations: int = 20,
                  removed: Optional[set] = None):
     """((poses, kept edges mask), number removed): the graph solved from ``x0`` after
@@ -521,8 +574,8 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     graph = PoseGraph(x0)
     seq_info = np.diag([lp.sigma_seq_xy ** -2] * 2 + [lp.sigma_seq_theta ** -2])
     loop_info = np.diag([lp.sigma_loop_xy ** -2] * 2 + [lp.sigma_loop_theta ** -2])
-    for t in range(n - 1):
-        graph.add(t, t + 1, relative(x0[t], x0[t + 1]), seq_info, False)
+    seq = relative(x0[:-1], x0[1:])                 # the filter's increments
+    use = np.ones(n - 1, bool)
     if odometry is not None and n > lp.min_odometry_nodes:
         od = np.asarray(odometry, float)
         if odometry_sigma is None:
@@ -530,12 +583,21 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             odometry_sigma = np.maximum(odometry_noise(x0, od), lp.odometry_floor)
         stats['odometry_sigma'] = tuple(float(v) for v in odometry_sigma)
         a, b, c, d = odometry_sigma
+        u = relative(od[:-1], od[1:])
+        dist, rot = np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])
+        sxy = a * dist + b * rot + 0.002
+        sth = c * dist + d * rot + 0.001
+        if lp.gate_sequential:
+            e = seq - u
+            e[:, 2] = wrap_angle(e[:, 2])
+            c2 = ((e[:, 0] ** 2 + e[:, 1] ** 2) / (sxy ** 2 + lp.sigma_seq_xy ** 2)
+                  + e[:, 2] ** 2 / (sth ** 2 + lp.sigma_seq_theta ** 2))
+            use = c2 <= lp.chi2_max
+            stats['sequential_gated'] = int((~use).sum())
         for t in range(n - 1):
-            u = relative(od[t], od[t + 1])
-            dist, rot = np.hypot(u[0], u[1]), abs(u[2])
-            sxy = a * dist + b * rot + 0.002
-            sth = c * dist + d * rot + 0.001
-            graph.add(t, t + 1, u, np.diag([sxy ** -2, sxy ** -2, sth ** -2]), False)
+            graph.add(t, t + 1, u[t], np.diag([sxy[t] ** -2, sxy[t] ** -2, sth[t] ** -2]), False)
+    for t in np.flatnonzero(use):
+        graph.add(t, t + 1, seq[t], seq_info, False)
     step = np.hypot(*np.diff(x0[:, :2], axis=0).T)
     path = np.concatenate([[0.0], np.cumsum(step)])
     x = x0.copy()
@@ -554,12 +616,18 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             tried.add((m, k))
             stats['tried'] += 1
             query = _neighbourhood(x, points, k, lp.window, x[k])
-            target = _neighbourhood(x, points, m, lp.window, x[m])
+            target = _neighbourhood(x, points, m, lp.target_window, x[m])
             if len(query) < lp.min_points or len(target) < lp.min_points:
                 stats['weak'] += 1
                 continue
             pose, score, ambiguous, nq = match_correlative(query, target, relative(x[m], x[k]), lp)
-            if nq < lp.min_points or score < lp.min_score:
+            threshold = lp.min_score
+            if lp.min_view_score > 0 and nq >= lp.min_points:
+                xm, threshold = x[m], lp.min_view_score
+                score, nq = score_in_view(query, pose, target, lambda p: in_view(
+                    p, x, points, m - lp.target_window, m + lp.target_window + 1, xm,
+                    lp.view_slack), lp)
+            if nq < lp.min_points or score < threshold:
                 stats['weak'] += 1
                 continue
             if ambiguous:
@@ -574,7 +642,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             log('loop closure round %d: %d loop edges kept of %d'
                 % (rnd + 1, int((loop & keep).sum()), int(loop.sum())))
         stats['loops'] = int((loop & keep).sum())
-    if stats['loops'] == 0:
+    if stats['loops'] == 0 and use.all():
         # nothing closed: the odometry edges alone would only re-weigh the filter's
         # own increments, which its scan matching already did
         return x0.copy(), stats
