@@ -276,15 +276,19 @@ def test_odometry_noise_is_measured_against_the_filter_and_ignores_its_jumps(a, 
     assert 0.9 < th < 1.9
 
 
-def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it():
+@pytest.mark.parametrize('particle_free_space', [False, True])
+def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle_free_space):
     # slam_gmapping_replay --close_loops on the filter's own output: a loop of the
     # default world's corridor with drifting odometry, the report's filter (20
-    # particles); the corrected trajectory keeps its stamps, the map is drawn at it
+    # particles); the corrected trajectory keeps its stamps, the map is drawn at it.
+    # particle_free_space (config/gmapping.yaml's clear_no_return) kept no scans to
+    # draw from, and the replay failed on an index
     from progetto_esame.nodes.slam_gmapping_replay import close_trajectory_loops
     from progetto_esame.slam import GMappingParams, GridSlamProcessor
     world = load_world()
     slam = GridSlamProcessor(GMappingParams(particles=20, srr=0.01, srt=0.02, str=0.01,
-                                            stt=0.02, linearUpdate=0.4, angularUpdate=0.4),
+                                            stt=0.02, linearUpdate=0.4, angularUpdate=0.4,
+                                            particle_free_space=particle_free_space),
                              seed=1)
     slam.configure_laser(LaserGeometry.from_pose(synthetic.LASER_ANGLES, synthetic.LASER_X),
                          synthetic.RANGE_MIN, synthetic.RANGE_MAX)
@@ -331,12 +335,10 @@ def test_without_a_loop_the_trajectory_is_left_as_the_filter_made_it():
 def test_a_point_is_in_view_on_a_beam_short_of_its_return():
     # one scan from (1, 0) facing +y: a wall at y = 5 seen over bearings 60..120 deg
     bearings = np.radians(np.arange(60.0, 120.5, 1.0))
-    wall = np.stack([5.0 / np.tan(bearings), np.full(len(bearings), 5.0)], 1)
     pose = np.array([1.0, 0.0, math.pi / 2])
-    scan = _in_frame(wall + pose[:2], pose) * 0 + np.stack(
-        [5.0 / np.sin(bearings) * np.cos(bearings - math.pi / 2),
-         5.0 / np.sin(bearings) * np.sin(bearings - math.pi / 2)], 1)
-    # the query's frame: the world; scan 0 sits at ``pose`` in it
+    wall = np.stack([1.0 + 5.0 / np.tan(bearings), np.full(len(bearings), 5.0)], 1)
+    scan = _in_frame(wall, pose)             # its end points in its own frame
+    # the points are in the world's frame, where the scan sits at ``pose``
     pts = np.array([[1.0, 3.0],      # in front of the wall, on a beam: seen
                     [1.2, 5.2],      # 0.2 m behind it, within the slack: seen
                     [1.0, 6.0],      # 1 m behind the wall: hidden

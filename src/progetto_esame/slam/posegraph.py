@@ -12,13 +12,18 @@ trajectory, as an option of the offline replay, never inside the filter:
    and, when given, the odometry's, its systematic errors calibrated out and weighed
    by its error, both measured against the filter's trajectory
    (``calibrate_odometry``, ``odometry_noise``): over a few scans the
-   odometry is often the better of the two, over many the filter;
+   odometry is often the better of the two, over many the filter. Where the two
+   disagree beyond chi^2 (``gate_sequential``) the filter's increment is left out:
+   on the shared logs every such disagreement was the filter's jump, a scan matched
+   a few degrees into the wrong place;
 2. loop edges: every ``stride``-th node is matched against the scans around the
-   nearest earlier node that is far along the path but near in space: a brute-force
-   correlative search (coarse, then fine) of its neighbourhood's end points over a
-   likelihood field of the other neighbourhood's end points. A match is kept when
-   its mean field value reaches ``min_score`` and no distant offset scores nearly as
-   well (``ambiguity``): a corridor, which slides, gives no edge;
+   nearest earlier node that is far along the path but near in space: a correlative
+   search (coarse by branch and bound, then fine) of its neighbourhood's end points
+   over a likelihood field of the other neighbourhood's end points. A match is kept
+   when its mean field value over the points the other neighbourhood's scans could
+   have seen reaches ``min_view_score`` (``in_view``: a place revisited facing
+   another way shares only part of what each saw) and no distant offset scores
+   nearly as well (``ambiguity``): a corridor, which slides, gives no edge;
 3. Gauss-Newton on SE(2) with a sparse solver (scipy), node 0 fixed; loop edges that
    stay inconsistent with the rest (chi^2 above ``chi2_max``) are removed one batch
    at a time and the graph solved again from the filter's poses;
@@ -36,7 +41,8 @@ import numpy as np
 from ..common.geometry import compose, inverse, relative, wrap_angle
 
 __all__ = ['LoopClosureParams', 'PoseGraph', 'optimize_pose_graph', 'scan_points',
-           'match_correlative', 'calibrate_odometry', 'odometry_noise', 'close_loops']
+           'match_correlative', 'in_view', 'score_in_view', 'calibrate_odometry', 'odometry_noise',
+           'close_loops']
 
 
 @dataclass

@@ -215,8 +215,9 @@ class GridSlamProcessor:
         return True
 
     def _record(self, stamp: float, parents: np.ndarray) -> None:
-        if not self.params.particle_free_space:
-            self.history_ranges.append(self._ranges)
+        # kept with particle_free_space too: the offline loop closure redraws the map
+        # from them (a few MB for thousands of scans)
+        self.history_ranges.append(self._ranges)
         self.history_stamps.append(stamp)
         self.history_poses.append(self.poses.copy())
         self.history_parents.append(np.asarray(parents, np.int32))
