@@ -261,9 +261,10 @@ def main(argv=None) -> int:
                 _write_map(a.raw_map_file, m)
                 write_trajectory(a.raw_map_file + '_trajectory.csv', traj)
             traj, m, st = close_trajectory_loops(slam, traj, np.asarray(r['odometry']))
-            loops = ('; loop closure: %d loop edges of %d matched (%d tried), odometry '
+            loops = ('; loop closure: %d loop edges of %d matched (%d tried), %d of the '
+                     "filter's steps left out (the odometry contradicts them), odometry "
                      'error measured %.3f m/m %.3f m/rad %.4f rad/m %.3f rad/rad, %.1f s CPU'
-                     % ((st['loops'], st['accepted'], st['tried'])
+                     % ((st['loops'], st['accepted'], st['tried'], st.get('sequential_gated', 0))
                         + st.get('odometry_sigma', (math.nan,) * 4) + (st['cpu_s'],)))
         _write_map(a.map_file, m)
         write_trajectory(a.trajectory_file, traj)

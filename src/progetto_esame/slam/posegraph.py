@@ -565,7 +565,8 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 lp: Optional[LoopClosureParams] = None, log=None, odometry=None,
                 odometry_sigma=None):
     """Poses (N, 3) of the trajectory after loop closure, and what was done (a dict:
-    loop edges tried, accepted, removed as inconsistent). ``odometry`` (N, 3): the
+    loop edges tried, accepted, removed as inconsistent; with odometry, the filter's
+    increments left out where it contradicts them). ``odometry`` (N, 3): the
     odometry poses at the same scans, added as edges with stds ``odometry_sigma``
     (a, b, c, d: translation per m, translation per rad, rotation per m, rotation
     per rad; None: the odometry calibrated (``calibrate_odometry``) and its noise
