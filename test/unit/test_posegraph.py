@@ -351,6 +351,13 @@ def test_a_point_is_in_view_on_a_beam_short_of_its_return():
     moved = _in_frame(pts, frame)
     assert in_view(moved, pose[None, :], [scan], 0, 1, frame, slack=0.3).tolist() == \
         seen.tolist()
+    # returns just past the +-pi seam (bearings 180.5..239.5 deg): a point at 179.8 deg
+    # is half a beam from the first of them, across the seam
+    back = np.radians(np.arange(180.5, 240.0, 1.0))
+    ring = np.stack([4.0 * np.cos(back), 4.0 * np.sin(back)], 1)
+    at = np.array([[-3.0, 0.01], [-3.0, -0.5], [-3.0, 0.5], [3.0, 0.0]])
+    assert in_view(at, np.zeros((1, 3)), [ring], 0, 1, [0.0, 0.0, 0.0],
+                   slack=0.3).tolist() == [True, True, False, False]
 
 
 @pytest.mark.parametrize('seed', range(5, 10))

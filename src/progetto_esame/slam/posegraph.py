@@ -429,9 +429,13 @@ def in_view(pts: np.ndarray, poses: np.ndarray, points: Sequence[np.ndarray], lo
         tb, tr = tb[order], np.hypot(*points[t][order].T)
         gap = 2.0 * max(float(np.median(np.diff(tb))), 1e-3)
         b = np.arctan2(qy, qx)
-        i = np.clip(np.searchsorted(tb, b), 1, len(tb) - 1)
-        j = np.where(np.abs(b - tb[i - 1]) < np.abs(tb[i] - b), i - 1, i)
-        seen |= (np.abs(b - tb[j]) <= gap) & (np.hypot(qx, qy) <= tr[j] + slack)
+        # the returns either side of each bearing, across the +-pi seam too
+        hi_ = np.searchsorted(tb, b) % len(tb)
+        lo_ = hi_ - 1                          # -1: the last return, across the seam
+        d_hi = np.abs(wrap_angle(b - tb[hi_]))
+        d_lo = np.abs(wrap_angle(b - tb[lo_]))
+        j = np.where(d_lo < d_hi, lo_, hi_)
+        seen |= (np.minimum(d_lo, d_hi) <= gap) & (np.hypot(qx, qy) <= tr[j] + slack)
     return seen
 
 
