@@ -12,6 +12,7 @@ from progetto_esame.evaluation.scoring import (
     laser_height,
     map_agreement,
     pose_error,
+    relative_pose_error,
     room_coverage,
     trajectory_errors,
     truth_grid,
@@ -185,3 +186,52 @@ def test_interpolation_and_trajectory_errors():
     assert np.allclose(d, 0.1) and np.allclose(th, 0.0)
     with pytest.raises(ValueError):
         interpolate_poses([0.0], [1.0, 0.0], true[:2])
+
+
+def _walk(steps, start=(0.0, 0.0, 0.0)):
+    """Poses (N + 1, 3) composed from increments (N, 3) in the body frame."""
+    out = [np.asarray(start, float)]
+    for dx, dy, dth in steps:
+        x, y, th = out[-1]
+        out.append(np.array([x + math.cos(th) * dx - math.sin(th) * dy,
+                             y + math.sin(th) * dx + math.cos(th) * dy, th + dth]))
+    return np.array(out)
+
+
+def test_relative_pose_error_ignores_a_rigid_transform():
+    rng = np.random.default_rng(3)
+    ref = _walk(np.column_stack([rng.uniform(0.3, 0.6, 40), np.zeros(40), rng.normal(0, 0.3, 40)]))
+    c, s = math.cos(0.7), math.sin(0.7)
+    moved = np.column_stack([ref[:, 0] * c - ref[:, 1] * s + 5.0, ref[:, 0] * s + ref[:, 1] * c - 2.0,
+                             ref[:, 2] + 0.7])
+    for lag in (1, 5):
+        d, th = relative_pose_error(moved, ref, lag)
+        assert len(d) == len(ref) - lag
+        assert np.allclose(d, 0.0, atol=1e-9) and np.allclose(th, 0.0, atol=1e-9)
+
+
+def test_relative_pose_error_tells_a_drift_from_a_jitter():
+    # a 1 deg error on every step accumulates with the lag; a 1 deg jitter about the
+    # true poses does not (what the filter/odometry comparison of docs/slam.md reads)
+    steps = np.tile([0.5, 0.0, 0.0], (60, 1))
+    ref = _walk(steps)
+    drift = _walk(steps + [0.0, 0.0, math.radians(1.0)])
+    jitter = ref + np.column_stack([np.zeros((61, 2)),
+                                    math.radians(1.0) * (-1.0) ** np.arange(61)])
+    _, th_d1 = relative_pose_error(drift, ref, 1)
+    _, th_d16 = relative_pose_error(drift, ref, 16)
+    _, th_j1 = relative_pose_error(jitter, ref, 1)
+    _, th_j16 = relative_pose_error(jitter, ref, 16)
+    assert np.allclose(np.degrees(th_d1), 1.0) and np.allclose(np.degrees(th_d16), 16.0)
+    assert np.allclose(np.degrees(th_j1), 2.0) and np.allclose(np.degrees(th_j16), 0.0, atol=1e-9)
+    d16, _ = relative_pose_error(drift, ref, 16)
+    assert np.all(d16 > 0.05)                 # a turned path ends elsewhere
+
+
+def test_relative_pose_error_bad_input():
+    with pytest.raises(ValueError):
+        relative_pose_error(np.zeros((3, 3)), np.zeros((4, 3)))
+    with pytest.raises(ValueError):
+        relative_pose_error(np.zeros((3, 3)), np.zeros((3, 3)), lag=0)
+    d, th = relative_pose_error(np.zeros((2, 3)), np.zeros((2, 3)), lag=5)
+    assert len(d) == 0 and len(th) == 0

@@ -27,6 +27,11 @@ knows as free, so a test can ask that every room the robot explored is mapped.
 
 Pose errors: :func:`pose_error`, and :func:`trajectory_errors` which interpolates
 an estimated trajectory at the ground truth's stamps (or the reverse).
+:func:`relative_pose_error` is the relative pose error of Kuemmerle et al. ("On
+measuring the accuracy of SLAM algorithms", Autonomous Robots 2009): the error of
+the motion between poses ``lag`` steps apart, which no global alignment hides and
+which tells an estimate whose every step is a little wrong (the error grows with
+the lag) from one that jitters about a consistent map (it does not).
 """
 import math
 from dataclasses import dataclass
@@ -40,7 +45,7 @@ from ..common.world import Room, World, rasterize
 
 __all__ = ['laser_height', 'MapAgreement', 'dilate', 'truth_grid', 'visible_surface',
            'map_agreement', 'room_coverage', 'pose_error', 'interpolate_poses',
-           'trajectory_errors']
+           'trajectory_errors', 'relative_pose_error']
 
 
 def laser_height() -> float:
@@ -232,3 +237,28 @@ def trajectory_errors(t_est: ArrayLike, est: ArrayLike, t_true: ArrayLike,
     inside = (t_est >= t_true[0]) & (t_est <= t_true[-1])
     ref = interpolate_poses(t_est[inside], t_true, true)
     return pose_error(np.asarray(est, dtype=float).reshape(-1, 3)[inside], ref)
+
+
+def relative_pose_error(est: ArrayLike, ref: ArrayLike, lag: int = 1) -> Tuple[np.ndarray, np.ndarray]:
+    """(translation error m, absolute heading error rad) per pair (t, t + lag) of the
+    motion from pose t to pose t + lag, ``est`` against ``ref`` (both (N, 3), row t
+    the same instant): the size of (ref_t^-1 ref_t+lag)^-1 (est_t^-1 est_t+lag).
+    Invariant to any rigid transform of either trajectory."""
+    e = np.asarray(est, dtype=float).reshape(-1, 3)
+    r = np.asarray(ref, dtype=float).reshape(-1, 3)
+    if len(e) != len(r):
+        raise ValueError('need one reference pose per estimated pose, got %d and %d'
+                         % (len(r), len(e)))
+    if lag < 1:
+        raise ValueError('lag must be at least 1, got %r' % lag)
+    if len(e) <= lag:
+        return np.zeros(0), np.zeros(0)
+
+    def motion(p):
+        a, b = p[:-lag], p[lag:]
+        c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
+        dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+        return np.stack([c * dx + s * dy, -s * dx + c * dy, b[:, 2] - a[:, 2]], axis=1)
+
+    # both motions in the frame of their start; a rotation keeps the translation's norm
+    return pose_error(motion(e), motion(r))
