@@ -40,6 +40,7 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..common.geometry import relative
 from ..common.robot_model import load_robot_model
 from ..common.world import Room, World, rasterize
 
@@ -253,12 +254,5 @@ def relative_pose_error(est: ArrayLike, ref: ArrayLike, lag: int = 1) -> Tuple[n
         raise ValueError('lag must be at least 1, got %r' % lag)
     if len(e) <= lag:
         return np.zeros(0), np.zeros(0)
-
-    def motion(p):
-        a, b = p[:-lag], p[lag:]
-        c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
-        dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
-        return np.stack([c * dx + s * dy, -s * dx + c * dy, b[:, 2] - a[:, 2]], axis=1)
-
     # both motions in the frame of their start; a rotation keeps the translation's norm
-    return pose_error(motion(e), motion(r))
+    return pose_error(relative(e[:-lag], e[lag:]), relative(r[:-lag], r[lag:]))
