@@ -15,6 +15,7 @@ from progetto_esame.slam.posegraph import (
     _search,
     _voxel,
     close_loops,
+    fuse_poses,
     in_view,
     match_correlative,
     odometry_noise,
@@ -276,8 +277,10 @@ def test_odometry_noise_is_measured_against_the_filter_and_ignores_its_jumps(a, 
     assert 0.9 < th < 1.9
 
 
-@pytest.mark.parametrize('particle_free_space', [False, True])
-def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle_free_space):
+@pytest.mark.parametrize('particle_free_space, layout', [(False, 'estimate'), (True, 'estimate'),
+                                                        (False, 'fused')])
+def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle_free_space,
+                                                                       layout):
     # slam_gmapping_replay --close_loops on the filter's own output: a loop of the
     # default world's corridor with drifting odometry, the report's filter (20
     # particles); the corrected trajectory keeps its stamps, the map is drawn at it.
@@ -300,7 +303,8 @@ def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle
             truth[round(t, 3)] = tr
             odometry.append(od)
     traj = slam.trajectory()
-    out, grid, st = close_trajectory_loops(slam, traj, np.array(odometry))
+    out, grid, st = close_trajectory_loops(slam, traj, np.array(odometry),
+                                           LoopClosureParams(layout=layout))
     assert out.shape == traj.shape and np.array_equal(out[:, 0], traj[:, 0])
     assert grid.data.size > 0
     assert st['loops'] >= 3 and len(st['odometry_sigma']) == 4
@@ -316,7 +320,9 @@ def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle
     assert gain == pytest.approx(1 / 1.01, abs=0.005)
     assert drift == pytest.approx(-0.01, abs=0.0025)
     # position RMS, filter seeds 1-4: the filter's own 0.029-0.055 m, after 0.007-0.015
-    # (ratio 0.18-0.52; at 0.02 rad/m of drift 0.039-0.067 m -> 0.013-0.046, 0.19-0.72)
+    # (ratio 0.18-0.52; at 0.02 rad/m of drift 0.039-0.067 m -> 0.013-0.046, 0.19-0.72);
+    # the fused layout 0.006-0.017 (the simulator's filter is precise: its jitter
+    # measured 6-8 mm and 0.12-0.25 deg, so the layout stays near the filter's own)
     assert err(out) < 0.75 * err(traj)
 
 
@@ -408,3 +414,84 @@ def test_a_filter_jump_the_odometry_contradicts_is_left_out(jump_deg):
     assert st['sequential_gated'] == 2
     assert err(x_off) > jump_deg - 1.0
     assert err(x_on) < 1.0
+
+
+def test_fused_poses_are_the_inverse_variance_average():
+    a = np.array([[1.0, 0.0, 0.10], [0.5, 0.2, math.pi - 0.01]])
+    b = np.array([[0.8, 0.2, 0.00], [0.5, 0.2, -math.pi + 0.01]])
+    # equal variances: the midpoint, the heading averaged across +-pi
+    out = fuse_poses(a, b, [[0.01, 4e-4]] * 2, [[0.01, 4e-4]] * 2)
+    assert np.allclose(out[0], [0.9, 0.1, 0.05])
+    assert abs(abs(out[1, 2]) - math.pi) < 1e-9
+    # b's variance 9x a's: 0.9 of the way to a; a zero variance is taken as it is
+    out = fuse_poses(a, b, [[0.01, 4e-4]] * 2, [[0.09, 3.6e-3]] * 2)
+    assert np.allclose(out[0], [0.98, 0.02, 0.09])
+    assert np.allclose(fuse_poses(a, b, [[0.0, 0.0]] * 2, [[0.09, 3.6e-3]] * 2), a)
+
+
+def test_odometry_noise_also_measures_the_filters_own_jitter():
+    rng = np.random.default_rng(1)
+    truth = [np.zeros(3)]
+    for _ in range(600):
+        truth.append(compose(truth[-1], [rng.uniform(0.3, 0.5), 0.0, rng.uniform(-0.5, 0.5)]))
+    truth = np.array(truth)
+    odom = _noisy_odometry(truth, 0.02, 0.002, 0.02, rng)
+    poses = truth + rng.normal(0.0, 1.0, truth.shape) * [0.02, 0.02, 0.005]
+    odo, (fxy, fth) = odometry_noise(poses, odom, with_filter=True)
+    assert odo == odometry_noise(poses, odom)
+    # an increment's error from independent pose errors: sqrt(2) x theirs. Measured
+    # over rng seeds 0-4 and the three odometries of the test above (this jitter):
+    # xy 0.91-1.14 x, theta 0.67-1.11 x, and once 0.13, once 0 (theta is not
+    # identifiable when the odometry's rotation noise hides it; the layout then
+    # falls back to the filter's own)
+    assert fxy == pytest.approx(0.02 * math.sqrt(2), rel=0.2)
+    assert fth == pytest.approx(0.005 * math.sqrt(2), rel=0.4)
+
+
+def test_a_jittering_filter_is_matched_on_the_fused_layout():
+    # the filter: the true increments with a heading walk (0.006 rad per scan) and each
+    # pose jittered by 4 cm and 1.1 deg, as the real logs' filter steps are locally
+    # worse than their odometry (docs/slam.md, session 11); the odometry: 1 % scale
+    # and 0.002 rad/m of drift. Matching neighbourhoods laid out by the filter's own
+    # poses bends them; laid out by the fused increments they are nearer the truth
+    world = load_world()
+    route = [(6.0, 3.6), (9.0, 4.0), (9.0, 10.0), (5.0, 10.0), (5.0, 4.0), (9.0, 4.0),
+             (9.0, 8.0)]
+    geo = LaserGeometry.from_pose(synthetic.LASER_ANGLES, synthetic.LASER_X)
+    truth, odom, points, last = [], [], [], None
+    for _, tr, od, r in synthetic.drive(world, route, scale=(0.01, 0.01), drift=0.002,
+                                        dt=0.2, seed=1):
+        if last is None or np.hypot(*(od[:2] - last[:2])) > 0.4 or abs(od[2] - last[2]) > 0.4:
+            truth.append(tr)
+            odom.append(od)
+            points.append(scan_points(r, geo, synthetic.RANGE_MIN, synthetic.RANGE_MAX, 4.0))
+            last = od
+    truth, odom = np.array(truth), np.array(odom)
+
+    def ate(est):
+        a, b = est[:, :2] - est[:, :2].mean(0), truth[:, :2] - truth[:, :2].mean(0)
+        u, _, vt = np.linalg.svd(a.T @ b)
+        return float(np.sqrt(((((u @ vt).T @ a.T).T - b) ** 2).sum(1).mean()))
+    ratio = []
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        filt = [truth[0]]
+        for u in relative(truth[:-1], truth[1:]):
+            filt.append(compose(filt[-1], u + [0.0, 0.0, rng.normal(0.0, 0.006)]))
+        filt = np.array(filt) + rng.normal(0.0, 1.0, truth.shape) * [0.04, 0.04, 0.02]
+        x_est, _ = close_loops(filt, points, LoopClosureParams(layout='estimate'),
+                               odometry=odom)
+        x_fus, st = close_loops(filt, points, LoopClosureParams(layout='fused'),
+                                odometry=odom)
+        # measured over seeds 0-9: the filter's jitter 0.049-0.059 m (true 0.057);
+        # ATE: fused / estimate 0.32-0.96 (mean 0.64), fused / filter 0.10-0.43
+        assert 0.045 < st['filter_sigma'][0] < 0.065
+        assert ate(x_fus) < 0.4 * ate(filt)
+        ratio.append(ate(x_fus) / ate(x_est))
+    # seeds 0-5: 0.58, 0.72, 0.78, 0.32, 0.46, 0.59
+    assert max(ratio) < 1.0 and np.mean(ratio) < 0.75
+
+
+def test_the_layout_must_be_known():
+    with pytest.raises(ValueError, match='layout'):
+        LoopClosureParams(layout='filter')

@@ -68,3 +68,12 @@ def test_replay_reads_a_yaml_when_no_master(tmp_path):
     assert (p.particles, p.srt, p.base_frame, source) == (80, 0.02, 'base_footprint', str(f))
     p, source = load_params(None, use_master=False)
     assert p.particles == 30 and source == 'defaults'
+
+
+def test_replay_refuses_an_unknown_loop_layout(capsys):
+    pytest.importorskip('rospy')
+    from progetto_esame.nodes.slam_gmapping_replay import main
+    with pytest.raises(SystemExit) as e:
+        main(['--bag_filename', 'none.bag', '--close_loops', '--loop_layout', 'filter'])
+    assert e.value.code == 2
+    assert "invalid choice: 'filter'" in capsys.readouterr().err

@@ -2,7 +2,7 @@
 
 ``rosrun progetto_esame slam_gmapping_replay --bag_filename B --scan_topic /scan
 [--seed N] [--map_file PREFIX] [--trajectory_file PATH] [--params YAML]
-[--close_loops [--raw_map_file PREFIX]]``
+[--close_loops [--loop_layout estimate|fused] [--raw_map_file PREFIX]]``
 
 Every scan of ``--scan_topic`` is fed to the filter with the odometry pose
 ``odom_frame -> base_frame`` that the bag's /tf (and /tf_static) give at its stamp;
@@ -19,7 +19,10 @@ the map drawn at the corrected poses and the corrected trajectory instead (the
 graph: the filter's increments, the bag's odometry with its error measured against
 the filter's trajectory, and the loops its scans close);
 ``--raw_map_file PREFIX`` keeps the filter's own map and trajectory
-(``PREFIX.yaml``, ``PREFIX_trajectory.csv``) beside them.
+(``PREFIX.yaml``, ``PREFIX_trajectory.csv``) beside them. ``--loop_layout fused``
+lays out the scans each loop match compares by the filter and the odometry together
+(``LoopClosureParams.layout``; better with the report's set on the shared logs,
+worse on two of them with gmapping's defaults).
 """
 import argparse
 import math
@@ -36,6 +39,7 @@ from progetto_esame.common.map_io import MapData, save_map
 from progetto_esame.common.params import MISSING, ParamError, fill_params
 from progetto_esame.slam import GridSlamProcessor, LaserGeometry
 from progetto_esame.slam.node_params import SlamNodeParams, strip_slash
+from progetto_esame.slam.posegraph import LoopClosureParams
 
 NODE = '/slam_gmapping'
 
@@ -235,6 +239,10 @@ def main(argv=None) -> int:
     ap.add_argument('--max_scans', type=int, default=0, help='stop after N scans (0: all)')
     ap.add_argument('--close_loops', action='store_true',
                     help='correct the trajectory by offline loop closure (a pose graph)')
+    ap.add_argument('--loop_layout', choices=('estimate', 'fused'), default='estimate',
+                    help="with --close_loops: lay out the scans a loop match compares by the "
+                         "filter's poses (estimate) or by the filter and the odometry together "
+                         "(fused; docs/slam.md, session 12)")
     ap.add_argument('--raw_map_file', default=None,
                     help="with --close_loops: also write the filter's own map and trajectory")
     a = ap.parse_args(argv)
@@ -260,12 +268,15 @@ def main(argv=None) -> int:
             if a.raw_map_file:
                 _write_map(a.raw_map_file, m)
                 write_trajectory(a.raw_map_file + '_trajectory.csv', traj)
-            traj, m, st = close_trajectory_loops(slam, traj, np.asarray(r['odometry']))
+            traj, m, st = close_trajectory_loops(slam, traj, np.asarray(r['odometry']),
+                                                 LoopClosureParams(layout=a.loop_layout))
             loops = ('; loop closure: %d loop edges of %d matched (%d tried), %d of the '
                      "filter's steps left out (the odometry contradicts them), odometry "
-                     'error measured %.3f m/m %.3f m/rad %.4f rad/m %.3f rad/rad, %.1f s CPU'
+                     'error measured %.3f m/m %.3f m/rad %.4f rad/m %.3f rad/rad, the '
+                     "filter's step jitter %.3f m %.4f rad, %.1f s CPU"
                      % ((st['loops'], st['accepted'], st['tried'], st.get('sequential_gated', 0))
-                        + st.get('odometry_sigma', (math.nan,) * 4) + (st['cpu_s'],)))
+                        + st.get('odometry_sigma', (math.nan,) * 4)
+                        + st.get('filter_sigma', (math.nan,) * 2) + (st['cpu_s'],)))
         _write_map(a.map_file, m)
         write_trajectory(a.trajectory_file, traj)
     except OSError as e:

@@ -23,7 +23,10 @@ trajectory, as an option of the offline replay, never inside the filter:
    when its mean field value over the points the other neighbourhood's scans could
    have seen reaches ``min_view_score`` (``in_view``: a place revisited facing
    another way shares only part of what each saw) and no distant offset scores
-   nearly as well (``ambiguity``): a corridor, which slides, gives no edge;
+   nearly as well (``ambiguity``): a corridor, which slides, gives no edge. The
+   neighbourhoods are laid out by the current estimate, or (``layout='fused'``,
+   with the odometry) by each scan's pose relative to the node as the filter and
+   the odometry see it, averaged by their measured errors (``fuse_poses``);
 3. Gauss-Newton on SE(2) with a sparse solver (scipy), node 0 fixed; loop edges that
    stay inconsistent with the rest (chi^2 above ``chi2_max``) are removed one batch
    at a time and the graph solved again from the filter's poses;
@@ -42,7 +45,7 @@ from ..common.geometry import compose, inverse, relative, wrap_angle
 
 __all__ = ['LoopClosureParams', 'PoseGraph', 'optimize_pose_graph', 'scan_points',
            'match_correlative', 'in_view', 'score_in_view', 'calibrate_odometry', 'odometry_noise',
-           'close_loops']
+           'fuse_poses', 'close_loops']
 
 
 @dataclass
@@ -83,6 +86,22 @@ class LoopClosureParams:
     # filter's own error hides the odometry's, odometry_noise can measure ~0
     odometry_floor: tuple = (0.01, 0.0, 0.001, 0.01)
     min_odometry_nodes: int = 30    # fewer nodes: too few increments to calibrate on
+    # how a node's neighbourhood of scans is laid out for matching: 'estimate' (the
+    # current solution's poses, the filter's at first) or 'fused' (with the odometry:
+    # each scan's pose relative to the node, the filter's and the odometry's averaged
+    # by their measured errors). 'fused' is better on the shared logs with the
+    # report's set and worse on csail and fhw with gmapping's defaults (docs/slam.md,
+    # session 12), so it is not the default
+    layout: str = 'estimate'
+    # the least std (m, rad) the fused layout gives the filter's increment: its jitter,
+    # measured against the odometry (``odometry_noise``), can come out ~0 where the
+    # odometry's noise hides it; the layout is then the filter's own
+    filter_floor: tuple = (0.002, 0.001)
+
+    def __post_init__(self):
+        if self.layout not in ('fused', 'estimate'):
+            raise ValueError("LoopClosureParams.layout must be 'fused' or 'estimate', not %r"
+                             % (self.layout,))
 
 
 @dataclass
@@ -508,7 +527,8 @@ def calibrate_odometry(poses: np.ndarray, odometry: np.ndarray, trim: float = 4.
 
 
 def odometry_noise(poses: np.ndarray, odometry: np.ndarray,
-                   windows: Sequence[int] = (1, 2, 4, 8, 16), trim: float = 4.0):
+                   windows: Sequence[int] = (1, 2, 4, 8, 16), trim: float = 4.0,
+                   with_filter: bool = False):
     """The odometry's error stds (a: m per m, b: m per rad, c: rad per m, d: rad per
     rad of motion, gmapping's motion model), measured against the filter's trajectory
     ``poses``, so that the odometry edges weigh what the bag's odometry is worth
@@ -562,7 +582,69 @@ def odometry_noise(poses: np.ndarray, odometry: np.ndarray,
         expect = np.maximum(A @ coef, 1e-12)
         use = y <= trim ** 2 * expect            # y ~ expect x chi^2: beyond trim sigmas
     a, b, c, d = np.sqrt(coef[:4])
+    if with_filter:
+        # the filter's error at the two ends of a window: the std of its increment's
+        # error from its own jitter (xy per axis, theta)
+        return (float(a), float(b), float(c), float(d)), (float(np.sqrt(coef[4])),
+                                                          float(np.sqrt(2.0 * coef[5])))
     return float(a), float(b), float(c), float(d)
+
+
+def fuse_poses(a: np.ndarray, b: np.ndarray, var_a: np.ndarray, var_b: np.ndarray) -> np.ndarray:
+    """Poses (N, 3): the inverse-variance average of two estimates ``a`` and ``b`` of
+    the same relative poses (m, rad), with variances (N, 2) (per axis of xy, theta)."""
+    a, b = np.asarray(a, float).reshape(-1, 3), np.asarray(b, float).reshape(-1, 3)
+    va, vb = np.asarray(var_a, float).reshape(-1, 2), np.asarray(var_b, float).reshape(-1, 2)
+    wa = vb / np.maximum(va + vb, 1e-300)           # a's share
+    out = np.empty_like(a)
+    out[:, :2] = b[:, :2] + wa[:, :1] * (a[:, :2] - b[:, :2])
+    out[:, 2] = wrap_angle(b[:, 2] + wa[:, 1] * wrap_angle(a[:, 2] - b[:, 2]))
+    return out
+
+
+class _FusedLayout:
+    """The scans around a node laid out in its frame by both sources: the filter's
+    pose relative to the node (its error: its jitter at the two ends, bounded) and
+    the odometry's (its error grows with every step between), averaged by their
+    variances. Near the node the odometry counts most, farther out the filter; across
+    a filter step the graph left out (a jump) the odometry alone."""
+
+    def __init__(self, x0, od, use, sxy, sth, filter_sigma):
+        self.x0, self.od, self.use = x0, od, use
+        self.vxy, self.vth = np.asarray(sxy) ** 2, np.asarray(sth) ** 2
+        self.fvar = np.array([filter_sigma[0] ** 2, filter_sigma[1] ** 2])
+        self.cache = {}
+
+    def around(self, k: int, window: int) -> np.ndarray:
+        """Poses (N, 3) with those of scans k-window..k+window in node k's frame."""
+        key = (k, window)
+        if key not in self.cache:
+            n = len(self.x0)
+            lo, hi = max(0, k - window), min(n, k + window + 1)
+            t = np.arange(lo, hi)
+            rel_f = relative(np.broadcast_to(self.x0[k], (len(t), 3)), self.x0[t])
+            rel_o = relative(np.broadcast_to(self.od[k], (len(t), 3)), self.od[t])
+            var_o = np.zeros((len(t), 2))
+            var_f = np.tile(self.fvar, (len(t), 1))
+            for r, tt in enumerate(t):
+                steps = np.arange(min(k, tt), max(k, tt))
+                if len(steps) == 0:
+                    var_f[r] = 0.0
+                    continue
+                # each step's heading error swings the rest of the way (its lever arm)
+                lever2 = ((self.od[tt, :2] - self.od[steps + 1, :2]) ** 2).sum(1)
+                if tt < k:
+                    lever2 = ((self.od[tt, :2] - self.od[steps, :2]) ** 2).sum(1)
+                var_o[r] = [(self.vxy[steps] + 0.5 * self.vth[steps] * lever2).sum(),
+                            self.vth[steps].sum()]
+                if not self.use[steps].all():
+                    var_f[r] = np.inf
+            fused = fuse_poses(rel_f, rel_o, np.where(np.isinf(var_f), 1e300, var_f),
+                               np.maximum(var_o, 1e-300))
+            out = np.zeros((n, 3))
+            out[t] = fused
+            self.cache[key] = out
+        return self.cache[key]
 
 
 def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
@@ -570,7 +652,8 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 odometry_sigma=None):
     """Poses (N, 3) of the trajectory after loop closure, and what was done (a dict:
     loop edges tried, accepted, removed as inconsistent; with odometry, the filter's
-    increments left out where it contradicts them). ``odometry`` (N, 3): the
+    increments left out where it contradicts them, the odometry's measured stds and
+    the filter's step jitter, ``filter_sigma``). ``odometry`` (N, 3): the
     odometry poses at the same scans, added as edges with stds ``odometry_sigma``
     (a, b, c, d: translation per m, translation per rad, rotation per m, rotation
     per rad; None: the odometry calibrated (``calibrate_odometry``) and its noise
@@ -587,11 +670,14 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     loop_info = np.diag([lp.sigma_loop_xy ** -2] * 2 + [lp.sigma_loop_theta ** -2])
     seq = relative(x0[:-1], x0[1:])                 # the filter's increments
     use = np.ones(n - 1, bool)
+    local = None                                    # the layout of the neighbourhoods
     if odometry is not None and n > lp.min_odometry_nodes:
         od = np.asarray(odometry, float)
         if odometry_sigma is None:
             od, stats['odometry_calibration'] = calibrate_odometry(x0, od)
-            odometry_sigma = np.maximum(odometry_noise(x0, od), lp.odometry_floor)
+            odometry_sigma, filter_sigma = odometry_noise(x0, od, with_filter=True)
+            odometry_sigma = np.maximum(odometry_sigma, lp.odometry_floor)
+            stats['filter_sigma'] = filter_sigma
         stats['odometry_sigma'] = tuple(float(v) for v in odometry_sigma)
         a, b, c, d = odometry_sigma
         u = relative(od[:-1], od[1:])
@@ -607,6 +693,10 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             stats['sequential_gated'] = int((~use).sum())
         for t in range(n - 1):
             graph.add(t, t + 1, u[t], np.diag([sxy[t] ** -2, sxy[t] ** -2, sth[t] ** -2]), False)
+        if lp.layout == 'fused':
+            fsig = np.maximum(stats.get('filter_sigma', (lp.sigma_seq_xy, lp.sigma_seq_theta)),
+                              lp.filter_floor)
+            local = _FusedLayout(x0, od, use, sxy, sth, fsig)
     for t in np.flatnonzero(use):
         graph.add(t, t + 1, seq[t], seq_info, False)
     step = np.hypot(*np.diff(x0[:, :2], axis=0).T)
@@ -626,17 +716,22 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 continue
             tried.add((m, k))
             stats['tried'] += 1
-            query = _neighbourhood(x, points, k, lp.window, x[k])
-            target = _neighbourhood(x, points, m, lp.target_window, x[m])
+            if local is None:
+                lay_k, lay_m, frame_k, frame_m = x, x, x[k], x[m]
+            else:
+                lay_k, lay_m = local.around(k, lp.window), local.around(m, lp.target_window)
+                frame_k = frame_m = np.zeros(3)
+            query = _neighbourhood(lay_k, points, k, lp.window, frame_k)
+            target = _neighbourhood(lay_m, points, m, lp.target_window, frame_m)
             if len(query) < lp.min_points or len(target) < lp.min_points:
                 stats['weak'] += 1
                 continue
             pose, score, ambiguous, nq = match_correlative(query, target, relative(x[m], x[k]), lp)
             threshold = lp.min_score
             if lp.min_view_score > 0 and nq >= lp.min_points:
-                xm, threshold = x[m], lp.min_view_score
+                threshold = lp.min_view_score
                 score, nq = score_in_view(query, pose, target, lambda p: in_view(
-                    p, x, points, m - lp.target_window, m + lp.target_window + 1, xm,
+                    p, lay_m, points, m - lp.target_window, m + lp.target_window + 1, frame_m,
                     lp.view_slack), lp)
             if nq < lp.min_points or score < threshold:
                 stats['weak'] += 1
