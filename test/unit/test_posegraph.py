@@ -197,29 +197,38 @@ def test_a_corridor_is_ambiguous():
     assert score > 0.8 and ambiguous
 
 
-@pytest.mark.parametrize('drift', [0.005, 0.01, 0.015, 0.03])
-def test_loop_closure_cuts_the_error_of_a_drifting_loop(drift):
-    # a loop around the default world's corridor, twice along its first leg, with
-    # the odometry's poses as the trajectory (`drift` rad/m of heading drift, 3 % scale)
+def _corridor_loop(scale, drift):
+    """A loop around the default world's corridor, twice along its first leg: the true
+    poses, the odometry's (``scale``, ``drift`` rad/m) and the end points, one scan
+    per 0.4 m or 0.4 rad."""
     world = load_world()
     route = [(6.0, 3.6), (9.0, 4.0), (9.0, 10.0), (5.0, 10.0), (5.0, 4.0), (9.0, 4.0),
              (9.0, 8.0)]
     geo = LaserGeometry.from_pose(synthetic.LASER_ANGLES, synthetic.LASER_X)
     truth, odom, points, last = [], [], [], None
-    for _, tr, od, r in synthetic.drive(world, route, scale=(0.03, 0.01), drift=drift,
-                                        dt=0.2, seed=1):
+    for _, tr, od, r in synthetic.drive(world, route, scale=scale, drift=drift, dt=0.2, seed=1):
         if last is None or np.hypot(*(od[:2] - last[:2])) > 0.4 or abs(od[2] - last[2]) > 0.4:
             truth.append(tr)
             odom.append(od)
             points.append(scan_points(r, geo, synthetic.RANGE_MIN, synthetic.RANGE_MAX, 4.0))
             last = od
-    truth, odom = np.array(truth), np.array(odom)
-    x, stats = close_loops(odom, points, LoopClosureParams())
+    return np.array(truth), np.array(odom), points
 
-    def ate(est):
-        a, b = est[:, :2] - est[:, :2].mean(0), truth[:, :2] - truth[:, :2].mean(0)
-        u, _, vt = np.linalg.svd(a.T @ b)
-        return float(np.sqrt(((((u @ vt).T @ a.T).T - b) ** 2).sum(1).mean()))
+
+def _ate(est, truth):
+    """Position RMS (m) after the best rigid alignment of ``est`` to ``truth``."""
+    a, b = est[:, :2] - est[:, :2].mean(0), truth[:, :2] - truth[:, :2].mean(0)
+    u, _, vt = np.linalg.svd(a.T @ b)
+    return float(np.sqrt(((((u @ vt).T @ a.T).T - b) ** 2).sum(1).mean()))
+
+
+@pytest.mark.parametrize('drift', [0.005, 0.01, 0.015, 0.03])
+def test_loop_closure_cuts_the_error_of_a_drifting_loop(drift):
+    # a loop around the default world's corridor, twice along its first leg, with
+    # the odometry's poses as the trajectory (`drift` rad/m of heading drift, 3 % scale)
+    truth, odom, points = _corridor_loop((0.03, 0.01), drift)
+    x, stats = close_loops(odom, points, LoopClosureParams())
+    ate = lambda est: _ate(est, truth)
     # measured (laser seeds 1-3, the drift is deterministic): drift 0.005, 0.01 and
     # 0.015 rad/m: odometry 0.22, 0.35 and 0.49 m, after 0.056-0.079 m, 17-23 loop edges
     # of 21-29 tried. At 0.015 only the matches judged on what both scans could see
@@ -453,25 +462,9 @@ def test_a_jittering_filter_is_matched_on_the_fused_layout():
     # pose jittered by 4 cm and 1.1 deg, as the real logs' filter steps are locally
     # worse than their odometry (docs/slam.md, session 11); the odometry: 1 % scale
     # and 0.002 rad/m of drift. Matching neighbourhoods laid out by the filter's own
-    # poses bends them; laid out by the fused increments they are nearer the truth
-    world = load_world()
-    route = [(6.0, 3.6), (9.0, 4.0), (9.0, 10.0), (5.0, 10.0), (5.0, 4.0), (9.0, 4.0),
-             (9.0, 8.0)]
-    geo = LaserGeometry.from_pose(synthetic.LASER_ANGLES, synthetic.LASER_X)
-    truth, odom, points, last = [], [], [], None
-    for _, tr, od, r in synthetic.drive(world, route, scale=(0.01, 0.01), drift=0.002,
-                                        dt=0.2, seed=1):
-        if last is None or np.hypot(*(od[:2] - last[:2])) > 0.4 or abs(od[2] - last[2]) > 0.4:
-            truth.append(tr)
-            odom.append(od)
-            points.append(scan_points(r, geo, synthetic.RANGE_MIN, synthetic.RANGE_MAX, 4.0))
-            last = od
-    truth, odom = np.array(truth), np.array(odom)
-
-    def ate(est):
-        a, b = est[:, :2] - est[:, :2].mean(0), truth[:, :2] - truth[:, :2].mean(0)
-        u, _, vt = np.linalg.svd(a.T @ b)
-        return float(np.sqrt(((((u @ vt).T @ a.T).T - b) ** 2).sum(1).mean()))
+    # poses bends them; laid out by the fused relative poses they are nearer the truth
+    truth, odom, points = _corridor_loop((0.01, 0.01), 0.002)
+    ate = lambda est: _ate(est, truth)
     ratio = []
     for seed in range(6):
         rng = np.random.default_rng(seed)
