@@ -21,8 +21,8 @@ the filter's trajectory, and the loops its scans close);
 ``--raw_map_file PREFIX`` keeps the filter's own map and trajectory
 (``PREFIX.yaml``, ``PREFIX_trajectory.csv``) beside them. ``--loop_layout fused``
 lays out the scans each loop match compares by the filter and the odometry together
-(``LoopClosureParams.layout``; better with the report's set on the shared logs,
-worse on two of them with gmapping's defaults).
+(``LoopClosureParams.layout``; on the shared logs better with the report's set,
+level to worse with gmapping's defaults).
 """
 import argparse
 import math

@@ -89,9 +89,9 @@ class LoopClosureParams:
     # how a node's neighbourhood of scans is laid out for matching: 'estimate' (the
     # current solution's poses, the filter's at first) or 'fused' (with the odometry:
     # each scan's pose relative to the node, the filter's and the odometry's averaged
-    # by their measured errors). 'fused' is better on the shared logs with the
-    # report's set and worse on csail and fhw with gmapping's defaults (docs/slam.md,
-    # session 12), so it is not the default
+    # by their measured errors). On the shared logs 'fused' is better with the
+    # report's set and level to worse with gmapping's defaults (aces, csail, orebro;
+    # docs/slam.md, session 12), so it is not the default
     layout: str = 'estimate'
     # the least std (m, rad) the fused layout gives the filter's increment: its jitter,
     # measured against the odometry (``odometry_noise``), can come out ~0 where the
@@ -541,7 +541,9 @@ def odometry_noise(poses: np.ndarray, odometry: np.ndarray,
     a^2 dist^2 + b^2 rot^2 and a rotation error of variance c^2 dist^2 + d^2 rot^2,
     the rotation's propagated to the window's end (its lever arm), plus the filter's
     own error at the window's ends. Windows whose residual is beyond ``trim`` times
-    the expected spread are dropped (a filter that jumped) and the fit repeated."""
+    the expected spread are dropped (a filter that jumped) and the fit repeated.
+    ``with_filter``: also return the filter's own error, the std of one increment's
+    error from its jitter (xy per axis in m, theta in rad), as a second tuple."""
     from scipy.optimize import nnls
     x, od = np.asarray(poses, float), np.asarray(odometry, float)
     n = len(x)
@@ -638,9 +640,8 @@ class _FusedLayout:
                 var_o[r] = [(self.vxy[steps] + 0.5 * self.vth[steps] * lever2).sum(),
                             self.vth[steps].sum()]
                 if not self.use[steps].all():
-                    var_f[r] = np.inf
-            fused = fuse_poses(rel_f, rel_o, np.where(np.isinf(var_f), 1e300, var_f),
-                               np.maximum(var_o, 1e-300))
+                    var_f[r] = 1e300             # the filter's pose there: not used
+            fused = fuse_poses(rel_f, rel_o, var_f, var_o)
             out = np.zeros((n, 3))
             out[t] = fused
             self.cache[key] = out
