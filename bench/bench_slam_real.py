@@ -22,6 +22,9 @@ loop (every data set at seed 0 first), and each row is also appended as JSON to
 The full table is long (freiburg-079 alone has 4791 scans): ``--datasets orebro
 aces``, ``--seeds 0``, ``--params defaults``, ``--max_scans N`` select a subset;
 ``--work DIR`` keeps the converted bags and outputs for the next run.
+``--odometry corrected|raw`` converts the logs with carmen_to_bag.py's other odometry
+modes (the reference itself; the logs' own ODOM lines) instead of the seeded drift:
+one bag per log, no C++ figures beside them (docs/slam.md, session 13).
 
 ``--gmapping_ref BIN`` adds, under each of our rows, C++ gmapping's row measured in
 the same run on the same input: BIN is a build of openslam_gmapping (not part of this
@@ -131,15 +134,18 @@ def cpp_rows(readme: str) -> dict:
     return rows
 
 
-def convert(data: str, work: str, name: str, seed: int):
-    """(bag, poses CSV) of a CARMEN log converted with ``seed``, cached in ``work``."""
-    bag = os.path.join(work, '%s_s%d.bag' % (name, seed))
-    poses = os.path.join(work, '%s_s%d_poses.csv' % (name, seed))
+def convert(data: str, work: str, name: str, seed: int, odometry: str = 'noisy'):
+    """(bag, poses CSV) of a CARMEN log converted with ``seed`` and carmen_to_bag's
+    ``--odometry`` mode (noisy: the reference with seeded drift, the C++ rows' input;
+    corrected: the reference itself; raw: the log's ODOM lines), cached in ``work``."""
+    tag = '%s_s%d' % (name, seed) if odometry == 'noisy' else '%s_%s' % (name, odometry)
+    bag = os.path.join(work, tag + '.bag')
+    poses = os.path.join(work, tag + '_poses.csv')
     if not (os.path.exists(bag) and os.path.exists(poses)):
         subprocess.run([PY, os.path.join(TOOLS, 'carmen_to_bag.py'),
                         os.path.join(data, '%s-corrected.log.gz' % name), bag,
-                        '--poses', poses, '--seed', str(seed)], check=True,
-                       stdout=subprocess.DEVNULL)
+                        '--poses', poses, '--seed', str(seed), '--odometry', odometry],
+                       check=True, stdout=subprocess.DEVNULL)
     return bag, poses
 
 
@@ -404,6 +410,11 @@ def main() -> None:
                     help="the filter's random seeds (replay --seed); the data README's C++ "
                          "figures stand beside seed 0 only")
     ap.add_argument('--max_scans', type=int, default=0, help='first N scans only (0: all)')
+    ap.add_argument('--odometry', default='noisy', choices=['noisy', 'corrected', 'raw'],
+                    help="carmen_to_bag.py's odometry: noisy (default; seeded drift, C++'s "
+                         "input), corrected (the reference itself), raw (the logs' ODOM "
+                         "lines: in these logs the reference again, sampled at other times). "
+                         "Not noisy: one bag per log (--seeds' first), no C++ figures")
     ap.add_argument('--work', default='/tmp/bench_slam_real')
     ap.add_argument('--jsonl', default=None, help='append each row as JSON here')
     ap.add_argument('--gmapping_ref', default=None,
@@ -431,18 +442,20 @@ def main() -> None:
     ceiling = {}
     for seed in a.seeds:
         for name in a.datasets:
-            if name == TURTLEBOT and seed != a.seeds[0]:
-                continue                     # as shipped: one bag, no odometry seed
+            if (name == TURTLEBOT or a.odometry != 'noisy') and seed != a.seeds[0]:
+                continue                     # one bag: no odometry seed
             for pname, fseed in [(p, f) for p in a.params for f in a.filter_seeds]:
                 if name == TURTLEBOT:
                     bag, poses = os.path.join(data, 'test_turtlebot.bag'), None
                 else:
-                    bag, poses = convert(data, a.work, name, seed)
-                runs = [('ours', os.path.join(a.work, '%s_s%d_%s_f%d' % (name, seed, pname, fseed)))
+                    bag, poses = convert(data, a.work, name, seed, a.odometry)
+                stem = ('%s_s%d' % (name, seed) if name == TURTLEBOT
+                        else os.path.splitext(os.path.basename(bag))[0])
+                runs = [('ours', os.path.join(a.work, '%s_%s_f%d' % (stem, pname, fseed)))
                         ] if a.ours == 'yes' else []
                 if a.gmapping_ref:
-                    runs.append(('C++', os.path.join(a.work, '%s_s%d_%s_f%d_cpp'
-                                                     % (name, seed, pname, fseed))))
+                    runs.append(('C++', os.path.join(a.work, '%s_%s_f%d_cpp'
+                                                     % (stem, pname, fseed))))
                 for who, prefix in runs:
                     if who == 'ours':
                         r = run_replay(bag, PARAMS[pname], prefix, a.max_scans, fseed,
@@ -464,7 +477,7 @@ def main() -> None:
                         sc = score(bag, poses, out) if poses else {}
                         ate, oate = sc.get('ate', {}), sc.get('odom_ate', {})
                         c = (cpp.get((name, CPP_ROW[pname])) if seed == 0 and fseed == 0
-                             and who == 'ours' else None)
+                             and who == 'ours' and a.odometry == 'noisy' else None)
                         cs = ('%s, %s, %s, %s, %s, %s' % (c['updates'], c['ms'], c['rss'],
                                                           c['precision'], c['recall'], c['ate'])
                               ) if c else ''

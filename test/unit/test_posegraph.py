@@ -19,6 +19,7 @@ from progetto_esame.slam.posegraph import (
     in_view,
     match_correlative,
     odometry_noise,
+    odometry_scale_from_loops,
     optimize_pose_graph,
     scan_points,
     score_in_view,
@@ -286,10 +287,11 @@ def test_odometry_noise_is_measured_against_the_filter_and_ignores_its_jumps(a, 
     assert 0.9 < th < 1.9
 
 
-@pytest.mark.parametrize('particle_free_space, layout', [(False, 'estimate'), (True, 'estimate'),
-                                                        (False, 'fused')])
+@pytest.mark.parametrize('particle_free_space, layout, from_loops',
+                         [(False, 'estimate', False), (True, 'estimate', False),
+                          (False, 'fused', False), (False, 'estimate', True)])
 def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle_free_space,
-                                                                       layout):
+                                                                       layout, from_loops):
     # slam_gmapping_replay --close_loops on the filter's own output: a loop of the
     # default world's corridor with drifting odometry, the report's filter (20
     # particles); the corrected trajectory keeps its stamps, the map is drawn at it.
@@ -313,7 +315,8 @@ def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle
             odometry.append(od)
     traj = slam.trajectory()
     out, grid, st = close_trajectory_loops(slam, traj, np.array(odometry),
-                                           LoopClosureParams(layout=layout))
+                                           LoopClosureParams(layout=layout,
+                                                             odometry_from_loops=from_loops))
     assert out.shape == traj.shape and np.array_equal(out[:, 0], traj[:, 0])
     assert grid.data.size > 0
     assert st['loops'] >= 3 and len(st['odometry_sigma']) == 4
@@ -331,8 +334,12 @@ def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle
     # position RMS, filter seeds 1-4: the filter's own 0.029-0.055 m, after 0.007-0.015
     # (ratio 0.18-0.52; at 0.02 rad/m of drift 0.039-0.067 m -> 0.013-0.046, 0.19-0.72);
     # the fused layout 0.006-0.017 (the simulator's filter is precise: its jitter
-    # measured 6-8 mm and 0.12-0.25 deg, so the layout stays near the filter's own)
+    # measured 6-8 mm and 0.12-0.25 deg, so the layout stays near the filter's own);
+    # the odometry re-weighed by the loop edges: 0.008-0.016, its heading error scaled
+    # by 0.001-0.64 (the odometry's drift calibrated out, the rest is small)
     assert err(out) < 0.75 * err(traj)
+    if from_loops:
+        assert st['odometry_loop_scale'] < 1.0
 
 
 def test_without_a_loop_the_trajectory_is_left_as_the_filter_made_it():
@@ -472,9 +479,13 @@ def test_a_jittering_filter_is_matched_on_the_fused_layout():
         for u in relative(truth[:-1], truth[1:]):
             filt.append(compose(filt[-1], u + [0.0, 0.0, rng.normal(0.0, 0.006)]))
         filt = np.array(filt) + rng.normal(0.0, 1.0, truth.shape) * [0.04, 0.04, 0.02]
-        x_est, _ = close_loops(filt, points, LoopClosureParams(layout='estimate'),
+        # the layouts alone: the odometry weighed as odometry_noise measured it (the
+        # figures below were measured so, before odometry_from_loops)
+        x_est, _ = close_loops(filt, points, LoopClosureParams(layout='estimate',
+                                                               odometry_from_loops=False),
                                odometry=odom)
-        x_fus, st = close_loops(filt, points, LoopClosureParams(layout='fused'),
+        x_fus, st = close_loops(filt, points, LoopClosureParams(layout='fused',
+                                                                odometry_from_loops=False),
                                 odometry=odom)
         # measured over seeds 0-9: the filter's jitter 0.049-0.059 m (true 0.057);
         # ATE: fused / estimate 0.32-0.96 (mean 0.64), fused / filter 0.10-0.43
@@ -488,3 +499,35 @@ def test_a_jittering_filter_is_matched_on_the_fused_layout():
 def test_the_layout_must_be_known():
     with pytest.raises(ValueError, match='layout'):
         LoopClosureParams(layout='filter')
+
+
+@pytest.mark.parametrize('k, jitter', [(0.0, 0.0), (0.3, 0.0), (1.0, 0.0), (3.0, 0.0), (0.0, 0.04)])
+def test_the_odometrys_heading_error_is_measured_on_the_loop_edges(k, jitter):
+    # the odometry's true heading walk is k x the model handed in (0.002 rad/m, 0.02
+    # rad/rad), each of its poses jittered by ``jitter`` rad besides; 40 loop edges
+    # 20-100 steps long, measured to 0.005 rad
+    scales = []
+    for seed in range(10):
+        rng = np.random.default_rng(seed)
+        truth = [np.zeros(3)]
+        for _ in range(400):
+            truth.append(compose(truth[-1], [rng.uniform(0.3, 0.5), 0.0, rng.uniform(-0.5, 0.5)]))
+        truth = np.array(truth)
+        od = _noisy_odometry(truth, 0.02 * k, 0.002 * k, 0.02 * k, rng)
+        od[:, 2] += rng.normal(0.0, 1.0, len(od)) * jitter
+        u = relative(od[:-1], od[1:])
+        sth = 0.002 * np.hypot(u[:, 0], u[:, 1]) + 0.02 * np.abs(u[:, 2])
+        i = rng.integers(0, 300, 40)
+        j = i + rng.integers(20, 100, 40)
+        z = relative(truth[i], truth[j]) + rng.normal(0.0, 1.0, (40, 3)) * [0.03, 0.03, 0.005]
+        scales.append(odometry_scale_from_loops(od, i, j, z, sth, 0.005))
+    # measured over seeds 0-19: k 0 -> 0.00-0.12; 0.3 -> 0.13-0.47; 1 -> 0.49-1.80;
+    # 3 -> 1.19-5.33 (medians 1.03-1.10 k; the median of 40 chi^2 values). The
+    # jittering odometry: 0.63-1.47, the loops do not vouch for it
+    if jitter > 0:
+        assert min(scales) > 0.6
+    elif k == 0.0:
+        assert max(scales) < 0.15
+    else:
+        assert 0.35 * k < min(scales) and max(scales) < 2.0 * k   # measured 0.40-1.80 k
+        assert 0.75 * k < np.median(scales) < 1.33 * k

@@ -77,3 +77,13 @@ def test_replay_refuses_an_unknown_loop_layout(capsys):
         main(['--bag_filename', 'none.bag', '--close_loops', '--loop_layout', 'filter'])
     assert e.value.code == 2
     assert "invalid choice: 'filter'" in capsys.readouterr().err
+
+
+def test_replay_weighs_the_odometry_by_the_loops_unless_told_not_to():
+    from progetto_esame.nodes.slam_gmapping_replay import loop_closure_params, parser
+    base = ['--bag_filename', 'b.bag', '--close_loops']
+    lp = loop_closure_params(parser().parse_args(base))
+    assert lp.odometry_from_loops and lp.layout == 'estimate'
+    lp = loop_closure_params(parser().parse_args(base + ['--no_odometry_from_loops',
+                                                         '--loop_layout', 'fused']))
+    assert not lp.odometry_from_loops and lp.layout == 'fused'

@@ -2,7 +2,8 @@
 
 ``rosrun progetto_esame slam_gmapping_replay --bag_filename B --scan_topic /scan
 [--seed N] [--map_file PREFIX] [--trajectory_file PATH] [--params YAML]
-[--close_loops [--loop_layout estimate|fused] [--raw_map_file PREFIX]]``
+[--close_loops [--loop_layout estimate|fused] [--no_odometry_from_loops]
+[--raw_map_file PREFIX]]``
 
 Every scan of ``--scan_topic`` is fed to the filter with the odometry pose
 ``odom_frame -> base_frame`` that the bag's /tf (and /tf_static) give at its stamp;
@@ -22,7 +23,10 @@ the filter's trajectory, and the loops its scans close);
 (``PREFIX.yaml``, ``PREFIX_trajectory.csv``) beside them. ``--loop_layout fused``
 lays out the scans each loop match compares by the filter and the odometry together
 (``LoopClosureParams.layout``; on the shared logs better with the report's set,
-level to worse with gmapping's defaults).
+level to worse with gmapping's defaults). The odometry's heading is re-weighed by
+how well it agrees with the accepted loop edges (``LoopClosureParams.
+odometry_from_loops``, docs/slam.md, session 13); ``--no_odometry_from_loops``
+weighs it as measured against the filter alone (session 12's graph).
 """
 import argparse
 import math
@@ -223,10 +227,14 @@ def close_trajectory_loops(slam: GridSlamProcessor, traj: np.ndarray,
     return out, m, st
 
 
-def main(argv=None) -> int:
-    """Command line entry point (see the module docstring)."""
-    import rospy
-    argv = rospy.myargv(sys.argv if argv is None else argv)[1:]
+def loop_closure_params(a: argparse.Namespace) -> LoopClosureParams:
+    """The back end's parameters as the command line ``a`` sets them."""
+    return LoopClosureParams(layout=a.loop_layout,
+                             odometry_from_loops=not a.no_odometry_from_loops)
+
+
+def parser() -> argparse.ArgumentParser:
+    """The command line (see the module docstring)."""
     ap = argparse.ArgumentParser(prog='slam_gmapping_replay', description=__doc__.split('\n')[0])
     ap.add_argument('--bag_filename', required=True)
     ap.add_argument('--scan_topic', default='/scan')
@@ -243,9 +251,19 @@ def main(argv=None) -> int:
                     help="with --close_loops: lay out the scans a loop match compares by the "
                          "filter's poses (estimate) or by the filter and the odometry together "
                          "(fused; docs/slam.md, session 12)")
+    ap.add_argument('--no_odometry_from_loops', action='store_true',
+                    help="with --close_loops: do not scale the odometry's heading error by "
+                         "its agreement with the loop edges (docs/slam.md, session 13)")
     ap.add_argument('--raw_map_file', default=None,
                     help="with --close_loops: also write the filter's own map and trajectory")
-    a = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None) -> int:
+    """Command line entry point (see the module docstring)."""
+    import rospy
+    argv = rospy.myargv(sys.argv if argv is None else argv)[1:]
+    a = parser().parse_args(argv)
     try:
         params, source = load_params(a.params, use_master=not a.no_master)
     except (ParamError, OSError) as e:
@@ -269,7 +287,7 @@ def main(argv=None) -> int:
                 _write_map(a.raw_map_file, m)
                 write_trajectory(a.raw_map_file + '_trajectory.csv', traj)
             traj, m, st = close_trajectory_loops(slam, traj, np.asarray(r['odometry']),
-                                                 LoopClosureParams(layout=a.loop_layout))
+                                                 loop_closure_params(a))
             loops = ('; loop closure: %d loop edges of %d matched (%d tried), %d of the '
                      "filter's steps left out (the odometry contradicts them), odometry "
                      'error measured %.3f m/m %.3f m/rad %.4f rad/m %.3f rad/rad, the '
@@ -277,6 +295,9 @@ def main(argv=None) -> int:
                      % ((st['loops'], st['accepted'], st['tried'], st.get('sequential_gated', 0))
                         + st.get('odometry_sigma', (math.nan,) * 4)
                         + st.get('filter_sigma', (math.nan,) * 2) + (st['cpu_s'],)))
+            if 'odometry_loop_scale' in st:
+                loops += (", the odometry's heading error x %.2f by the loop edges"
+                          % st['odometry_loop_scale'])
         _write_map(a.map_file, m)
         write_trajectory(a.trajectory_file, traj)
     except OSError as e:

@@ -11,8 +11,11 @@ trajectory, as an option of the offline replay, never inside the filter:
    increments between them (the filter matched each scan, so they are locally good)
    and, when given, the odometry's, its systematic errors calibrated out and weighed
    by its error, both measured against the filter's trajectory
-   (``calibrate_odometry``, ``odometry_noise``): over a few scans the
-   odometry is often the better of the two, over many the filter. Where the two
+   (``calibrate_odometry``, ``odometry_noise``), its heading error then scaled
+   by how well it agrees with the accepted loop edges (``odometry_scale_from_loops``,
+   ``odometry_from_loops``: a walking filter makes the odometry look worse than it
+   is): over a few scans the odometry is often the better of the two, over many the
+   filter. Where the two
    disagree beyond chi^2 (``gate_sequential``) the filter's increment is left out:
    on the shared logs every such disagreement was the filter's jump, a scan matched
    a few degrees into the wrong place;
@@ -45,7 +48,7 @@ from ..common.geometry import compose, inverse, relative, wrap_angle
 
 __all__ = ['LoopClosureParams', 'PoseGraph', 'optimize_pose_graph', 'scan_points',
            'match_correlative', 'in_view', 'score_in_view', 'calibrate_odometry', 'odometry_noise',
-           'fuse_poses', 'close_loops']
+           'odometry_scale_from_loops', 'fuse_poses', 'close_loops']
 
 
 @dataclass
@@ -97,6 +100,13 @@ class LoopClosureParams:
     # measured against the odometry (``odometry_noise``), can come out ~0 where the
     # odometry's noise hides it; the layout is then the filter's own
     filter_floor: tuple = (0.002, 0.001)
+    # re-weigh the odometry's heading edges by its agreement with the loop edges (a
+    # third witness: ``odometry_noise`` measures it against the filter, which can
+    # walk), once at least ``min_scale_loops`` loop edges were accepted. On the shared
+    # logs: precision up on 17 of 20 runs with the report's set, level with defaults;
+    # worse where the odometry jitters per pose (docs/slam.md, session 13)
+    odometry_from_loops: bool = True
+    min_scale_loops: int = 8
 
     def __post_init__(self):
         if self.layout not in ('fused', 'estimate'):
@@ -592,6 +602,33 @@ def odometry_noise(poses: np.ndarray, odometry: np.ndarray,
     return float(a), float(b), float(c), float(d)
 
 
+def odometry_scale_from_loops(odometry: np.ndarray, i, j, z, sth: np.ndarray,
+                              sigma_loop_theta: float) -> float:
+    """The factor the odometry's per-step heading stds ``sth`` (rad) need for its
+    relative headings across the loop edges (pose j seen from pose i, measured ``z``,
+    std ``sigma_loop_theta`` rad) to agree with them: their median chi^2 matched to
+    chi^2(1)'s (robust to a few wrong loops). The loop edges are a witness independent
+    of the filter: ``odometry_noise`` can only measure the odometry against the
+    filter, and where the filter walks, the odometry looks worse than it is (with the
+    reference's own poses as odometry it measured 0.001-0.019 rad per m). The
+    translation's stds are left alone: across a loop its error is mostly the
+    heading's through the lever arms, and its own share cannot be told apart."""
+    od = np.asarray(odometry, float)
+    i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
+    lo, hi = np.minimum(i, j), np.maximum(i, j)
+    e = wrap_angle(relative(od[i], od[j])[:, 2] - np.asarray(z, float).reshape(-1, 3)[:, 2])
+    c_th = np.concatenate([[0.0], np.cumsum(np.asarray(sth, float) ** 2)])
+    sum_th = c_th[hi] - c_th[lo]
+    lo_s, hi_s = -3.0, 3.0                          # bisection on log10 of the factor
+    for _ in range(60):
+        mid = 0.5 * (lo_s + hi_s)
+        if np.median(e ** 2 / (10.0 ** (2 * mid) * sum_th + sigma_loop_theta ** 2)) > 0.4549:
+            lo_s = mid                              # 0.4549: the median of chi^2(1)
+        else:
+            hi_s = mid
+    return float(10.0 ** (0.5 * (lo_s + hi_s)))
+
+
 def fuse_poses(a: np.ndarray, b: np.ndarray, var_a: np.ndarray, var_b: np.ndarray) -> np.ndarray:
     """Poses (N, 3): the inverse-variance average of two estimates ``a`` and ``b`` of
     the same relative poses (m, rad), with variances (N, 2) (per axis of xy, theta)."""
@@ -648,6 +685,20 @@ class _FusedLayout:
         return self.cache[key]
 
 
+def _gate_sequential(seq: np.ndarray, u: np.ndarray, sxy: np.ndarray, sth: np.ndarray,
+                     lp: LoopClosureParams) -> np.ndarray:
+    """Mask of the filter's increments ``seq`` to keep: those within ``chi2_max`` of the
+    odometry's ``u`` (stds ``sxy``, ``sth`` and the filter's ``sigma_seq_*`` together);
+    all of them with ``gate_sequential`` off."""
+    if not lp.gate_sequential:
+        return np.ones(len(seq), bool)
+    e = seq - u
+    e[:, 2] = wrap_angle(e[:, 2])
+    c2 = ((e[:, 0] ** 2 + e[:, 1] ** 2) / (sxy ** 2 + lp.sigma_seq_xy ** 2)
+          + e[:, 2] ** 2 / (sth ** 2 + lp.sigma_seq_theta ** 2))
+    return c2 <= lp.chi2_max
+
+
 def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 lp: Optional[LoopClosureParams] = None, log=None, odometry=None,
                 odometry_sigma=None):
@@ -658,7 +709,8 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     odometry poses at the same scans, added as edges with stds ``odometry_sigma``
     (a, b, c, d: translation per m, translation per rad, rotation per m, rotation
     per rad; None: the odometry calibrated (``calibrate_odometry``) and its noise
-    measured (``odometry_noise``) against ``poses``)."""
+    measured (``odometry_noise``) against ``poses``); with ``odometry_from_loops``
+    the heading stds are then scaled by the loop edges (``odometry_loop_scale``)."""
     lp = lp or LoopClosureParams()
     x0 = np.array(poses, dtype=float).reshape(-1, 3)
     n = len(x0)
@@ -685,21 +737,22 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
         dist, rot = np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])
         sxy = a * dist + b * rot + 0.002
         sth = c * dist + d * rot + 0.001
-        if lp.gate_sequential:
-            e = seq - u
-            e[:, 2] = wrap_angle(e[:, 2])
-            c2 = ((e[:, 0] ** 2 + e[:, 1] ** 2) / (sxy ** 2 + lp.sigma_seq_xy ** 2)
-                  + e[:, 2] ** 2 / (sth ** 2 + lp.sigma_seq_theta ** 2))
-            use = c2 <= lp.chi2_max
-            stats['sequential_gated'] = int((~use).sum())
+        if lp.odometry_from_loops:              # what the floor allows, and the fitted stds
+            floor_th = lp.odometry_floor[2] * dist + lp.odometry_floor[3] * rot + 0.001
+            sth0 = sth
+        use = _gate_sequential(seq, u, sxy, sth, lp)
+        stats['sequential_gated'] = int((~use).sum())
         for t in range(n - 1):
             graph.add(t, t + 1, u[t], np.diag([sxy[t] ** -2, sxy[t] ** -2, sth[t] ** -2]), False)
         if lp.layout == 'fused':
             fsig = np.maximum(stats.get('filter_sigma', (lp.sigma_seq_xy, lp.sigma_seq_theta)),
                               lp.filter_floor)
             local = _FusedLayout(x0, od, use, sxy, sth, fsig)
-    for t in np.flatnonzero(use):
-        graph.add(t, t + 1, seq[t], seq_info, False)
+    rescale = odometry is not None and lp.odometry_from_loops and n > lp.min_odometry_nodes
+    first_seq = len(graph.i)
+    for t in range(n - 1) if rescale else np.flatnonzero(use):
+        # re-weighed later, every filter increment has its edge; a gated one weighs 0
+        graph.add(t, t + 1, seq[t], seq_info if use[t] else np.zeros((3, 3)), False)
     step = np.hypot(*np.diff(x0[:, :2], axis=0).T)
     path = np.concatenate([[0.0], np.cumsum(step)])
     x = x0.copy()
@@ -742,6 +795,18 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 continue
             graph.add(m, k, pose, loop_info, True)
             stats['accepted'] += 1
+        loop = np.asarray(graph.loop, bool)
+        if rescale and loop.sum() >= lp.min_scale_loops:
+            li, lj, lz, _ = graph.arrays(loop)
+            s_th = odometry_scale_from_loops(od, li, lj, lz, sth0, lp.sigma_loop_theta)
+            stats['odometry_loop_scale'] = s_th
+            sth = np.maximum(s_th * sth0, floor_th)
+            for t in range(n - 1):              # the odometry's edges come first
+                graph.info[t] = np.diag([sxy[t] ** -2, sxy[t] ** -2, sth[t] ** -2])
+            use = _gate_sequential(seq, u, sxy, sth, lp)
+            stats['sequential_gated'] = int((~use).sum())
+            for t in range(n - 1):
+                graph.info[first_seq + t] = seq_info if use[t] else np.zeros((3, 3))
         (x, keep), dropped = solve_robust(graph, x0, lp.chi2_max, lp.iterations, removed)
         stats['removed'] += dropped
         loop = np.asarray(graph.loop, bool)
