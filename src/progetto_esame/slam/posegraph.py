@@ -724,6 +724,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     seq = relative(x0[:-1], x0[1:])                 # the filter's increments
     use = np.ones(n - 1, bool)
     local = None                                    # the layout of the neighbourhoods
+    rescale = False                                 # the odometry re-weighed by the loops
     if odometry is not None and n > lp.min_odometry_nodes:
         od = np.asarray(odometry, float)
         if odometry_sigma is None:
@@ -737,7 +738,8 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
         dist, rot = np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])
         sxy = a * dist + b * rot + 0.002
         sth = c * dist + d * rot + 0.001
-        if lp.odometry_from_loops:              # what the floor allows, and the fitted stds
+        rescale = lp.odometry_from_loops
+        if rescale:                             # what the floor allows, and the fitted stds
             floor_th = lp.odometry_floor[2] * dist + lp.odometry_floor[3] * rot + 0.001
             sth0 = sth
         use = _gate_sequential(seq, u, sxy, sth, lp)
@@ -748,7 +750,6 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             fsig = np.maximum(stats.get('filter_sigma', (lp.sigma_seq_xy, lp.sigma_seq_theta)),
                               lp.filter_floor)
             local = _FusedLayout(x0, od, use, sxy, sth, fsig)
-    rescale = odometry is not None and lp.odometry_from_loops and n > lp.min_odometry_nodes
     first_seq = len(graph.i)
     for t in range(n - 1) if rescale else np.flatnonzero(use):
         # re-weighed later, every filter increment has its edge; a gated one weighs 0
