@@ -16,11 +16,13 @@ from progetto_esame.slam.posegraph import (
     _voxel,
     close_loops,
     fuse_poses,
+    heading_calibration_from_loops,
     in_view,
     match_correlative,
     odometry_noise,
     odometry_scale_from_loops,
     optimize_pose_graph,
+    recalibrate_heading,
     scan_points,
     score_in_view,
     solve_robust,
@@ -499,6 +501,8 @@ def test_a_jittering_filter_is_matched_on_the_fused_layout():
 def test_the_layout_must_be_known():
     with pytest.raises(ValueError, match='layout'):
         LoopClosureParams(layout='filter')
+    with pytest.raises(ValueError, match='odometry_calibration'):
+        LoopClosureParams(odometry_calibration='reference')
 
 
 @pytest.mark.parametrize('k, jitter', [(0.0, 0.0), (0.3, 0.0), (1.0, 0.0), (3.0, 0.0), (0.0, 0.04)])
@@ -531,3 +535,77 @@ def test_the_odometrys_heading_error_is_measured_on_the_loop_edges(k, jitter):
     else:
         assert 0.35 * k < min(scales) and max(scales) < 2.0 * k   # measured 0.40-1.80 k
         assert 0.75 * k < np.median(scales) < 1.33 * k
+
+
+def test_the_heading_recalibration_scales_the_turns_and_adds_the_drift():
+    rng = np.random.default_rng(3)
+    od = [np.zeros(3)]
+    for _ in range(50):
+        od.append(compose(od[-1], [rng.uniform(0.2, 0.6), rng.uniform(-0.05, 0.05), rng.uniform(-0.4, 0.4)]))
+    od = np.array(od)
+    assert np.allclose(recalibrate_heading(od, 0.0, 0.0), od, atol=1e-9)
+    u, v = relative(od[:-1], od[1:]), relative(*(lambda o: (o[:-1], o[1:]))(recalibrate_heading(od, 0.05, 0.002)))
+    assert np.allclose(v[:, :2], u[:, :2], atol=1e-9)           # the translations are kept
+    assert np.allclose(v[:, 2], 1.05 * u[:, 2] + 0.002 * np.hypot(u[:, 0], u[:, 1]), atol=1e-9)
+
+
+def _laps(rng, n=400, lap=80):
+    """A drive around a circuit of ``lap`` steps (0.3-0.5 m, turning 2 pi / lap +- 0.2 rad)."""
+    truth = [np.zeros(3)]
+    for _ in range(n):
+        truth.append(compose(truth[-1], [rng.uniform(0.3, 0.5), 0.0,
+                                         2 * np.pi / lap + rng.uniform(-0.2, 0.2)]))
+    return np.array(truth)
+
+
+def _lap_heading_bias(od, truth, lap=80):
+    """The odometry's mean heading error over one lap (rad): its systematic part."""
+    t = np.arange(len(truth) - lap)
+    e = relative(od[t], od[t + lap])[:, 2] - relative(truth[t], truth[t + lap])[:, 2]
+    return float(np.mean(np.arctan2(np.sin(e), np.cos(e))))
+
+
+@pytest.mark.parametrize('gain, drift, wrong', [(0.0, 0.0, 0), (0.02, 0.0, 0), (0.0, 0.003, 0),
+                                                (-0.02, 0.003, 0), (0.0, 0.0, 3)])
+def test_the_odometrys_turn_gain_and_drift_are_corrected_by_the_loop_edges(gain, drift, wrong):
+    # odometry with gmapping's noise (0.002 rad/m, 0.02 rad/rad) and a systematic turn
+    # gain and heading drift; 40 loop edges of 1-3 laps, measured to 0.005 rad, the
+    # first ``wrong`` of them 0.5 rad off. On a circuit the gain and the drift are
+    # nearly one direction (the turn per metre is constant), so what is checked is
+    # the heading error they make per lap
+    before, after = [], []
+    for seed in range(10):
+        rng = np.random.default_rng(seed)
+        truth = _laps(rng)
+        od = recalibrate_heading(_noisy_odometry(truth, 0.02, 0.002, 0.02, rng), gain, drift)
+        u = relative(od[:-1], od[1:])
+        sth = 0.002 * np.hypot(u[:, 0], u[:, 1]) + 0.02 * np.abs(u[:, 2])
+        i = rng.integers(0, 150, 40)
+        j = i + 80 * rng.integers(1, 4, 40) + rng.integers(-2, 3, 40)
+        z = relative(truth[i], truth[j]) + rng.normal(0.0, 1.0, (40, 3)) * [0.03, 0.03, 0.005]
+        z[:wrong, 2] += 0.5
+        g, dr = heading_calibration_from_loops(od, i, j, z, sth, 0.005)
+        before.append(_lap_heading_bias(od, truth))
+        after.append(_lap_heading_bias(recalibrate_heading(od, g, dr), truth))
+    # measured over seeds 0-19, |bias| per lap after: at most 0.009 (no systematic
+    # error), 0.014 (gain 0.02, before 0.11-0.15), 0.016 (drift 0.003, before
+    # 0.08-0.11), 0.012 (both), 0.010 (no systematic error, 3 wrong edges)
+    assert np.max(np.abs(after)) < 0.02
+    if gain or drift:
+        assert np.median(np.abs(after)) < 0.25 * np.median(np.abs(before))
+
+
+def test_loop_edges_from_one_revisit_are_one_witness():
+    # 40 copies of one loop edge share the odometry's walk: together they say what
+    # the one edge says, not 40 times as much against the prior
+    rng = np.random.default_rng(0)
+    truth = _laps(rng)
+    od = recalibrate_heading(_noisy_odometry(truth, 0.02, 0.002, 0.02, rng), 0.02, 0.003)
+    u = relative(od[:-1], od[1:])
+    sth = 0.002 * np.hypot(u[:, 0], u[:, 1]) + 0.02 * np.abs(u[:, 2])
+    i, j = np.array([20]), np.array([180])
+    z = relative(truth[i], truth[j])
+    one = heading_calibration_from_loops(od, i, j, z, sth, 0.005)
+    many = heading_calibration_from_loops(od, i.repeat(40), j.repeat(40), z.repeat(40, 0), sth, 0.005)
+    assert np.allclose(many, one, rtol=0.02)
+    assert abs(one[0]) > 1e-3                       # and the one edge does correct

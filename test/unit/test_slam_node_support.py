@@ -81,9 +81,14 @@ def test_replay_refuses_an_unknown_loop_layout(capsys):
 
 def test_replay_weighs_the_odometry_by_the_loops_unless_told_not_to():
     from progetto_esame.nodes.slam_gmapping_replay import loop_closure_params, parser
+    from progetto_esame.slam.posegraph import LoopClosureParams
     base = ['--bag_filename', 'b.bag', '--close_loops']
     lp = loop_closure_params(parser().parse_args(base))
     assert lp.odometry_from_loops and lp.layout == 'estimate'
+    assert lp.odometry_calibration == LoopClosureParams.odometry_calibration
     lp = loop_closure_params(parser().parse_args(base + ['--no_odometry_from_loops',
                                                          '--loop_layout', 'fused']))
     assert not lp.odometry_from_loops and lp.layout == 'fused'
+    for mode in ('filter', 'loops', 'solution'):
+        lp = loop_closure_params(parser().parse_args(base + ['--odometry_calibration', mode]))
+        assert lp.odometry_from_loops and lp.odometry_calibration == mode

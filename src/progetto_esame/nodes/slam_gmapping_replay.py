@@ -3,7 +3,7 @@
 ``rosrun progetto_esame slam_gmapping_replay --bag_filename B --scan_topic /scan
 [--seed N] [--map_file PREFIX] [--trajectory_file PATH] [--params YAML]
 [--close_loops [--loop_layout estimate|fused] [--no_odometry_from_loops]
-[--raw_map_file PREFIX]]``
+[--odometry_calibration filter|loops|solution] [--raw_map_file PREFIX]]``
 
 Every scan of ``--scan_topic`` is fed to the filter with the odometry pose
 ``odom_frame -> base_frame`` that the bag's /tf (and /tf_static) give at its stamp;
@@ -26,7 +26,10 @@ lays out the scans each loop match compares by the filter and the odometry toget
 level to worse with gmapping's defaults). The odometry's heading is re-weighed by
 how well it agrees with the accepted loop edges (``LoopClosureParams.
 odometry_from_loops``, docs/slam.md, session 13); ``--no_odometry_from_loops``
-weighs it as measured against the filter alone (session 12's graph).
+weighs it as measured against the filter alone (session 12's graph). Before that,
+``--odometry_calibration loops|solution`` fits the odometry's systematic errors again
+by the loop edges or against the last loop-closed solution instead of the filter
+(``LoopClosureParams.odometry_calibration``, docs/slam.md, session 14).
 """
 import argparse
 import math
@@ -230,7 +233,8 @@ def close_trajectory_loops(slam: GridSlamProcessor, traj: np.ndarray,
 def loop_closure_params(a: argparse.Namespace) -> LoopClosureParams:
     """The back end's parameters as the command line ``a`` sets them."""
     return LoopClosureParams(layout=a.loop_layout,
-                             odometry_from_loops=not a.no_odometry_from_loops)
+                             odometry_from_loops=not a.no_odometry_from_loops,
+                             odometry_calibration=a.odometry_calibration)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -254,6 +258,12 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument('--no_odometry_from_loops', action='store_true',
                     help="with --close_loops: do not scale the odometry's heading error by "
                          "its agreement with the loop edges (docs/slam.md, session 13)")
+    ap.add_argument('--odometry_calibration', choices=('filter', 'loops', 'solution'),
+                    default=LoopClosureParams.odometry_calibration,
+                    help="with --close_loops: fit the odometry's scale, turn gain and drift to "
+                         "the filter (filter), correct its turn gain and drift by the loop edges "
+                         "(loops) or fit them again to the last loop-closed solution (solution; "
+                         "docs/slam.md, session 14)")
     ap.add_argument('--raw_map_file', default=None,
                     help="with --close_loops: also write the filter's own map and trajectory")
     return ap
@@ -295,6 +305,12 @@ def main(argv=None) -> int:
                      % ((st['loops'], st['accepted'], st['tried'], st.get('sequential_gated', 0))
                         + st.get('odometry_sigma', (math.nan,) * 4)
                         + st.get('filter_sigma', (math.nan,) * 2) + (st['cpu_s'],)))
+            if 'odometry_loop_calibration' in st:
+                loops += (", the odometry's turn gain corrected by %+.4f and its heading drift "
+                          "by %+.5f rad/m by the loop edges" % st['odometry_loop_calibration'])
+            if 'odometry_solution_calibration' in st:
+                loops += (", the odometry's scale %.4f, turn gain %.4f, heading drift %+.5f "
+                          "rad/m fitted to the solution" % st['odometry_solution_calibration'])
             if 'odometry_loop_scale' in st:
                 loops += (", the odometry's heading error x %.2f by the loop edges"
                           % st['odometry_loop_scale'])

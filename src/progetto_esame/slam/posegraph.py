@@ -48,7 +48,8 @@ from ..common.geometry import compose, inverse, relative, wrap_angle
 
 __all__ = ['LoopClosureParams', 'PoseGraph', 'optimize_pose_graph', 'scan_points',
            'match_correlative', 'in_view', 'score_in_view', 'calibrate_odometry', 'odometry_noise',
-           'odometry_scale_from_loops', 'fuse_poses', 'close_loops']
+           'odometry_scale_from_loops', 'heading_calibration_from_loops',
+           'recalibrate_heading', 'fuse_poses', 'close_loops']
 
 
 @dataclass
@@ -107,11 +108,22 @@ class LoopClosureParams:
     # worse where the odometry jitters per pose (docs/slam.md, session 13)
     odometry_from_loops: bool = True
     min_scale_loops: int = 8
+    # with odometry_from_loops, what the odometry's systematic errors are fitted to
+    # before it is re-weighed: 'filter' (``calibrate_odometry`` against the filter's
+    # trajectory, whose walk biases it: on the shared logs its heading drift came out
+    # up to 0.0008 rad/m off the reference's), 'loops' (then its turn gain and heading
+    # drift corrected by the loop edges, ``heading_calibration_from_loops``) or
+    # 'solution' (fitted again, each round after the first, against the last round's
+    # loop-closed solution). docs/slam.md, session 14
+    odometry_calibration: str = 'filter'
 
     def __post_init__(self):
         if self.layout not in ('fused', 'estimate'):
             raise ValueError("LoopClosureParams.layout must be 'fused' or 'estimate', not %r"
                              % (self.layout,))
+        if self.odometry_calibration not in ('filter', 'loops', 'solution'):
+            raise ValueError("LoopClosureParams.odometry_calibration must be 'filter', 'loops' "
+                             "or 'solution', not %r" % (self.odometry_calibration,))
 
 
 @dataclass
@@ -629,6 +641,74 @@ def odometry_scale_from_loops(odometry: np.ndarray, i, j, z, sth: np.ndarray,
     return float(10.0 ** (0.5 * (lo_s + hi_s)))
 
 
+def heading_calibration_from_loops(odometry: np.ndarray, i, j, z, sth: np.ndarray,
+                                   sigma_loop_theta: float, prior=(0.01, 0.001),
+                                   trim: float = 3.0, removed=()) -> tuple:
+    """(turn gain correction, heading drift correction in rad per m) that make the
+    odometry's relative headings across the loop edges (pose j seen from pose i,
+    measured ``z``, std ``sigma_loop_theta`` rad) agree with them: each increment's
+    heading becomes u_theta (1 + gain) + drift x its distance. ``calibrate_odometry``
+    fits both to the filter, whose walk biases them (on the shared logs the drift
+    came out 0.0003-0.0008 rad/m off the reference's, i.e. 2-5 deg over 100 m of
+    path); across a loop edge the heading error of the odometry is linear in both,
+    so the loop edges measure them without the filter. Weighted least squares
+    (the covariance of the edges' errors from the odometry's per-step heading stds
+    ``sth`` along the stretch of path each pair shares, plus the edge's own), with a zero-mean prior of stds ``prior`` (a gain,
+    rad per m) where the loops leave a direction unmeasured; edges beyond ``trim``
+    sigmas are left out and the fit repeated (a few wrong loops); the edges indexed
+    in ``removed`` are not used."""
+    od = np.asarray(odometry, float)
+    i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
+    lo, hi = np.minimum(i, j), np.maximum(i, j)
+    sign = np.where(j >= i, 1.0, -1.0)
+    u = relative(od[:-1], od[1:])
+    c_rot = np.concatenate([[0.0], np.cumsum(u[:, 2])])
+    c_dist = np.concatenate([[0.0], np.cumsum(np.hypot(u[:, 0], u[:, 1]))])
+    c_var = np.concatenate([[0.0], np.cumsum(np.asarray(sth, float) ** 2)])
+    # d e / d gain, d e / d drift of each edge's heading error
+    G = np.stack([sign * (c_rot[hi] - c_rot[lo]), sign * (c_dist[hi] - c_dist[lo])], 1)
+    e = wrap_angle(relative(od[i], od[j])[:, 2] - np.asarray(z, float).reshape(-1, 3)[:, 2])
+    # the edges' errors share the odometry's walk along their common stretch of path:
+    # their covariance, not only their variances (edges from one revisit are one witness)
+    shared = np.maximum(c_var[np.minimum(hi[:, None], hi[None, :])]
+                        - c_var[np.maximum(lo[:, None], lo[None, :])], 0.0)
+    C = shared * np.outer(sign, sign) + np.eye(len(e)) * sigma_loop_theta ** 2
+    w = 1.0 / np.diag(C)
+    ok = np.ones(len(e), bool)
+    ok[list(removed)] = False
+    P = np.diag(np.asarray(prior, float) ** -2)
+    # the wrong edges found by a fit on the variances alone (a fit with the
+    # covariances can bend to a wrong edge through its correlated neighbours), then
+    # the fit with the covariances on the rest
+    k, use = np.zeros(2), ok
+    for _ in range(6):
+        r2 = (e + G @ k) ** 2 * w
+        keep = ok & (r2 <= trim ** 2 * max(np.median(r2[ok]) / 0.4549, 1.0))
+        k = -np.linalg.solve((G[keep] * w[keep, None]).T @ G[keep] + P,
+                             (G[keep] * w[keep, None]).T @ e[keep])
+        if (keep == use).all():
+            break
+        use = keep
+    if not use.any():
+        return 0.0, 0.0
+    Ci = np.linalg.inv(C[np.ix_(use, use)])
+    k = -np.linalg.solve(G[use].T @ Ci @ G[use] + P, G[use].T @ Ci @ e[use])
+    return float(k[0]), float(k[1])
+
+
+def recalibrate_heading(odometry: np.ndarray, gain: float, drift: float) -> np.ndarray:
+    """The odometry poses (N, 3) re-integrated from its increments with each heading
+    increment scaled by (1 + ``gain``) and ``drift`` (rad per m of its distance) added."""
+    od = np.asarray(odometry, float)
+    u = relative(od[:-1], od[1:])
+    dth = u[:, 2] * (1.0 + gain) + drift * np.hypot(u[:, 0], u[:, 1])
+    th = od[0, 2] + np.concatenate([[0.0], np.cumsum(dth)])
+    c, s = np.cos(th[:-1]), np.sin(th[:-1])
+    step = np.stack([c * u[:, 0] - s * u[:, 1], s * u[:, 0] + c * u[:, 1]], 1)
+    xy = od[0, :2] + np.concatenate([np.zeros((1, 2)), np.cumsum(step, 0)])
+    return np.column_stack([xy, wrap_angle(th)])
+
+
 def fuse_poses(a: np.ndarray, b: np.ndarray, var_a: np.ndarray, var_b: np.ndarray) -> np.ndarray:
     """Poses (N, 3): the inverse-variance average of two estimates ``a`` and ``b`` of
     the same relative poses (m, rad), with variances (N, 2) (per axis of xy, theta)."""
@@ -726,7 +806,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     local = None                                    # the layout of the neighbourhoods
     rescale = False                                 # the odometry re-weighed by the loops
     if odometry is not None and n > lp.min_odometry_nodes:
-        od = np.asarray(odometry, float)
+        od = od_raw = np.asarray(odometry, float)
         if odometry_sigma is None:
             od, stats['odometry_calibration'] = calibrate_odometry(x0, od)
             odometry_sigma, filter_sigma = odometry_noise(x0, od, with_filter=True)
@@ -742,6 +822,8 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
         if rescale:                             # what the floor allows, and the fitted stds
             floor_th = lp.odometry_floor[2] * dist + lp.odometry_floor[3] * rot + 0.001
             sth0 = sth
+            gain = drift = 0.0                  # the loops' correction of the heading
+            c_th, d_th = c, d                   # (the search below reuses c, d)
         use = _gate_sequential(seq, u, sxy, sth, lp)
         stats['sequential_gated'] = int((~use).sum())
         for t in range(n - 1):
@@ -799,6 +881,23 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
         loop = np.asarray(graph.loop, bool)
         if rescale and loop.sum() >= lp.min_scale_loops:
             li, lj, lz, _ = graph.arrays(loop)
+            recal = lp.odometry_calibration
+            if recal == 'loops' or (recal == 'solution' and rnd > 0):
+                if recal == 'loops':
+                    out = np.flatnonzero(np.isin(np.flatnonzero(loop), list(removed)))
+                    g, dr = heading_calibration_from_loops(od, li, lj, lz, sth, lp.sigma_loop_theta,
+                                                           removed=out)
+                    od = recalibrate_heading(od, g, dr)
+                    gain, drift = (1.0 + gain) * (1.0 + g) - 1.0, drift * (1.0 + g) + dr
+                    stats['odometry_loop_calibration'] = (gain, drift)
+                else:                           # the last round's solution, loops and all
+                    od, stats['odometry_solution_calibration'] = calibrate_odometry(x, od_raw)
+                u = relative(od[:-1], od[1:])
+                dist, rot = np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])
+                sth0 = c_th * dist + d_th * rot + 0.001
+                floor_th = lp.odometry_floor[2] * dist + lp.odometry_floor[3] * rot + 0.001
+                for t in range(n - 1):              # the odometry's edges come first
+                    graph.z[t] = u[t]
             s_th = odometry_scale_from_loops(od, li, lj, lz, sth0, lp.sigma_loop_theta)
             stats['odometry_loop_scale'] = s_th
             sth = np.maximum(s_th * sth0, floor_th)
