@@ -289,11 +289,13 @@ def test_odometry_noise_is_measured_against_the_filter_and_ignores_its_jumps(a, 
     assert 0.9 < th < 1.9
 
 
-@pytest.mark.parametrize('particle_free_space, layout, from_loops',
-                         [(False, 'estimate', False), (True, 'estimate', False),
-                          (False, 'fused', False), (False, 'estimate', True)])
+@pytest.mark.parametrize('particle_free_space, layout, from_loops, calibration',
+                         [(False, 'estimate', False, 'filter'), (True, 'estimate', False, 'filter'),
+                          (False, 'fused', False, 'filter'), (False, 'estimate', True, 'filter'),
+                          (False, 'estimate', True, 'loops'), (False, 'estimate', True, 'solution')])
 def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle_free_space,
-                                                                       layout, from_loops):
+                                                                       layout, from_loops,
+                                                                       calibration):
     # slam_gmapping_replay --close_loops on the filter's own output: a loop of the
     # default world's corridor with drifting odometry, the report's filter (20
     # particles); the corrected trajectory keeps its stamps, the map is drawn at it.
@@ -318,7 +320,8 @@ def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle
     traj = slam.trajectory()
     out, grid, st = close_trajectory_loops(slam, traj, np.array(odometry),
                                            LoopClosureParams(layout=layout,
-                                                             odometry_from_loops=from_loops))
+                                                             odometry_from_loops=from_loops,
+                                                             odometry_calibration=calibration))
     assert out.shape == traj.shape and np.array_equal(out[:, 0], traj[:, 0])
     assert grid.data.size > 0
     assert st['loops'] >= 3 and len(st['odometry_sigma']) == 4
@@ -338,10 +341,21 @@ def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle
     # the fused layout 0.006-0.017 (the simulator's filter is precise: its jitter
     # measured 6-8 mm and 0.12-0.25 deg, so the layout stays near the filter's own);
     # the odometry re-weighed by the loop edges: 0.008-0.016, its heading error scaled
-    # by 0.001-0.64 (the odometry's drift calibrated out, the rest is small)
+    # by 0.001-0.64 (the odometry's drift calibrated out, the rest is small); its turn
+    # gain and drift corrected by the loop edges as well: 0.009-0.020 (ratio 0.19-0.69,
+    # corrections of at most 0.0014 and 0.00075 rad/m: the filter's fit was close);
+    # fitted again to the solution: 0.010-0.025 (ratio 0.18-0.63)
     assert err(out) < 0.75 * err(traj)
     if from_loops:
         assert st['odometry_loop_scale'] < 1.0
+    if calibration == 'loops':
+        gain_c, drift_c = st['odometry_loop_calibration']
+        assert abs(gain_c) < 0.005 and abs(drift_c) < 0.002
+    if calibration == 'solution':
+        scale, gain, drift = st['odometry_solution_calibration']
+        assert scale == pytest.approx(1 / 1.03, abs=0.005)   # measured 0.9685-0.9699
+        assert gain == pytest.approx(1 / 1.01, abs=0.005)    # 0.9873-0.9891
+        assert drift == pytest.approx(-0.01, abs=0.0025)     # -0.0091..-0.0096
 
 
 def test_without_a_loop_the_trajectory_is_left_as_the_filter_made_it():
@@ -541,10 +555,12 @@ def test_the_heading_recalibration_scales_the_turns_and_adds_the_drift():
     rng = np.random.default_rng(3)
     od = [np.zeros(3)]
     for _ in range(50):
-        od.append(compose(od[-1], [rng.uniform(0.2, 0.6), rng.uniform(-0.05, 0.05), rng.uniform(-0.4, 0.4)]))
+        od.append(compose(od[-1], [rng.uniform(0.2, 0.6), rng.uniform(-0.05, 0.05),
+                                   rng.uniform(-0.4, 0.4)]))
     od = np.array(od)
     assert np.allclose(recalibrate_heading(od, 0.0, 0.0), od, atol=1e-9)
-    u, v = relative(od[:-1], od[1:]), relative(*(lambda o: (o[:-1], o[1:]))(recalibrate_heading(od, 0.05, 0.002)))
+    re = recalibrate_heading(od, 0.05, 0.002)
+    u, v = relative(od[:-1], od[1:]), relative(re[:-1], re[1:])
     assert np.allclose(v[:, :2], u[:, :2], atol=1e-9)           # the translations are kept
     assert np.allclose(v[:, 2], 1.05 * u[:, 2] + 0.002 * np.hypot(u[:, 0], u[:, 1]), atol=1e-9)
 
@@ -609,3 +625,10 @@ def test_loop_edges_from_one_revisit_are_one_witness():
     many = heading_calibration_from_loops(od, i.repeat(40), j.repeat(40), z.repeat(40, 0), sth, 0.005)
     assert np.allclose(many, one, rtol=0.02)
     assert abs(one[0]) > 1e-3                       # and the one edge does correct
+
+
+def test_without_usable_loop_edges_the_heading_calibration_is_left_alone():
+    od = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.1], [2.0, 0.1, 0.2]])
+    sth = np.full(2, 0.01)
+    assert heading_calibration_from_loops(od, [0], [2], [[2.0, 0.1, 0.5]], sth, 0.01,
+                                          removed=[0]) == (0.0, 0.0)

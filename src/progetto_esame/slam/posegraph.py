@@ -14,8 +14,10 @@ trajectory, as an option of the offline replay, never inside the filter:
    (``calibrate_odometry``, ``odometry_noise``), its heading error then scaled
    by how well it agrees with the accepted loop edges (``odometry_scale_from_loops``,
    ``odometry_from_loops``: a walking filter makes the odometry look worse than it
-   is): over a few scans the odometry is often the better of the two, over many the
-   filter. Where the two
+   is), optionally after its turn gain and heading drift are corrected by the loop
+   edges (``heading_calibration_from_loops``) or its calibration fitted again to the
+   last solution (``odometry_calibration``): over a few scans the odometry is often
+   the better of the two, over many the filter. Where the two
    disagree beyond chi^2 (``gate_sequential``) the filter's increment is left out:
    on the shared logs every such disagreement was the filter's jump, a scan matched
    a few degrees into the wrong place;
@@ -649,14 +651,16 @@ def heading_calibration_from_loops(odometry: np.ndarray, i, j, z, sth: np.ndarra
     measured ``z``, std ``sigma_loop_theta`` rad) agree with them: each increment's
     heading becomes u_theta (1 + gain) + drift x its distance. ``calibrate_odometry``
     fits both to the filter, whose walk biases them (on the shared logs the drift
-    came out 0.0003-0.0008 rad/m off the reference's, i.e. 2-5 deg over 100 m of
-    path); across a loop edge the heading error of the odometry is linear in both,
-    so the loop edges measure them without the filter. Weighted least squares
-    (the covariance of the edges' errors from the odometry's per-step heading stds
-    ``sth`` along the stretch of path each pair shares, plus the edge's own), with a zero-mean prior of stds ``prior`` (a gain,
-    rad per m) where the loops leave a direction unmeasured; edges beyond ``trim``
-    sigmas are left out and the fit repeated (a few wrong loops); the edges indexed
-    in ``removed`` are not used."""
+    came out up to 0.0008 rad/m off the reference's, i.e. 4-5 deg over 100 m of
+    path); across a loop edge the odometry's heading error is linear in both, so the
+    loop edges measure them without the filter.
+
+    Generalised least squares: the edges' errors share the odometry's walk along
+    the stretch of path two edges have in common (per-step heading stds ``sth``), so
+    the edges of one revisit count as one witness; a zero-mean prior of stds
+    ``prior`` (a gain, rad per m) holds a direction the loops leave unmeasured (on a
+    circuit the two are nearly one). Edges beyond ``trim`` sigmas of a fit on the
+    variances alone are left out first, as are the edges indexed in ``removed``."""
     od = np.asarray(odometry, float)
     i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
     lo, hi = np.minimum(i, j), np.maximum(i, j)
@@ -676,6 +680,8 @@ def heading_calibration_from_loops(odometry: np.ndarray, i, j, z, sth: np.ndarra
     w = 1.0 / np.diag(C)
     ok = np.ones(len(e), bool)
     ok[list(removed)] = False
+    if not ok.any():
+        return 0.0, 0.0
     P = np.diag(np.asarray(prior, float) ** -2)
     # the wrong edges found by a fit on the variances alone (a fit with the
     # covariances can bend to a wrong edge through its correlated neighbours), then
