@@ -796,7 +796,10 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     (a, b, c, d: translation per m, translation per rad, rotation per m, rotation
     per rad; None: the odometry calibrated (``calibrate_odometry``) and its noise
     measured (``odometry_noise``) against ``poses``); with ``odometry_from_loops``
-    the heading stds are then scaled by the loop edges (``odometry_loop_scale``)."""
+    the heading stds are then scaled by the loop edges (``odometry_loop_scale``),
+    after the calibration is fitted again as ``odometry_calibration`` says
+    (``odometry_loop_calibration``: the loops' correction of the turn gain and the
+    drift; ``odometry_solution_calibration``: the fit to the last solution)."""
     lp = lp or LoopClosureParams()
     x0 = np.array(poses, dtype=float).reshape(-1, 3)
     n = len(x0)
@@ -898,6 +901,8 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                     stats['odometry_loop_calibration'] = (gain, drift)
                 else:                           # the last round's solution, loops and all
                     od, stats['odometry_solution_calibration'] = calibrate_odometry(x, od_raw)
+                # (the translation's stds sxy stay as they were: a new scale moves them
+                # by its own ~1 %)
                 u = relative(od[:-1], od[1:])
                 dist, rot = np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])
                 sth0 = c_th * dist + d_th * rot + 0.001
