@@ -401,6 +401,22 @@ def spread_table(results) -> str:
     return '\n'.join(lines)
 
 
+def code_under_test() -> str:
+    """One line naming the package the replays import and its git commit (+ 'with
+    uncommitted changes'): each replay is a child process that imports the code on
+    disk when it starts, so a bench run beside an edited tree mixes versions."""
+    pkg = subprocess.run([PY, '-c', 'import os, progetto_esame.slam.posegraph as m; print('
+                          'os.path.dirname(os.path.dirname(os.path.dirname(m.__file__))))'],
+                         capture_output=True, text=True).stdout.strip()
+    git = ['git', '-C', pkg or ROOT]
+    rev = subprocess.run(git + ['rev-parse', '--short', 'HEAD'], capture_output=True,
+                         text=True).stdout.strip() or 'unknown commit'
+    dirty = subprocess.run(git + ['status', '--porcelain', '--untracked-files=no', '--', '.'],
+                           capture_output=True, text=True).stdout.strip()
+    return 'code under test: %s at %s%s' % (pkg or '(not importable)', rev,
+                                            ' with uncommitted changes' if dirty else '')
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--datasets', nargs='+', default=CARMEN + [TURTLEBOT])
@@ -433,6 +449,7 @@ def main() -> None:
     data = find_data()
     os.makedirs(a.work, exist_ok=True)
     cpp = cpp_rows(os.path.join(data, 'README.md'))
+    print(code_under_test())
     head = ('| data set | seed | filter seed | params | updates | ms/update (CPU) | max RSS MB | precision | '
             'recall (known) | ATE RMS / max m | odometry ATE m | C++: updates, ms, MB, P, R, '
             'ATE | precision at the reference poses |')

@@ -103,3 +103,23 @@ def test_replay_summary_gives_the_back_ends_cpu_per_update_apart():
     assert (r['updates'], r['ms'], r['rss']) == (400, 75, 300)
     assert abs(r['lc_ms'] - 12.0) < 1e-9
     assert 'lc_ms' not in bench.parse_replay_summary(line.split('; loop closure')[0])
+
+
+def test_the_bench_names_the_code_it_runs_and_whether_it_is_edited(tmp_path, monkeypatch):
+    # the replays are children that import the code on disk: the header says which
+    # package that is and whether its tree has uncommitted changes
+    import subprocess
+    src = tmp_path / 'src'
+    (src / 'progetto_esame' / 'slam').mkdir(parents=True)
+    for d in ('progetto_esame', 'progetto_esame/slam'):
+        (src / d / '__init__.py').write_text('')
+    (src / 'progetto_esame' / 'slam' / 'posegraph.py').write_text('X = 1\n')
+    run = dict(cwd=tmp_path, check=True, capture_output=True)
+    subprocess.run(['git', 'init', '-q'], **run)
+    subprocess.run(['git', 'add', '.'], **run)
+    subprocess.run(['git', '-c', 'user.email=t@t', '-c', 'user.name=t', 'commit', '-qm', 'x'], **run)
+    monkeypatch.setenv('PYTHONPATH', str(src))
+    line = bench.code_under_test()
+    assert line.startswith('code under test: %s at ' % src) and 'uncommitted' not in line
+    (src / 'progetto_esame' / 'slam' / 'posegraph.py').write_text('X = 2\n')
+    assert bench.code_under_test().endswith(' with uncommitted changes')
