@@ -16,11 +16,13 @@ from progetto_esame.slam.posegraph import (
     _voxel,
     close_loops,
     fuse_poses,
+    heading_calibration_from_loops,
     in_view,
     match_correlative,
     odometry_noise,
     odometry_scale_from_loops,
     optimize_pose_graph,
+    recalibrate_heading,
     scan_points,
     score_in_view,
     solve_robust,
@@ -287,11 +289,13 @@ def test_odometry_noise_is_measured_against_the_filter_and_ignores_its_jumps(a, 
     assert 0.9 < th < 1.9
 
 
-@pytest.mark.parametrize('particle_free_space, layout, from_loops',
-                         [(False, 'estimate', False), (True, 'estimate', False),
-                          (False, 'fused', False), (False, 'estimate', True)])
+@pytest.mark.parametrize('particle_free_space, layout, from_loops, calibration',
+                         [(False, 'estimate', False, 'filter'), (True, 'estimate', False, 'filter'),
+                          (False, 'fused', False, 'filter'), (False, 'estimate', True, 'filter'),
+                          (False, 'estimate', True, 'loops'), (False, 'estimate', True, 'solution')])
 def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle_free_space,
-                                                                       layout, from_loops):
+                                                                       layout, from_loops,
+                                                                       calibration):
     # slam_gmapping_replay --close_loops on the filter's own output: a loop of the
     # default world's corridor with drifting odometry, the report's filter (20
     # particles); the corrected trajectory keeps its stamps, the map is drawn at it.
@@ -316,7 +320,8 @@ def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle
     traj = slam.trajectory()
     out, grid, st = close_trajectory_loops(slam, traj, np.array(odometry),
                                            LoopClosureParams(layout=layout,
-                                                             odometry_from_loops=from_loops))
+                                                             odometry_from_loops=from_loops,
+                                                             odometry_calibration=calibration))
     assert out.shape == traj.shape and np.array_equal(out[:, 0], traj[:, 0])
     assert grid.data.size > 0
     assert st['loops'] >= 3 and len(st['odometry_sigma']) == 4
@@ -336,10 +341,21 @@ def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle
     # the fused layout 0.006-0.017 (the simulator's filter is precise: its jitter
     # measured 6-8 mm and 0.12-0.25 deg, so the layout stays near the filter's own);
     # the odometry re-weighed by the loop edges: 0.008-0.016, its heading error scaled
-    # by 0.001-0.64 (the odometry's drift calibrated out, the rest is small)
+    # by 0.001-0.64 (the odometry's drift calibrated out, the rest is small); its turn
+    # gain and drift corrected by the loop edges as well: 0.009-0.020 (ratio 0.19-0.69,
+    # corrections of at most 0.0014 and 0.00075 rad/m: the filter's fit was close);
+    # fitted again to the solution: 0.010-0.025 (ratio 0.18-0.63)
     assert err(out) < 0.75 * err(traj)
     if from_loops:
         assert st['odometry_loop_scale'] < 1.0
+    if calibration == 'loops':
+        gain_c, drift_c = st['odometry_loop_calibration']
+        assert abs(gain_c) < 0.005 and abs(drift_c) < 0.002
+    if calibration == 'solution':
+        scale, gain, drift = st['odometry_solution_calibration']
+        assert scale == pytest.approx(1 / 1.03, abs=0.005)   # measured 0.9685-0.9699
+        assert gain == pytest.approx(1 / 1.01, abs=0.005)    # 0.9873-0.9891
+        assert drift == pytest.approx(-0.01, abs=0.0025)     # -0.0091..-0.0096
 
 
 def test_without_a_loop_the_trajectory_is_left_as_the_filter_made_it():
@@ -499,6 +515,8 @@ def test_a_jittering_filter_is_matched_on_the_fused_layout():
 def test_the_layout_must_be_known():
     with pytest.raises(ValueError, match='layout'):
         LoopClosureParams(layout='filter')
+    with pytest.raises(ValueError, match='odometry_calibration'):
+        LoopClosureParams(odometry_calibration='reference')
 
 
 @pytest.mark.parametrize('k, jitter', [(0.0, 0.0), (0.3, 0.0), (1.0, 0.0), (3.0, 0.0), (0.0, 0.04)])
@@ -531,3 +549,86 @@ def test_the_odometrys_heading_error_is_measured_on_the_loop_edges(k, jitter):
     else:
         assert 0.35 * k < min(scales) and max(scales) < 2.0 * k   # measured 0.40-1.80 k
         assert 0.75 * k < np.median(scales) < 1.33 * k
+
+
+def test_the_heading_recalibration_scales_the_turns_and_adds_the_drift():
+    rng = np.random.default_rng(3)
+    od = [np.zeros(3)]
+    for _ in range(50):
+        od.append(compose(od[-1], [rng.uniform(0.2, 0.6), rng.uniform(-0.05, 0.05),
+                                   rng.uniform(-0.4, 0.4)]))
+    od = np.array(od)
+    assert np.allclose(recalibrate_heading(od, 0.0, 0.0), od, atol=1e-9)
+    re = recalibrate_heading(od, 0.05, 0.002)
+    u, v = relative(od[:-1], od[1:]), relative(re[:-1], re[1:])
+    assert np.allclose(v[:, :2], u[:, :2], atol=1e-9)           # the translations are kept
+    assert np.allclose(v[:, 2], 1.05 * u[:, 2] + 0.002 * np.hypot(u[:, 0], u[:, 1]), atol=1e-9)
+
+
+def _laps(rng, n=400, lap=80):
+    """A drive around a circuit of ``lap`` steps (0.3-0.5 m, turning 2 pi / lap +- 0.2 rad)."""
+    truth = [np.zeros(3)]
+    for _ in range(n):
+        truth.append(compose(truth[-1], [rng.uniform(0.3, 0.5), 0.0,
+                                         2 * np.pi / lap + rng.uniform(-0.2, 0.2)]))
+    return np.array(truth)
+
+
+def _lap_heading_bias(od, truth, lap=80):
+    """The odometry's mean heading error over one lap (rad): its systematic part."""
+    t = np.arange(len(truth) - lap)
+    e = relative(od[t], od[t + lap])[:, 2] - relative(truth[t], truth[t + lap])[:, 2]
+    return float(np.mean(np.arctan2(np.sin(e), np.cos(e))))
+
+
+@pytest.mark.parametrize('gain, drift, wrong', [(0.0, 0.0, 0), (0.02, 0.0, 0), (0.0, 0.003, 0),
+                                                (-0.02, 0.003, 0), (0.0, 0.0, 3)])
+def test_the_odometrys_turn_gain_and_drift_are_corrected_by_the_loop_edges(gain, drift, wrong):
+    # odometry with gmapping's noise (0.002 rad/m, 0.02 rad/rad) and a systematic turn
+    # gain and heading drift; 40 loop edges of 1-3 laps, measured to 0.005 rad, the
+    # first ``wrong`` of them 0.5 rad off. On a circuit the gain and the drift are
+    # nearly one direction (the turn per metre is constant), so what is checked is
+    # the heading error they make per lap
+    before, after = [], []
+    for seed in range(10):
+        rng = np.random.default_rng(seed)
+        truth = _laps(rng)
+        od = recalibrate_heading(_noisy_odometry(truth, 0.02, 0.002, 0.02, rng), gain, drift)
+        u = relative(od[:-1], od[1:])
+        sth = 0.002 * np.hypot(u[:, 0], u[:, 1]) + 0.02 * np.abs(u[:, 2])
+        i = rng.integers(0, 150, 40)
+        j = i + 80 * rng.integers(1, 4, 40) + rng.integers(-2, 3, 40)
+        z = relative(truth[i], truth[j]) + rng.normal(0.0, 1.0, (40, 3)) * [0.03, 0.03, 0.005]
+        z[:wrong, 2] += 0.5
+        g, dr = heading_calibration_from_loops(od, i, j, z, sth, 0.005)
+        before.append(_lap_heading_bias(od, truth))
+        after.append(_lap_heading_bias(recalibrate_heading(od, g, dr), truth))
+    # measured over seeds 0-19, |bias| per lap after: at most 0.009 (no systematic
+    # error), 0.014 (gain 0.02, before 0.11-0.15), 0.016 (drift 0.003, before
+    # 0.08-0.11), 0.012 (both), 0.010 (no systematic error, 3 wrong edges)
+    assert np.max(np.abs(after)) < 0.02
+    if gain or drift:
+        assert np.median(np.abs(after)) < 0.25 * np.median(np.abs(before))
+
+
+def test_loop_edges_from_one_revisit_are_one_witness():
+    # 40 copies of one loop edge share the odometry's walk: together they say what
+    # the one edge says, not 40 times as much against the prior
+    rng = np.random.default_rng(0)
+    truth = _laps(rng)
+    od = recalibrate_heading(_noisy_odometry(truth, 0.02, 0.002, 0.02, rng), 0.02, 0.003)
+    u = relative(od[:-1], od[1:])
+    sth = 0.002 * np.hypot(u[:, 0], u[:, 1]) + 0.02 * np.abs(u[:, 2])
+    i, j = np.array([20]), np.array([180])
+    z = relative(truth[i], truth[j])
+    one = heading_calibration_from_loops(od, i, j, z, sth, 0.005)
+    many = heading_calibration_from_loops(od, i.repeat(40), j.repeat(40), z.repeat(40, 0), sth, 0.005)
+    assert np.allclose(many, one, rtol=0.02)
+    assert abs(one[0]) > 1e-3                       # and the one edge does correct
+
+
+def test_without_usable_loop_edges_the_heading_calibration_is_left_alone():
+    od = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.1], [2.0, 0.1, 0.2]])
+    sth = np.full(2, 0.01)
+    assert heading_calibration_from_loops(od, [0], [2], [[2.0, 0.1, 0.5]], sth, 0.01,
+                                          removed=[0]) == (0.0, 0.0)
