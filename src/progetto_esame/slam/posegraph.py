@@ -544,10 +544,7 @@ def calibrate_odometry(poses: np.ndarray, odometry: np.ndarray, trim: float = 4.
         use = ((r_xy <= trim * max(np.median(r_xy[use]), 1e-9))
                & (r_th <= trim * max(np.median(r_th[use]), 1e-9)))
     uc = np.column_stack([scale * uo[:, :2], gain * uo[:, 2] + drift * dist])
-    out = [od[0]]
-    for u in uc:
-        out.append(compose(out[-1], u))
-    return np.array(out), (scale, float(gain), float(drift))
+    return _integrate(od[0], uc), (scale, float(gain), float(drift))
 
 
 def odometry_noise(poses: np.ndarray, odometry: np.ndarray,
@@ -707,11 +704,17 @@ def recalibrate_heading(odometry: np.ndarray, gain: float, drift: float) -> np.n
     increment scaled by (1 + ``gain``) and ``drift`` (rad per m of its distance) added."""
     od = np.asarray(odometry, float)
     u = relative(od[:-1], od[1:])
-    dth = u[:, 2] * (1.0 + gain) + drift * np.hypot(u[:, 0], u[:, 1])
-    th = od[0, 2] + np.concatenate([[0.0], np.cumsum(dth)])
+    u[:, 2] = u[:, 2] * (1.0 + gain) + drift * np.hypot(u[:, 0], u[:, 1])
+    return _integrate(od[0], u)
+
+
+def _integrate(start: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Poses (N + 1, 3) from ``start`` composed with the increments ``u`` (N, 3), each
+    in the frame of the pose before it."""
+    th = start[2] + np.concatenate([[0.0], np.cumsum(u[:, 2])])
     c, s = np.cos(th[:-1]), np.sin(th[:-1])
     step = np.stack([c * u[:, 0] - s * u[:, 1], s * u[:, 0] + c * u[:, 1]], 1)
-    xy = od[0, :2] + np.concatenate([np.zeros((1, 2)), np.cumsum(step, 0)])
+    xy = start[:2] + np.concatenate([np.zeros((1, 2)), np.cumsum(step, 0)])
     return np.column_stack([xy, wrap_angle(th)])
 
 
@@ -832,7 +835,6 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             floor_th = lp.odometry_floor[2] * dist + lp.odometry_floor[3] * rot + 0.001
             sth0 = sth
             gain = drift = 0.0                  # the loops' correction of the heading
-            c_th, d_th = c, d                   # (the search below reuses c, d)
         use = _gate_sequential(seq, u, sxy, sth, lp)
         stats['sequential_gated'] = int((~use).sum())
         for t in range(n - 1):
@@ -854,10 +856,10 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             far = np.flatnonzero(path[k] - path[:k + 1] >= lp.min_path)
             if len(far) == 0:
                 continue
-            d = np.hypot(*(x[far, :2] - x[k, :2]).T)
-            if d.min() > lp.max_distance:
+            gap = np.hypot(*(x[far, :2] - x[k, :2]).T)
+            if gap.min() > lp.max_distance:
                 continue
-            m = int(far[np.argmin(d)])
+            m = int(far[np.argmin(gap)])
             if (m, k) in tried:
                 continue
             tried.add((m, k))
@@ -905,7 +907,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 # by its own ~1 %)
                 u = relative(od[:-1], od[1:])
                 dist, rot = np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])
-                sth0 = c_th * dist + d_th * rot + 0.001
+                sth0 = c * dist + d * rot + 0.001
                 floor_th = lp.odometry_floor[2] * dist + lp.odometry_floor[3] * rot + 0.001
                 for t in range(n - 1):              # the odometry's edges come first
                     graph.z[t] = u[t]
