@@ -257,3 +257,37 @@ def test_gmappings_particle_maps_and_the_map_from_the_best_trajectory(world):
     assert set(np.unique(m.data)) == {-1, 0, 100}
     agree = map_agreement(m.data, m.resolution, m.origin, world, path)
     assert agree.precision >= 0.87 and agree.recall >= 0.80, str(agree)
+
+
+def test_release_maps_frees_the_particles_grids_and_keeps_the_results(world):
+    """The replay frees the particles' grids before its loop closure: their memory
+    goes back (tracemalloc: at least the grids' arrays), the trajectory and the map
+    drawn from it are unchanged, and the filter refuses to go on until reset()."""
+    import gc
+    import tracemalloc
+    tracemalloc.start()
+    try:
+        slam = make_slam(particles=10, seed=2, particle_free_space=False)
+        for t, _, odom, r in drive(world, ROUTE[:2], scale=(0.02, 0.04), drift=0.03, dt=0.2):
+            slam.process_scan(r, odom, t)
+        assert slam.count >= 5
+        traj, before = slam.trajectory(), slam.occupancy_grid()
+        g = slam.grids
+        held = sum(a.nbytes for a in (g.hits, g.visits, g.mean, g.field, g.tables))
+        del g
+        gc.collect()
+        used = tracemalloc.get_traced_memory()[0]
+        slam.release_maps()
+        gc.collect()
+        freed = used - tracemalloc.get_traced_memory()[0]
+    finally:
+        tracemalloc.stop()
+    assert freed >= held > 0
+    assert np.array_equal(slam.trajectory(), traj)
+    after = slam.occupancy_grid()                 # drawn again from the trajectory
+    assert np.array_equal(after.data, before.data) and after.origin == before.origin
+    with pytest.raises(RuntimeError, match='released'):
+        slam.process_scan(scan(world, START), START, 99.0)
+    slam.params.particle_free_space = True
+    with pytest.raises(RuntimeError, match='released'):
+        slam.occupancy_grid()

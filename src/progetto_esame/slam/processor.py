@@ -138,6 +138,8 @@ class GridSlamProcessor:
         Returns True when the scan was integrated (the poses and maps changed)."""
         if self.geometry is None:
             raise RuntimeError('configure_laser() first')
+        if self.grids is None:
+            raise RuntimeError("the particles' maps were released (release_maps): reset() first")
         odom = np.asarray(odom_pose, dtype=float).reshape(3)
         if not np.all(np.isfinite(odom)):
             raise ValueError('odometry pose must be finite, got %s' % (odom,))
@@ -275,9 +277,19 @@ class GridSlamProcessor:
         self._map_cache = (grid, traj.copy())
         return grid
 
+    def release_maps(self) -> None:
+        """Frees the particles' grids and the cached map at the end of a run, so that an
+        offline step after the last scan (the replay's loop closure) reuses their memory
+        instead of adding to it. The poses, weights, trajectories and scans stay, and so
+        does the map drawn from a trajectory; process_scan and the particles' own maps
+        (``particle_free_space``) refuse until reset()."""
+        self.grids = self.matcher = self._map_cache = None
+
     def _map_source(self, particle):
         """(grid, index) whose known area is the published map of ``particle``."""
         if self.params.particle_free_space or not self.history_ranges:
+            if self.grids is None:
+                raise RuntimeError("the particles' maps were released (release_maps)")
             return self.grids, self.best_index() if particle is None else int(particle)
         return self.trajectory_grid(particle), 0
 
