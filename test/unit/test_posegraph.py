@@ -17,6 +17,7 @@ from progetto_esame.slam.posegraph import (
     close_loops,
     fuse_poses,
     heading_calibration_from_loops,
+    heading_noise_from_loops,
     in_view,
     match_correlative,
     odometry_noise,
@@ -289,13 +290,18 @@ def test_odometry_noise_is_measured_against_the_filter_and_ignores_its_jumps(a, 
     assert 0.9 < th < 1.9
 
 
-@pytest.mark.parametrize('particle_free_space, layout, from_loops, calibration',
-                         [(False, 'estimate', False, 'filter'), (True, 'estimate', False, 'filter'),
-                          (False, 'fused', False, 'filter'), (False, 'estimate', True, 'filter'),
-                          (False, 'estimate', True, 'loops'), (False, 'estimate', True, 'solution')])
+@pytest.mark.parametrize('particle_free_space, layout, from_loops, calibration, noise',
+                         [(False, 'estimate', False, 'filter', 'scale'),
+                          (True, 'estimate', False, 'filter', 'scale'),
+                          (False, 'fused', False, 'filter', 'scale'),
+                          (False, 'estimate', True, 'filter', 'scale'),
+                          (False, 'estimate', True, 'loops', 'scale'),
+                          (False, 'estimate', True, 'solution', 'scale'),
+                          (False, 'estimate', True, 'filter', 'ml'),
+                          (False, 'estimate', True, 'loops', 'ml')])
 def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle_free_space,
                                                                        layout, from_loops,
-                                                                       calibration):
+                                                                       calibration, noise):
     # slam_gmapping_replay --close_loops on the filter's own output: a loop of the
     # default world's corridor with drifting odometry, the report's filter (20
     # particles); the corrected trajectory keeps its stamps, the map is drawn at it.
@@ -321,7 +327,8 @@ def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle
     out, grid, st = close_trajectory_loops(slam, traj, np.array(odometry),
                                            LoopClosureParams(layout=layout,
                                                              odometry_from_loops=from_loops,
-                                                             odometry_calibration=calibration))
+                                                             odometry_calibration=calibration,
+                                                             loop_noise=noise))
     assert out.shape == traj.shape and np.array_equal(out[:, 0], traj[:, 0])
     assert grid.data.size > 0
     assert st['loops'] >= 3 and len(st['odometry_sigma']) == 4
@@ -344,10 +351,15 @@ def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle
     # by 0.001-0.64 (the odometry's drift calibrated out, the rest is small); its turn
     # gain and drift corrected by the loop edges as well: 0.009-0.020 (ratio 0.19-0.69,
     # corrections of at most 0.0014 and 0.00075 rad/m: the filter's fit was close);
-    # fitted again to the solution: 0.010-0.025 (ratio 0.18-0.63)
+    # fitted again to the solution: 0.010-0.025 (ratio 0.18-0.63). The heading noise
+    # per metre and per radian fitted apart by the loop edges: 0.009-0.016 (ratio
+    # 0.16-0.56), with the turn gain and drift by the loops as well 0.009-0.020
+    # (0.18-0.69); the per-metre factor 0.010-0.224
     assert err(out) < 0.75 * err(traj)
-    if from_loops:
+    if from_loops and noise == 'scale':
         assert st['odometry_loop_scale'] < 1.0
+    if noise == 'ml':
+        assert 'odometry_loop_scale' not in st and st['odometry_loop_noise'][0] < 0.3
     if calibration == 'loops':
         gain_c, drift_c = st['odometry_loop_calibration']
         assert abs(gain_c) < 0.005 and abs(drift_c) < 0.002
@@ -517,6 +529,8 @@ def test_the_layout_must_be_known():
         LoopClosureParams(layout='filter')
     with pytest.raises(ValueError, match='odometry_calibration'):
         LoopClosureParams(odometry_calibration='reference')
+    with pytest.raises(ValueError, match='loop_noise'):
+        LoopClosureParams(loop_noise='filter')
 
 
 @pytest.mark.parametrize('k, jitter', [(0.0, 0.0), (0.3, 0.0), (1.0, 0.0), (3.0, 0.0), (0.0, 0.04)])
@@ -632,3 +646,65 @@ def test_without_usable_loop_edges_the_heading_calibration_is_left_alone():
     sth = np.full(2, 0.01)
     assert heading_calibration_from_loops(od, [0], [2], [[2.0, 0.1, 0.5]], sth, 0.01,
                                           removed=[0]) == (0.0, 0.0)
+
+
+def _straights_and_turns(rng, n=400):
+    """Stretches of 10 straight steps (0.3-0.5 m) and of 10 turns on the spot (+-0.6
+    rad): a drive on which the per-metre and the per-radian heading noise differ."""
+    truth = [np.zeros(3)]
+    for t in range(n):
+        if (t // 10) % 2 == 0:
+            u = [rng.uniform(0.3, 0.5), 0.0, rng.uniform(-0.02, 0.02)]
+        else:
+            u = [rng.uniform(0.0, 0.05), 0.0, rng.uniform(-0.6, 0.6)]
+        truth.append(compose(truth[-1], u))
+    return np.array(truth)
+
+
+def _heading_noise_case(rng, kc, kd):
+    """Odometry (N, 3) on _straights_and_turns with heading noise kc x 0.005 rad/m and
+    kd x 0.02 rad/rad, 40 loop edges i -> j 20-100 steps long measured to 0.005 rad (z),
+    and the per-metre and per-radian parts of the model handed in (0.005, 0.02)."""
+    truth = _straights_and_turns(rng)
+    od = _noisy_odometry(truth, 0.02, 0.005 * kc, 0.02 * kd, rng)
+    u = relative(od[:-1], od[1:])
+    i = rng.integers(0, 300, 40)
+    j = i + rng.integers(20, 100, 40)
+    z = relative(truth[i], truth[j]) + rng.normal(0.0, 1.0, (40, 3)) * [0.03, 0.03, 0.005]
+    return od, i, j, z, 0.005 * np.hypot(u[:, 0], u[:, 1]), 0.02 * np.abs(u[:, 2])
+
+
+@pytest.mark.parametrize('kc, kd', [(1.0, 1.0), (0.1, 1.0), (1.0, 0.1), (0.3, 3.0)])
+def test_the_odometrys_heading_noise_terms_are_fitted_apart_by_the_loop_edges(kc, kd):
+    # the odometry's true heading noise is kc x 0.005 rad/m and kd x 0.02 rad/rad, the
+    # model handed in 0.005 and 0.02; 40 loop edges 20-100 steps long, measured to
+    # 0.005 rad
+    alpha, beta = [], []
+    for seed in range(10):
+        od, i, j, z, s_dist, s_rot = _heading_noise_case(np.random.default_rng(seed), kc, kd)
+        a, b = heading_noise_from_loops(od, i, j, z, s_dist, s_rot, 0.005)
+        alpha.append(a)
+        beta.append(b)
+    # measured over seeds 0-19: the per-radian factor 0.56-1.00 (kd 1, median 0.79-0.89),
+    # 2.00-3.55 (kd 3, median 2.82), <= 0.25 (kd 0.1); the per-metre factor is seen
+    # less well (its share of a loop's error is small): median 0.50 (kc 1), 0.01 (kc
+    # 0.1), 0.38 (kc 1, kd 0.1), 0.13 (kc 0.3), ranges 0.01-2.0. Like every variance
+    # fitted to few witnesses, both come out low more often than high
+    if kd >= 1:
+        assert 0.5 * kd < np.median(beta) < 1.2 * kd
+    else:
+        # the medians' ratio: 7.5 over the seeds here
+        assert max(beta) < 0.3 and np.median(alpha) > 3 * np.median(beta)
+    if kc < 1 <= kd:
+        assert np.median(alpha) < 0.5 * np.median(beta)
+
+
+def test_a_wrong_loop_edge_does_not_inflate_the_heading_noise():
+    od, i, j, z, s_dist, s_rot = _heading_noise_case(np.random.default_rng(4), 1.0, 1.0)
+    z[:3, 2] += 0.5                                 # 3 edges 29 deg off
+    without = heading_noise_from_loops(od, i, j, z, s_dist, s_rot, 0.005, removed=range(3))
+    assert heading_noise_from_loops(od, i, j, z, s_dist, s_rot, 0.005) == without
+    assert max(without) < 2.0
+    # all of them left out: nothing to fit
+    assert heading_noise_from_loops(od, i, j, z, s_dist, s_rot, 0.005,
+                                    removed=range(40)) == (1.0, 1.0)

@@ -3,7 +3,8 @@
 ``rosrun progetto_esame slam_gmapping_replay --bag_filename B --scan_topic /scan
 [--seed N] [--map_file PREFIX] [--trajectory_file PATH] [--params YAML]
 [--close_loops [--loop_layout estimate|fused] [--no_odometry_from_loops]
-[--odometry_calibration filter|loops|solution] [--raw_map_file PREFIX]]``
+[--odometry_calibration filter|loops|solution] [--loop_noise scale|ml]
+[--raw_map_file PREFIX]]``
 
 Every scan of ``--scan_topic`` is fed to the filter with the odometry pose
 ``odom_frame -> base_frame`` that the bag's /tf (and /tf_static) give at its stamp;
@@ -30,6 +31,9 @@ weighs it as measured against the filter alone (session 12's graph). Before that
 ``--odometry_calibration loops|solution`` fits the odometry's systematic errors again
 by the loop edges or against the last loop-closed solution instead of the filter
 (``LoopClosureParams.odometry_calibration``, docs/slam.md, session 14).
+``--loop_noise ml`` re-weighs the odometry's heading noise per metre and per radian
+apart, by the likelihood of the loop edges, instead of by one factor
+(``LoopClosureParams.loop_noise``, docs/slam.md, session 15).
 """
 import argparse
 import math
@@ -234,7 +238,8 @@ def loop_closure_params(a: argparse.Namespace) -> LoopClosureParams:
     """The back end's parameters as the command line ``a`` sets them."""
     return LoopClosureParams(layout=a.loop_layout,
                              odometry_from_loops=not a.no_odometry_from_loops,
-                             odometry_calibration=a.odometry_calibration)
+                             odometry_calibration=a.odometry_calibration,
+                             loop_noise=a.loop_noise)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -264,6 +269,10 @@ def parser() -> argparse.ArgumentParser:
                          "the filter (filter), correct its turn gain and drift by the loop edges "
                          "(loops) or fit them again to the last loop-closed solution (solution; "
                          "docs/slam.md, session 14)")
+    ap.add_argument('--loop_noise', choices=('scale', 'ml'), default=LoopClosureParams.loop_noise,
+                    help="with --close_loops: re-weigh the odometry's heading noise by the loop "
+                         "edges with one factor (scale) or a factor per metre and per radian by "
+                         "their likelihood (ml; docs/slam.md, session 15)")
     ap.add_argument('--raw_map_file', default=None,
                     help="with --close_loops: also write the filter's own map and trajectory")
     return ap
@@ -296,6 +305,9 @@ def main(argv=None) -> int:
             if a.raw_map_file:
                 _write_map(a.raw_map_file, m)
                 write_trajectory(a.raw_map_file + '_trajectory.csv', traj)
+            # the back end needs the scans and the trajectory, not the particles' maps:
+            # their memory goes to it (aces with defaults: max RSS 449 -> 283 MB)
+            slam.release_maps()
             traj, m, st = close_trajectory_loops(slam, traj, np.asarray(r['odometry']),
                                                  loop_closure_params(a))
             loops = ('; loop closure: %d loop edges of %d matched (%d tried), %d of the '
@@ -311,6 +323,9 @@ def main(argv=None) -> int:
             if 'odometry_solution_calibration' in st:
                 loops += (", the odometry's scale %.4f, turn gain %.4f, heading drift %+.5f "
                           "rad/m fitted to the solution" % st['odometry_solution_calibration'])
+            if 'odometry_loop_noise' in st:
+                loops += (", the odometry's heading noise x %.2f per m and x %.2f per rad by the "
+                          "loop edges" % st['odometry_loop_noise'])
             if 'odometry_loop_scale' in st:
                 loops += (", the odometry's heading error x %.2f by the loop edges"
                           % st['odometry_loop_scale'])

@@ -118,6 +118,11 @@ class LoopClosureParams:
     # 'solution' (fitted again, each round after the first, against the last round's
     # loop-closed solution). docs/slam.md, session 14
     odometry_calibration: str = 'filter'
+    # with odometry_from_loops, how the loop edges re-weigh the odometry's heading
+    # stds: 'scale' (one factor for the per-metre and the per-radian parts,
+    # ``odometry_scale_from_loops``) or 'ml' (a factor for each, by the likelihood of
+    # the loop edges, ``heading_noise_from_loops``)
+    loop_noise: str = 'scale'
 
     def __post_init__(self):
         if self.layout not in ('fused', 'estimate'):
@@ -126,6 +131,9 @@ class LoopClosureParams:
         if self.odometry_calibration not in ('filter', 'loops', 'solution'):
             raise ValueError("LoopClosureParams.odometry_calibration must be 'filter', 'loops' "
                              "or 'solution', not %r" % (self.odometry_calibration,))
+        if self.loop_noise not in ('scale', 'ml'):
+            raise ValueError("LoopClosureParams.loop_noise must be 'scale' or 'ml', not %r"
+                             % (self.loop_noise,))
 
 
 @dataclass
@@ -613,6 +621,15 @@ def odometry_noise(poses: np.ndarray, odometry: np.ndarray,
     return float(a), float(b), float(c), float(d)
 
 
+def _loop_heading_errors(od: np.ndarray, i, j, z):
+    """(e, lo, hi, sign) of loop edges i -> j measured ``z`` (K, 3): the odometry's
+    ``od`` relative heading minus the edge's (rad), each edge's first and last pose
+    index, and +1 where it runs forward along the path (j >= i), -1 where back."""
+    i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
+    e = wrap_angle(relative(od[i], od[j])[:, 2] - np.asarray(z, float).reshape(-1, 3)[:, 2])
+    return e, np.minimum(i, j), np.maximum(i, j), np.where(j >= i, 1.0, -1.0)
+
+
 def odometry_scale_from_loops(odometry: np.ndarray, i, j, z, sth: np.ndarray,
                               sigma_loop_theta: float) -> float:
     """The factor the odometry's per-step heading stds ``sth`` (rad) need for its
@@ -624,10 +641,7 @@ def odometry_scale_from_loops(odometry: np.ndarray, i, j, z, sth: np.ndarray,
     reference's own poses as odometry it measured 0.001-0.019 rad per m). The
     translation's stds are left alone: across a loop its error is mostly the
     heading's through the lever arms, and its own share cannot be told apart."""
-    od = np.asarray(odometry, float)
-    i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
-    lo, hi = np.minimum(i, j), np.maximum(i, j)
-    e = wrap_angle(relative(od[i], od[j])[:, 2] - np.asarray(z, float).reshape(-1, 3)[:, 2])
+    e, lo, hi, _ = _loop_heading_errors(np.asarray(odometry, float), i, j, z)
     c_th = np.concatenate([[0.0], np.cumsum(np.asarray(sth, float) ** 2)])
     sum_th = c_th[hi] - c_th[lo]
     lo_s, hi_s = -3.0, 3.0                          # bisection on log10 of the factor
@@ -638,6 +652,67 @@ def odometry_scale_from_loops(odometry: np.ndarray, i, j, z, sth: np.ndarray,
         else:
             hi_s = mid
     return float(10.0 ** (0.5 * (lo_s + hi_s)))
+
+
+def _shared_walk(c_var: np.ndarray, lo: np.ndarray, hi: np.ndarray, sign: np.ndarray) -> np.ndarray:
+    """Covariance (K, K) of K loop edges' odometry heading errors: the variance the
+    odometry accumulates (cumulative per-step variances ``c_var``) along the stretch
+    of path two edges lo..hi have in common, signed by each edge's direction."""
+    shared = np.maximum(c_var[np.minimum(hi[:, None], hi[None, :])]
+                        - c_var[np.maximum(lo[:, None], lo[None, :])], 0.0)
+    return shared * np.outer(sign, sign)
+
+
+def heading_noise_from_loops(odometry: np.ndarray, i, j, z, s_dist: np.ndarray,
+                             s_rot: np.ndarray, sigma_loop_theta: float, base: float = 0.001,
+                             trim: float = 3.0, removed=(),
+                             log_range=(-2.0, 1.0), log_step: float = 0.05) -> tuple:
+    """(alpha, beta): the factors of the per-metre part ``s_dist`` and the per-radian
+    part ``s_rot`` of the odometry's per-step heading stds (rad; a step's std is
+    alpha s_dist + beta s_rot + ``base``) under which its relative headings across
+    the loop edges (pose j seen from pose i, measured ``z``, std
+    ``sigma_loop_theta``) are likeliest. ``odometry_scale_from_loops`` scales both
+    parts by one factor; the filter-based fit (``odometry_noise``) makes the
+    per-metre term about ten times too large where the filter walks and the
+    per-radian term about right, so one factor cannot fit both.
+
+    Maximum likelihood on a grid of log10 factors over ``log_range`` (steps of 5 x
+    ``log_step``, then ``log_step`` around the best), the edges' errors with their
+    covariances (the walk they share, as in
+    ``heading_calibration_from_loops``: the edges of one revisit are one witness).
+    Edges beyond ``trim`` sigmas under the one-factor scale are left out first, as
+    are the edges indexed in ``removed``; with none left, (1, 1)."""
+    od = np.asarray(odometry, float)
+    i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
+    e, lo, hi, sign = _loop_heading_errors(od, i, j, z)
+    s_dist, s_rot = np.asarray(s_dist, float), np.asarray(s_rot, float)
+    ok = np.ones(len(e), bool)
+    ok[list(removed)] = False
+    if ok.any():
+        s1 = odometry_scale_from_loops(od, i[ok], j[ok], np.asarray(z, float).reshape(-1, 3)[ok],
+                                       s_dist + s_rot + base, sigma_loop_theta)
+        c1 = np.concatenate([[0.0], np.cumsum((s1 * (s_dist + s_rot + base)) ** 2)])
+        ok &= e ** 2 <= trim ** 2 * (c1[hi] - c1[lo] + sigma_loop_theta ** 2)
+    if not ok.any():
+        return 1.0, 1.0
+    e, lo, hi, sign = e[ok], lo[ok], hi[ok], sign[ok]
+    eye = np.eye(len(e)) * sigma_loop_theta ** 2
+
+    def loglik(la, lb):
+        v = (10.0 ** la * s_dist + 10.0 ** lb * s_rot + base) ** 2
+        L = np.linalg.cholesky(_shared_walk(np.concatenate([[0.0], np.cumsum(v)]), lo, hi, sign)
+                               + eye)
+        w = np.linalg.solve(L, e)
+        return -0.5 * float(w @ w) - float(np.log(np.diag(L)).sum())
+
+    # a coarse grid (steps of 5 x log_step), then the fine one around its best point
+    lo_l, hi_l = log_range
+    coarse = np.arange(lo_l, hi_l + 1e-9, 5 * log_step)
+    _, la, lb = max((loglik(a, b), a, b) for a in coarse for b in coarse)
+    fine = np.arange(-5, 6) * log_step
+    _, la, lb = max((loglik(a, b), a, b) for a in np.clip(la + fine, lo_l, hi_l)
+                    for b in np.clip(lb + fine, lo_l, hi_l))
+    return float(10.0 ** la), float(10.0 ** lb)
 
 
 def heading_calibration_from_loops(odometry: np.ndarray, i, j, z, sth: np.ndarray,
@@ -659,21 +734,16 @@ def heading_calibration_from_loops(odometry: np.ndarray, i, j, z, sth: np.ndarra
     circuit the two are nearly one). Edges beyond ``trim`` sigmas of a fit on the
     variances alone are left out first, as are the edges indexed in ``removed``."""
     od = np.asarray(odometry, float)
-    i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
-    lo, hi = np.minimum(i, j), np.maximum(i, j)
-    sign = np.where(j >= i, 1.0, -1.0)
+    e, lo, hi, sign = _loop_heading_errors(od, i, j, z)
     u = relative(od[:-1], od[1:])
     c_rot = np.concatenate([[0.0], np.cumsum(u[:, 2])])
     c_dist = np.concatenate([[0.0], np.cumsum(np.hypot(u[:, 0], u[:, 1]))])
     c_var = np.concatenate([[0.0], np.cumsum(np.asarray(sth, float) ** 2)])
     # d e / d gain, d e / d drift of each edge's heading error
     G = np.stack([sign * (c_rot[hi] - c_rot[lo]), sign * (c_dist[hi] - c_dist[lo])], 1)
-    e = wrap_angle(relative(od[i], od[j])[:, 2] - np.asarray(z, float).reshape(-1, 3)[:, 2])
     # the edges' errors share the odometry's walk along their common stretch of path:
     # their covariance, not only their variances (edges from one revisit are one witness)
-    shared = np.maximum(c_var[np.minimum(hi[:, None], hi[None, :])]
-                        - c_var[np.maximum(lo[:, None], lo[None, :])], 0.0)
-    C = shared * np.outer(sign, sign) + np.eye(len(e)) * sigma_loop_theta ** 2
+    C = _shared_walk(c_var, lo, hi, sign) + np.eye(len(e)) * sigma_loop_theta ** 2
     w = 1.0 / np.diag(C)
     ok = np.ones(len(e), bool)
     ok[list(removed)] = False
@@ -892,10 +962,11 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
         loop = np.asarray(graph.loop, bool)
         if rescale and loop.sum() >= lp.min_scale_loops:
             li, lj, lz, _ = graph.arrays(loop)
+            # the loop edges (indices among them) the last solve removed
+            out = np.flatnonzero(np.isin(np.flatnonzero(loop), list(removed)))
             recal = lp.odometry_calibration
             if recal == 'loops' or (recal == 'solution' and rnd > 0):
                 if recal == 'loops':
-                    out = np.flatnonzero(np.isin(np.flatnonzero(loop), list(removed)))
                     g, dr = heading_calibration_from_loops(od, li, lj, lz, sth, lp.sigma_loop_theta,
                                                            removed=out)
                     od = recalibrate_heading(od, g, dr)
@@ -911,9 +982,15 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 floor_th = lp.odometry_floor[2] * dist + lp.odometry_floor[3] * rot + 0.001
                 for t in range(n - 1):              # the odometry's edges come first
                     graph.z[t] = u[t]
-            s_th = odometry_scale_from_loops(od, li, lj, lz, sth0, lp.sigma_loop_theta)
-            stats['odometry_loop_scale'] = s_th
-            sth = np.maximum(s_th * sth0, floor_th)
+            if lp.loop_noise == 'ml':
+                al, be = heading_noise_from_loops(od, li, lj, lz, c * dist, d * rot,
+                                                  lp.sigma_loop_theta, removed=out)
+                stats['odometry_loop_noise'] = (al, be)
+                sth = np.maximum(al * c * dist + be * d * rot + 0.001, floor_th)
+            else:
+                s_th = odometry_scale_from_loops(od, li, lj, lz, sth0, lp.sigma_loop_theta)
+                stats['odometry_loop_scale'] = s_th
+                sth = np.maximum(s_th * sth0, floor_th)
             for t in range(n - 1):              # the odometry's edges come first
                 graph.info[t] = np.diag([sxy[t] ** -2, sxy[t] ** -2, sth[t] ** -2])
             use = _gate_sequential(seq, u, sxy, sth, lp)
