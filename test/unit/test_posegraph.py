@@ -14,11 +14,13 @@ from progetto_esame.slam.posegraph import (
     _Field,
     _search,
     _voxel,
+    calibration_by_loops,
     close_loops,
     fuse_poses,
     heading_calibration_from_loops,
     heading_noise_from_loops,
     in_view,
+    loop_heading_loglik,
     match_correlative,
     odometry_noise,
     odometry_scale_from_loops,
@@ -708,3 +710,72 @@ def test_a_wrong_loop_edge_does_not_inflate_the_heading_noise():
     # all of them left out: nothing to fit
     assert heading_noise_from_loops(od, i, j, z, s_dist, s_rot, 0.005,
                                     removed=range(40)) == (1.0, 1.0)
+
+
+def _calibration_case(rng, gain, drift, n_edges=40):
+    """Odometry (gmapping's noise) on _laps, the same bent by a turn gain and heading
+    drift (rad/m), 40 loop edges of 1-3 laps measured to 0.005 rad (z), and the
+    per-step heading stds (rad)."""
+    truth = _laps(rng)
+    od = _noisy_odometry(truth, 0.02, 0.002, 0.02, rng)
+    bent = recalibrate_heading(od, gain, drift)
+    u = relative(od[:-1], od[1:])
+    sth = 0.002 * np.hypot(u[:, 0], u[:, 1]) + 0.02 * np.abs(u[:, 2])
+    i = rng.integers(0, 150, n_edges)
+    j = i + 80 * rng.integers(1, 4, n_edges) + rng.integers(-2, 3, n_edges)
+    z = relative(truth[i], truth[j]) + rng.normal(0.0, 1.0, (n_edges, 3)) * [0.03, 0.03, 0.005]
+    return od, bent, i, j, z, sth
+
+
+@pytest.mark.parametrize('gain, drift, wrong', [(0.03, 0.0, 0), (0.0, 0.004, 0), (0.02, 0.003, 0),
+                                                (0.03, 0.0, 3), (0.0, 0.004, 3)])
+def test_the_loop_edges_tell_a_calibration_that_bends_the_odometry(gain, drift, wrong):
+    # the odometry's headings are right (gmapping's noise only); a calibration fitted
+    # to a lost filter bends them by a turn gain and drift: the loop edges (3 of them
+    # 0.5 rad off in the last case) prefer the odometry as logged. Turned round (the
+    # logged odometry has the bias, the calibration takes it out) they keep the
+    # calibration
+    for seed in range(10):
+        od, bent, i, j, z, sth = _calibration_case(np.random.default_rng(seed), gain, drift)
+        z[:wrong, 2] += 0.5
+        keep, ll_raw, ll_cal = calibration_by_loops(od, bent, i, j, z, sth, 0.005)
+        # measured over seeds 0-19, ll_raw - ll_cal: 18.8-34.4 (gain 0.03), 8.1-25.8
+        # (drift 0.004), 20.9-39.3 (both), 17.9-33.5 and 7.6-24.6 with the 3 wrong edges
+        # (before they were trimmed under each odometry apart: -2.3-3.8, 2 of 20
+        # decided wrong). Not tested: a gain and a drift that cancel on a circuit
+        # (-0.02 and 0.004 rad/m at 0.2 rad/m of turn) bend it by nothing to tell
+        assert not keep and ll_raw > ll_cal + 5.0
+        keep, ll_raw, ll_cal = calibration_by_loops(bent, od, i, j, z, sth, 0.005)
+        assert keep and ll_cal > ll_raw + 5.0
+
+
+def test_the_heading_loglik_is_that_of_the_edges_kept():
+    od, bent, i, j, z, sth = _calibration_case(np.random.default_rng(0), 0.0, 0.0)
+    keep = np.arange(40) % 2 == 0
+    assert loop_heading_loglik(od, i, j, z, sth, 0.005, keep=keep) == pytest.approx(
+        loop_heading_loglik(od, i[keep], j[keep], z[keep], sth, 0.005))
+    assert loop_heading_loglik(od, i, j, z, sth, 0.005, keep=np.zeros(40, bool)) == 0.0
+    # every edge removed: nothing to judge by, the calibration stays
+    assert calibration_by_loops(od, bent, i, j, z, sth, 0.005, removed=range(40)) == (True, 0.0, 0.0)
+
+
+@pytest.mark.parametrize('drift_f', [0.0, 0.01])
+def test_the_replay_drops_a_calibration_to_a_lost_filter(drift_f):
+    # the corridor loop with fair odometry (1 % scale noise, 0.002 rad/m of drift);
+    # the filter's trajectory is the truth with a jitter (2 cm, 0.005 rad) and, in
+    # the second case, bent by 0.01 rad/m of heading drift: calibrated to it, the
+    # odometry takes 0.008 rad/m of drift from it
+    truth, odom, points = _corridor_loop((0.01, 0.005), 0.002)
+    rng = np.random.default_rng(0)
+    filt = recalibrate_heading(truth, 0.0, drift_f) + rng.normal(0, 1, truth.shape) * [0.02, 0.02, 0.005]
+    x, st = close_loops(filt, points, LoopClosureParams(), odometry=odom)
+    keep, ll_raw, ll_cal = st['odometry_calibration_by_loops']
+    # measured: ll_cal - ll_raw +4.9 (the filter right) and -6.6 (bent); the loop
+    # closed to 0.011 and 0.012 m either way (0.013 m keeping the bent calibration)
+    assert keep == (drift_f == 0.0) and abs(ll_cal - ll_raw) > 3.0
+    assert _ate(x, truth) < 0.03
+    x_off, st_off = close_loops(filt, points, LoopClosureParams(check_calibration=False),
+                                odometry=odom)
+    assert 'odometry_calibration_by_loops' not in st_off
+    if keep:
+        np.testing.assert_allclose(x, x_off, atol=1e-9)

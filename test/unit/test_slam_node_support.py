@@ -95,3 +95,6 @@ def test_replay_weighs_the_odometry_by_the_loops_unless_told_not_to():
     assert lp.loop_noise == LoopClosureParams.loop_noise == 'scale'
     lp = loop_closure_params(parser().parse_args(base + ['--loop_noise', 'ml']))
     assert lp.loop_noise == 'ml' and lp.odometry_calibration == 'filter'
+    assert lp.check_calibration and LoopClosureParams.check_calibration
+    lp = loop_closure_params(parser().parse_args(base + ['--no_check_calibration']))
+    assert not lp.check_calibration and lp.odometry_from_loops

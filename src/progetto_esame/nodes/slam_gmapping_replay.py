@@ -4,7 +4,7 @@
 [--seed N] [--map_file PREFIX] [--trajectory_file PATH] [--params YAML]
 [--close_loops [--loop_layout estimate|fused] [--no_odometry_from_loops]
 [--odometry_calibration filter|loops|solution] [--loop_noise scale|ml]
-[--raw_map_file PREFIX]]``
+[--no_check_calibration] [--raw_map_file PREFIX]]``
 
 Every scan of ``--scan_topic`` is fed to the filter with the odometry pose
 ``odom_frame -> base_frame`` that the bag's /tf (and /tf_static) give at its stamp;
@@ -34,6 +34,10 @@ by the loop edges or against the last loop-closed solution instead of the filter
 ``--loop_noise ml`` re-weighs the odometry's heading noise per metre and per radian
 apart, by the likelihood of the loop edges, instead of by one factor
 (``LoopClosureParams.loop_noise``, docs/slam.md, session 15).
+The odometry's calibration to the filter is kept only where the loop edges find its
+headings likelier than the logged ones (a lost filter bends it);
+``--no_check_calibration`` keeps it always (``LoopClosureParams.check_calibration``,
+docs/slam.md, session 16).
 """
 import argparse
 import math
@@ -239,7 +243,8 @@ def loop_closure_params(a: argparse.Namespace) -> LoopClosureParams:
     return LoopClosureParams(layout=a.loop_layout,
                              odometry_from_loops=not a.no_odometry_from_loops,
                              odometry_calibration=a.odometry_calibration,
-                             loop_noise=a.loop_noise)
+                             loop_noise=a.loop_noise,
+                             check_calibration=not a.no_check_calibration)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -273,6 +278,10 @@ def parser() -> argparse.ArgumentParser:
                     help="with --close_loops: re-weigh the odometry's heading noise by the loop "
                          "edges with one factor (scale) or a factor per metre and per radian by "
                          "their likelihood (ml; docs/slam.md, session 15)")
+    ap.add_argument('--no_check_calibration', action='store_true',
+                    help="with --close_loops: keep the odometry's calibration to the filter even "
+                         "where the loop edges prefer its headings as logged (docs/slam.md, "
+                         "session 16)")
     ap.add_argument('--raw_map_file', default=None,
                     help="with --close_loops: also write the filter's own map and trajectory")
     return ap
@@ -323,6 +332,11 @@ def main(argv=None) -> int:
             if 'odometry_solution_calibration' in st:
                 loops += (", the odometry's scale %.4f, turn gain %.4f, heading drift %+.5f "
                           "rad/m fitted to the solution" % st['odometry_solution_calibration'])
+            if 'odometry_calibration_by_loops' in st:
+                keep, ll_raw, ll_cal = st['odometry_calibration_by_loops']
+                loops += (", the odometry's calibration to the filter %s by the loop edges "
+                          "(log-likelihood %+.1f against its headings as logged)"
+                          % ('kept' if keep else 'dropped', ll_cal - ll_raw))
             if 'odometry_loop_noise' in st:
                 loops += (", the odometry's heading noise x %.2f per m and x %.2f per rad by the "
                           "loop edges" % st['odometry_loop_noise'])

@@ -123,6 +123,11 @@ class LoopClosureParams:
     # ``odometry_scale_from_loops``) or 'ml' (a factor for each, by the likelihood of
     # the loop edges, ``heading_noise_from_loops``)
     loop_noise: str = 'scale'
+    # where the odometry was calibrated against the filter (``calibrate_odometry``),
+    # keep its turn gain and heading drift only if the first round's loop edges find
+    # its headings likelier than the logged ones (``calibration_by_loops``): a lost
+    # filter bends the calibration with it (docs/slam.md, session 16)
+    check_calibration: bool = True
 
     def __post_init__(self):
         if self.layout not in ('fused', 'estimate'):
@@ -715,6 +720,72 @@ def heading_noise_from_loops(odometry: np.ndarray, i, j, z, s_dist: np.ndarray,
     return float(10.0 ** la), float(10.0 ** lb)
 
 
+def loop_heading_loglik(odometry: np.ndarray, i, j, z, sth: np.ndarray,
+                        sigma_loop_theta: float, keep=None, log_range=(-2.0, 1.0),
+                        log_step: float = 0.05) -> float:
+    """The log-likelihood of loop edges i -> j measured ``z`` (K, 3) under the
+    odometry's relative headings across them, its per-step heading stds ``sth``
+    (rad) scaled by the factor that makes them likeliest (a grid of log10 factors over
+    ``log_range``): the edges' errors with the walk they share (``_shared_walk``)
+    plus ``sigma_loop_theta`` (rad) each. Two odometries of the same scans compare by
+    it with the edges their witness (``keep``: a mask of the edges to use)."""
+    e, lo, hi, sign = _loop_heading_errors(np.asarray(odometry, float), i, j, z)
+    if keep is not None:
+        keep = np.asarray(keep, bool)
+        e, lo, hi, sign = e[keep], lo[keep], hi[keep], sign[keep]
+    if len(e) == 0:
+        return 0.0
+    walk = _shared_walk(np.concatenate([[0.0], np.cumsum(np.asarray(sth, float) ** 2)]),
+                        lo, hi, sign)
+    eye = np.eye(len(e)) * sigma_loop_theta ** 2
+    best = -np.inf
+    for ls in np.arange(log_range[0], log_range[1] + 1e-9, log_step):
+        L = np.linalg.cholesky(10.0 ** (2 * ls) * walk + eye)
+        w = np.linalg.solve(L, e)
+        best = max(best, -0.5 * float(w @ w) - float(np.log(np.diag(L)).sum()))
+    return best
+
+
+def calibration_by_loops(raw: np.ndarray, calibrated: np.ndarray, i, j, z, sth: np.ndarray,
+                         sigma_loop_theta: float, trim: float = 3.0, removed=()) -> tuple:
+    """(keep, loglik_raw, loglik_calibrated): whether the loop edges i -> j (measured
+    ``z``) find the headings of the ``calibrated`` odometry (N, 3) likelier than the
+    ``raw`` one's (``loop_heading_loglik``, per-step heading stds ``sth``, rad).
+    calibrate_odometry fits the calibration to the filter's trajectory: where the
+    filter walked or got lost, the fit bends the odometry with it (aces' logged
+    odometry, ATE 0.073 m, came out 1.29 m off after a calibration to a lost
+    filter). The loop edges are a witness independent of both. Edges indexed in
+    ``removed`` are left out, and those beyond ``trim`` sigmas under either odometry
+    (its one-factor scale, ``odometry_scale_from_loops``, fitted again on what is
+    left until nothing changes): a wrong edge must not count against the odometry it
+    is wrong for; with none left, keep."""
+    z = np.asarray(z, float).reshape(-1, 3)
+    i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
+    ok = np.ones(len(z), bool)
+    ok[list(removed)] = False
+    if not ok.any():
+        return True, 0.0, 0.0
+    c = np.concatenate([[0.0], np.cumsum(np.asarray(sth, float) ** 2)])
+    both = ok.copy()
+    for od in (raw, calibrated):
+        e, lo, hi, _ = _loop_heading_errors(np.asarray(od, float), i, j, z)
+        inlier = ok.copy()
+        for _ in range(5):                      # the scale on the inliers, then the trim again
+            s = odometry_scale_from_loops(od, i[inlier], j[inlier], z[inlier], sth,
+                                          sigma_loop_theta)
+            again = ok & (e ** 2 <= trim ** 2 * (s ** 2 * (c[hi] - c[lo]) + sigma_loop_theta ** 2))
+            if not again.any() or np.array_equal(again, inlier):
+                break
+            inlier = again
+        both &= inlier
+    ok = both
+    if not ok.any():
+        return True, 0.0, 0.0
+    ll_raw, ll_cal = (loop_heading_loglik(od, i, j, z, sth, sigma_loop_theta, keep=ok)
+                      for od in (raw, calibrated))
+    return bool(ll_cal >= ll_raw), ll_raw, ll_cal
+
+
 def heading_calibration_from_loops(odometry: np.ndarray, i, j, z, sth: np.ndarray,
                                    sigma_loop_theta: float, prior=(0.01, 0.001),
                                    trim: float = 3.0, removed=()) -> tuple:
@@ -887,10 +958,12 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     use = np.ones(n - 1, bool)
     local = None                                    # the layout of the neighbourhoods
     rescale = False                                 # the odometry re-weighed by the loops
+    check = False                                   # the calibration to be checked by loops
     if odometry is not None and n > lp.min_odometry_nodes:
         od = od_raw = np.asarray(odometry, float)
         if odometry_sigma is None:
             od, stats['odometry_calibration'] = calibrate_odometry(x0, od)
+            check = lp.check_calibration
             odometry_sigma, filter_sigma = odometry_noise(x0, od, with_filter=True)
             odometry_sigma = np.maximum(odometry_sigma, lp.odometry_floor)
             stats['filter_sigma'] = filter_sigma
@@ -914,7 +987,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                               lp.filter_floor)
             local = _FusedLayout(x0, od, use, sxy, sth, fsig)
     first_seq = len(graph.i)
-    for t in range(n - 1) if rescale else np.flatnonzero(use):
+    for t in range(n - 1):
         # re-weighed later, every filter increment has its edge; a gated one weighs 0
         graph.add(t, t + 1, seq[t], seq_info if use[t] else np.zeros((3, 3)), False)
     step = np.hypot(*np.diff(x0[:, :2], axis=0).T)
@@ -960,6 +1033,30 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             graph.add(m, k, pose, loop_info, True)
             stats['accepted'] += 1
         loop = np.asarray(graph.loop, bool)
+        if check and loop.sum() >= lp.min_scale_loops:
+            check = False                       # once, by the first round's loop edges
+            li, lj, lz, _ = graph.arrays(loop)
+            u0 = relative(od_raw[:-1], od_raw[1:])
+            u0[:, :2] *= stats['odometry_calibration'][0]
+            od_scaled = _integrate(od_raw[0], u0)   # the filter's translation scale only
+            kept, ll_raw, ll_cal = calibration_by_loops(od_scaled, od, li, lj, lz, sth,
+                                                        lp.sigma_loop_theta)
+            stats['odometry_calibration_by_loops'] = (kept, ll_raw, ll_cal)
+            if not kept:                        # the odometry's headings as logged
+                od = od_scaled
+                u = relative(od[:-1], od[1:])
+                dist, rot = np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])
+                sxy = a * dist + b * rot + 0.002
+                sth = sth0 = c * dist + d * rot + 0.001
+                floor_th = lp.odometry_floor[2] * dist + lp.odometry_floor[3] * rot + 0.001
+                use = _gate_sequential(seq, u, sxy, sth, lp)
+                stats['sequential_gated'] = int((~use).sum())
+                for t in range(n - 1):          # the odometry's edges come first
+                    graph.z[t] = u[t]
+                    graph.info[t] = np.diag([sxy[t] ** -2, sxy[t] ** -2, sth[t] ** -2])
+                    graph.info[first_seq + t] = seq_info if use[t] else np.zeros((3, 3))
+                if local is not None:
+                    local = _FusedLayout(x0, od, use, sxy, sth, fsig)
         if rescale and loop.sum() >= lp.min_scale_loops:
             li, lj, lz, _ = graph.arrays(loop)
             # the loop edges (indices among them) the last solve removed
