@@ -943,7 +943,10 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     the heading stds are then scaled by the loop edges (``odometry_loop_scale``),
     after the calibration is fitted again as ``odometry_calibration`` says
     (``odometry_loop_calibration``: the loops' correction of the turn gain and the
-    drift; ``odometry_solution_calibration``: the fit to the last solution)."""
+    drift; ``odometry_solution_calibration``: the fit to the last solution). With
+    ``check_calibration``, the calibration is dropped where the first round's loop
+    edges prefer the odometry's headings as logged (``odometry_calibration_by_loops``:
+    kept or not, and the two log-likelihoods)."""
     lp = lp or LoopClosureParams()
     x0 = np.array(poses, dtype=float).reshape(-1, 3)
     n = len(x0)
