@@ -915,6 +915,18 @@ class _FusedLayout:
         return self.cache[key]
 
 
+def _odometry_stds(od: np.ndarray, sigma, floor) -> tuple:
+    """(u, dist, rot, sxy, sth, floor_th) of the odometry poses ``od``: its increments,
+    their lengths (m) and turns (rad), the translation and heading stds (m, rad) its
+    errors ``sigma`` (a, b, c, d, as ``odometry_noise``) give each, and the least
+    heading std the ``floor`` (``LoopClosureParams.odometry_floor``) allows."""
+    a, b, c, d = sigma
+    u = relative(od[:-1], od[1:])
+    dist, rot = np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])
+    return (u, dist, rot, a * dist + b * rot + 0.002, c * dist + d * rot + 0.001,
+            floor[2] * dist + floor[3] * rot + 0.001)
+
+
 def _gate_sequential(seq: np.ndarray, u: np.ndarray, sxy: np.ndarray, sth: np.ndarray,
                      lp: LoopClosureParams) -> np.ndarray:
     """Mask of the filter's increments ``seq`` to keep: those within ``chi2_max`` of the
@@ -971,14 +983,10 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             odometry_sigma = np.maximum(odometry_sigma, lp.odometry_floor)
             stats['filter_sigma'] = filter_sigma
         stats['odometry_sigma'] = tuple(float(v) for v in odometry_sigma)
-        a, b, c, d = odometry_sigma
-        u = relative(od[:-1], od[1:])
-        dist, rot = np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])
-        sxy = a * dist + b * rot + 0.002
-        sth = c * dist + d * rot + 0.001
+        c, d = odometry_sigma[2:]
+        u, dist, rot, sxy, sth, floor_th = _odometry_stds(od, odometry_sigma, lp.odometry_floor)
         rescale = lp.odometry_from_loops
-        if rescale:                             # what the floor allows, and the fitted stds
-            floor_th = lp.odometry_floor[2] * dist + lp.odometry_floor[3] * rot + 0.001
+        if rescale:                             # the fitted stds, before the loops scale them
             sth0 = sth
             gain = drift = 0.0                  # the loops' correction of the heading
         use = _gate_sequential(seq, u, sxy, sth, lp)
@@ -1047,11 +1055,9 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             stats['odometry_calibration_by_loops'] = (kept, ll_raw, ll_cal)
             if not kept:                        # the odometry's headings as logged
                 od = od_scaled
-                u = relative(od[:-1], od[1:])
-                dist, rot = np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])
-                sxy = a * dist + b * rot + 0.002
-                sth = sth0 = c * dist + d * rot + 0.001
-                floor_th = lp.odometry_floor[2] * dist + lp.odometry_floor[3] * rot + 0.001
+                u, dist, rot, sxy, sth, floor_th = _odometry_stds(od, odometry_sigma,
+                                                                   lp.odometry_floor)
+                sth0 = sth
                 use = _gate_sequential(seq, u, sxy, sth, lp)
                 stats['sequential_gated'] = int((~use).sum())
                 for t in range(n - 1):          # the odometry's edges come first
@@ -1076,10 +1082,8 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                     od, stats['odometry_solution_calibration'] = calibrate_odometry(x, od_raw)
                 # (the translation's stds sxy stay as they were: a new scale moves them
                 # by its own ~1 %)
-                u = relative(od[:-1], od[1:])
-                dist, rot = np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])
-                sth0 = c * dist + d * rot + 0.001
-                floor_th = lp.odometry_floor[2] * dist + lp.odometry_floor[3] * rot + 0.001
+                u, dist, rot, _, sth0, floor_th = _odometry_stds(od, odometry_sigma,
+                                                                  lp.odometry_floor)
                 for t in range(n - 1):              # the odometry's edges come first
                     graph.z[t] = u[t]
             if lp.loop_noise == 'ml':
