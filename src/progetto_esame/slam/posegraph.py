@@ -668,6 +668,14 @@ def _shared_walk(c_var: np.ndarray, lo: np.ndarray, hi: np.ndarray, sign: np.nda
     return shared * np.outer(sign, sign)
 
 
+def _normal_loglik(e: np.ndarray, cov: np.ndarray) -> float:
+    """log N(e; 0, cov) without its constant: the loop edges' errors ``e`` under
+    their covariance ``cov`` (the fits of the odometry's heading noise compare it)."""
+    L = np.linalg.cholesky(cov)
+    w = np.linalg.solve(L, e)
+    return -0.5 * float(w @ w) - float(np.log(np.diag(L)).sum())
+
+
 def heading_noise_from_loops(odometry: np.ndarray, i, j, z, s_dist: np.ndarray,
                              s_rot: np.ndarray, sigma_loop_theta: float, base: float = 0.001,
                              trim: float = 3.0, removed=(),
@@ -705,10 +713,8 @@ def heading_noise_from_loops(odometry: np.ndarray, i, j, z, s_dist: np.ndarray,
 
     def loglik(la, lb):
         v = (10.0 ** la * s_dist + 10.0 ** lb * s_rot + base) ** 2
-        L = np.linalg.cholesky(_shared_walk(np.concatenate([[0.0], np.cumsum(v)]), lo, hi, sign)
-                               + eye)
-        w = np.linalg.solve(L, e)
-        return -0.5 * float(w @ w) - float(np.log(np.diag(L)).sum())
+        return _normal_loglik(e, _shared_walk(np.concatenate([[0.0], np.cumsum(v)]), lo, hi, sign)
+                              + eye)
 
     # a coarse grid (steps of 5 x log_step), then the fine one around its best point
     lo_l, hi_l = log_range
@@ -738,12 +744,8 @@ def loop_heading_loglik(odometry: np.ndarray, i, j, z, sth: np.ndarray,
     walk = _shared_walk(np.concatenate([[0.0], np.cumsum(np.asarray(sth, float) ** 2)]),
                         lo, hi, sign)
     eye = np.eye(len(e)) * sigma_loop_theta ** 2
-    best = -np.inf
-    for ls in np.arange(log_range[0], log_range[1] + 1e-9, log_step):
-        L = np.linalg.cholesky(10.0 ** (2 * ls) * walk + eye)
-        w = np.linalg.solve(L, e)
-        best = max(best, -0.5 * float(w @ w) - float(np.log(np.diag(L)).sum()))
-    return best
+    return max(_normal_loglik(e, 10.0 ** (2 * ls) * walk + eye)
+               for ls in np.arange(log_range[0], log_range[1] + 1e-9, log_step))
 
 
 def calibration_by_loops(raw: np.ndarray, calibrated: np.ndarray, i, j, z, sth: np.ndarray,
