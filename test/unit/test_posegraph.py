@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 
+from progetto_esame.common.geometry import wrap_angle
 from progetto_esame.common.world import load_world
 from progetto_esame.slam import LaserGeometry, compose, relative, synthetic
 from progetto_esame.slam.posegraph import (
@@ -494,6 +495,15 @@ def test_odometry_noise_also_measures_the_filters_own_jitter():
     assert fth == pytest.approx(0.005 * math.sqrt(2), rel=0.4)
 
 
+def _jittering_filter(truth, rng, jitter_xy):
+    """A filter's trajectory along ``truth``: the true increments with a heading walk
+    of 0.006 rad per scan, each pose then jittered by ``jitter_xy`` m and 0.02 rad."""
+    filt = [truth[0]]
+    for u in relative(truth[:-1], truth[1:]):
+        filt.append(compose(filt[-1], u + [0.0, 0.0, rng.normal(0.0, 0.006)]))
+    return np.array(filt) + rng.normal(0.0, 1.0, truth.shape) * [jitter_xy, jitter_xy, 0.02]
+
+
 def test_a_jittering_filter_is_matched_on_the_fused_layout():
     # the filter: the true increments with a heading walk (0.006 rad per scan) and each
     # pose jittered by 4 cm and 1.1 deg, as the real logs' filter steps are locally
@@ -504,15 +514,13 @@ def test_a_jittering_filter_is_matched_on_the_fused_layout():
     ate = lambda est: _ate(est, truth)
     ratio = []
     for seed in range(6):
-        rng = np.random.default_rng(seed)
-        filt = [truth[0]]
-        for u in relative(truth[:-1], truth[1:]):
-            filt.append(compose(filt[-1], u + [0.0, 0.0, rng.normal(0.0, 0.006)]))
-        filt = np.array(filt) + rng.normal(0.0, 1.0, truth.shape) * [0.04, 0.04, 0.02]
-        # the layouts alone: the odometry weighed as odometry_noise measured it (the
-        # figures below were measured so, before odometry_from_loops)
+        filt = _jittering_filter(truth, np.random.default_rng(seed), 0.04)
+        # the layouts alone: the odometry weighed as odometry_noise measured it, each
+        # edge as first matched (the figures below were measured so, before
+        # odometry_from_loops and rematch)
         x_est, _ = close_loops(filt, points, LoopClosureParams(layout='estimate',
-                                                               odometry_from_loops=False),
+                                                               odometry_from_loops=False,
+                                                               rematch=False),
                                odometry=odom)
         x_fus, st = close_loops(filt, points, LoopClosureParams(layout='fused',
                                                                 odometry_from_loops=False),
@@ -524,6 +532,34 @@ def test_a_jittering_filter_is_matched_on_the_fused_layout():
         ratio.append(ate(x_fus) / ate(x_est))
     # seeds 0-5: 0.58, 0.72, 0.78, 0.32, 0.46, 0.59
     assert max(ratio) < 1.0 and np.mean(ratio) < 0.75
+
+
+def test_the_loop_edges_are_matched_again_on_the_solution():
+    # the filter as in the fused-layout test (a heading walk of 0.006 rad per scan, each
+    # pose jittered by 2 cm and 1.1 deg): the first round lays each loop match's scans
+    # out by the filter's poses, which bends them, and the edges inherit the bend; the
+    # later rounds match them again on the last solution (LoopClosureParams.rematch)
+    truth, odom, points = _corridor_loop((0.01, 0.01), 0.002)
+    ate_ratio, err = [], {False: [], True: []}
+    for seed in range(4):
+        filt = _jittering_filter(truth, np.random.default_rng(seed), 0.02)
+        ate = {}
+        for rematch in (False, True):
+            x, st = close_loops(filt, points, LoopClosureParams(rematch=rematch),
+                                odometry=odom)
+            assert (st['rematched'] > 0) == rematch
+            i, j, z = st['loop_edges']
+            assert len(i) == st['loops'] >= 8
+            e = wrap_angle(z[:, 2] - relative(truth[i], truth[j])[:, 2])
+            err[rematch].append(np.degrees(np.median(np.abs(e))))
+            ate[rematch] = _ate(x, truth)
+        ate_ratio.append(ate[True] / ate[False])
+    # measured over seeds 0-9: ATE rematched / first match 0.42-0.91 (mean 0.75; seeds
+    # 0-3: 0.77, 0.91, 0.70, 0.60); the kept edges' median heading error 0.58-1.90 deg
+    # first matched, 0.15-1.27 matched again, lower on 10 of 10 (seeds 0-3: mean 1.08
+    # -> 0.82 deg)
+    assert max(ate_ratio) < 1.0 and np.mean(ate_ratio) < 0.85
+    assert np.mean(err[True]) < 0.85 * np.mean(err[False])
 
 
 def test_the_layout_must_be_known():

@@ -98,3 +98,6 @@ def test_replay_weighs_the_odometry_by_the_loops_unless_told_not_to():
     assert lp.check_calibration and LoopClosureParams.check_calibration
     lp = loop_closure_params(parser().parse_args(base + ['--no_check_calibration']))
     assert not lp.check_calibration and lp.odometry_from_loops
+    assert not lp.rematch and not LoopClosureParams.rematch
+    lp = loop_closure_params(parser().parse_args(base + ['--rematch']))
+    assert lp.rematch and lp.check_calibration

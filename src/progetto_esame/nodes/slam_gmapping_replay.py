@@ -4,7 +4,7 @@
 [--seed N] [--map_file PREFIX] [--trajectory_file PATH] [--params YAML]
 [--close_loops [--loop_layout estimate|fused] [--no_odometry_from_loops]
 [--odometry_calibration filter|loops|solution] [--loop_noise scale|ml]
-[--no_check_calibration] [--raw_map_file PREFIX]]``
+[--no_check_calibration] [--rematch] [--raw_map_file PREFIX]]``
 
 Every scan of ``--scan_topic`` is fed to the filter with the odometry pose
 ``odom_frame -> base_frame`` that the bag's /tf (and /tf_static) give at its stamp;
@@ -38,6 +38,10 @@ The odometry's calibration to the filter is kept only where the loop edges find 
 headings likelier than the logged ones (a lost filter bends it);
 ``--no_check_calibration`` keeps it always (``LoopClosureParams.check_calibration``,
 docs/slam.md, session 16).
+``--rematch`` matches the kept loop edges again, after the first round, on the last
+solution's layout of their scans instead of the filter's, whose heading jitter bends
+them, keeping the match that scores higher (``LoopClosureParams.rematch``,
+docs/slam.md, session 17).
 """
 import argparse
 import math
@@ -244,7 +248,8 @@ def loop_closure_params(a: argparse.Namespace) -> LoopClosureParams:
                              odometry_from_loops=not a.no_odometry_from_loops,
                              odometry_calibration=a.odometry_calibration,
                              loop_noise=a.loop_noise,
-                             check_calibration=not a.no_check_calibration)
+                             check_calibration=not a.no_check_calibration,
+                             rematch=a.rematch)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -282,6 +287,10 @@ def parser() -> argparse.ArgumentParser:
                     help="with --close_loops: keep the odometry's calibration to the filter even "
                          "where the loop edges prefer its headings as logged (docs/slam.md, "
                          "session 16)")
+    ap.add_argument('--rematch', action='store_true',
+                    help="with --close_loops: match the loop edges again on the last "
+                         "solution's layout of their scans, keeping the match that scores "
+                         "higher (docs/slam.md, session 17)")
     ap.add_argument('--raw_map_file', default=None,
                     help="with --close_loops: also write the filter's own map and trajectory")
     return ap
@@ -319,11 +328,13 @@ def main(argv=None) -> int:
             slam.release_maps()
             traj, m, st = close_trajectory_loops(slam, traj, np.asarray(r['odometry']),
                                                  loop_closure_params(a))
-            loops = ('; loop closure: %d loop edges of %d matched (%d tried), %d of the '
-                     "filter's steps left out (the odometry contradicts them), odometry "
+            loops = ('; loop closure: %d loop edges of %d matched (%d tried, %d matched '
+                     "again on the solution), %d of the filter's steps left out (the "
+                     "odometry contradicts them), odometry "
                      'error measured %.3f m/m %.3f m/rad %.4f rad/m %.3f rad/rad, the '
                      "filter's step jitter %.3f m %.4f rad, %.1f s CPU"
-                     % ((st['loops'], st['accepted'], st['tried'], st.get('sequential_gated', 0))
+                     % ((st['loops'], st['accepted'], st['tried'], st['rematched'],
+                         st.get('sequential_gated', 0))
                         + st.get('odometry_sigma', (math.nan,) * 4)
                         + st.get('filter_sigma', (math.nan,) * 2) + (st['cpu_s'],)))
             if 'odometry_loop_calibration' in st:

@@ -128,6 +128,15 @@ class LoopClosureParams:
     # its headings likelier than the logged ones (``calibration_by_loops``): a lost
     # filter bends the calibration with it (docs/slam.md, session 16)
     check_calibration: bool = True
+    # each round after the first matches the loop edges it keeps again, on the last
+    # solution's layout of their neighbourhoods, and keeps the new match where it
+    # scores higher: the filter's poses, which the first round lays them out by, bend
+    # by the filter's heading jitter (up to 5 deg over +-5 scans on orebro), and the
+    # edges inherit the bend. The edges come out closer to the reference, but with
+    # odometry_from_loops the better edges make the odometry's heading look better
+    # than it is (the scale fit assumes sigma_loop_theta for them), so the solution
+    # can lose: off by default (docs/slam.md, session 17)
+    rematch: bool = False
 
     def __post_init__(self):
         if self.layout not in ('fused', 'estimate'):
@@ -960,12 +969,15 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     drift; ``odometry_solution_calibration``: the fit to the last solution). With
     ``check_calibration``, the calibration is dropped where the first round's loop
     edges prefer the odometry's headings as logged (``odometry_calibration_by_loops``:
-    kept or not, and the two log-likelihoods)."""
+    kept or not, and the two log-likelihoods). With ``rematch``, the rounds after the
+    first match the kept loop edges again on the last solution (``rematched``: how
+    many matches replaced an edge's). ``loop_edges``: the last round's kept loop
+    edges (i, j, z: pose j seen from pose i)."""
     lp = lp or LoopClosureParams()
     x0 = np.array(poses, dtype=float).reshape(-1, 3)
     n = len(x0)
     stats = {'nodes': n, 'tried': 0, 'accepted': 0, 'ambiguous': 0, 'weak': 0,
-             'removed': 0, 'loops': 0}
+             'removed': 0, 'loops': 0, 'rematched': 0}
     if n < 3:
         return x0.copy(), stats
     graph = PoseGraph(x0)
@@ -1007,7 +1019,48 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     path = np.concatenate([[0.0], np.cumsum(step)])
     x = x0.copy()
     tried, removed = set(), set()
+    scores = {}                                     # each loop edge's match score
+
+    def match_pair(m, k, x):
+        """The loop edge m -> k matched on the layout ``x``: (pose or None, its score,
+        why not: None, 'weak' or 'ambiguous')."""
+        if local is None:
+            lay_k, lay_m, frame_k, frame_m = x, x, x[k], x[m]
+        else:
+            lay_k, lay_m = local.around(k, lp.window), local.around(m, lp.target_window)
+            frame_k = frame_m = np.zeros(3)
+        query = _neighbourhood(lay_k, points, k, lp.window, frame_k)
+        target = _neighbourhood(lay_m, points, m, lp.target_window, frame_m)
+        if len(query) < lp.min_points or len(target) < lp.min_points:
+            return None, 0.0, 'weak'
+        pose, score, ambiguous, nq = match_correlative(query, target, relative(x[m], x[k]), lp)
+        threshold = lp.min_score
+        if lp.min_view_score > 0 and nq >= lp.min_points:
+            threshold = lp.min_view_score
+            score, nq = score_in_view(query, pose, target, lambda p: in_view(
+                p, lay_m, points, m - lp.target_window, m + lp.target_window + 1, frame_m,
+                lp.view_slack), lp)
+        if nq < lp.min_points or score < threshold:
+            return None, score, 'weak'
+        if ambiguous:
+            return None, score, 'ambiguous'
+        return pose, score, None
+
     for rnd in range(lp.rounds):
+        if rnd > 0 and lp.rematch and local is None:
+            # the loop edges matched again on the last solution's layout of their
+            # neighbourhoods: the filter's, which the first round used, bends by its
+            # heading jitter (docs/slam.md, session 17; the fused layout stays as built)
+            for e in np.flatnonzero(np.asarray(graph.loop, bool)):
+                if int(e) in removed:
+                    continue
+                pose, score, _ = match_pair(graph.i[e], graph.j[e], x)
+                # where the filter is locally the better layout (a precise filter, a
+                # solution pulled by the loops), its match lays the scans over each
+                # other better and stays
+                if pose is not None and score > scores[e]:
+                    graph.z[e], scores[e] = pose, score
+                    stats['rematched'] += 1
         for k in range(0, n, lp.stride):
             far = np.flatnonzero(path[k] - path[:k + 1] >= lp.min_path)
             if len(far) == 0:
@@ -1020,29 +1073,11 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 continue
             tried.add((m, k))
             stats['tried'] += 1
-            if local is None:
-                lay_k, lay_m, frame_k, frame_m = x, x, x[k], x[m]
-            else:
-                lay_k, lay_m = local.around(k, lp.window), local.around(m, lp.target_window)
-                frame_k = frame_m = np.zeros(3)
-            query = _neighbourhood(lay_k, points, k, lp.window, frame_k)
-            target = _neighbourhood(lay_m, points, m, lp.target_window, frame_m)
-            if len(query) < lp.min_points or len(target) < lp.min_points:
-                stats['weak'] += 1
+            pose, score, why = match_pair(m, k, x)
+            if pose is None:
+                stats[why] += 1
                 continue
-            pose, score, ambiguous, nq = match_correlative(query, target, relative(x[m], x[k]), lp)
-            threshold = lp.min_score
-            if lp.min_view_score > 0 and nq >= lp.min_points:
-                threshold = lp.min_view_score
-                score, nq = score_in_view(query, pose, target, lambda p: in_view(
-                    p, lay_m, points, m - lp.target_window, m + lp.target_window + 1, frame_m,
-                    lp.view_slack), lp)
-            if nq < lp.min_points or score < threshold:
-                stats['weak'] += 1
-                continue
-            if ambiguous:
-                stats['ambiguous'] += 1
-                continue
+            scores[len(graph.i)] = score
             graph.add(m, k, pose, loop_info, True)
             stats['accepted'] += 1
         loop = np.asarray(graph.loop, bool)
@@ -1110,6 +1145,8 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             log('loop closure round %d: %d loop edges kept of %d'
                 % (rnd + 1, int((loop & keep).sum()), int(loop.sum())))
         stats['loops'] = int((loop & keep).sum())
+        li, lj, lz, _ = graph.arrays(loop & keep)
+        stats['loop_edges'] = (li, lj, lz)
     if stats['loops'] == 0 and use.all():
         # nothing closed: the odometry edges alone would only re-weigh the filter's
         # own increments, which its scan matching already did
