@@ -132,10 +132,10 @@ class LoopClosureParams:
     # solution's layout of their neighbourhoods, and keeps the new match where it
     # scores higher: the filter's poses, which the first round lays them out by, bend
     # by the filter's heading jitter (up to 5 deg over +-5 scans on orebro), and the
-    # edges inherit the bend. The edges come out closer to the reference, but with
-    # odometry_from_loops the better edges make the odometry's heading look better
-    # than it is (the scale fit assumes sigma_loop_theta for them), so the solution
-    # can lose: off by default (docs/slam.md, session 17)
+    # edges inherit the bend. The edges come out closer to the reference, but the
+    # solution can still lose: with odometry_from_loops, the odometry's heading
+    # factor drops with the better edges, and why the graph then gets worse is not
+    # known yet. Off by default (docs/slam.md, session 17)
     rematch: bool = False
 
     def __post_init__(self):
@@ -1021,11 +1021,11 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     tried, removed = set(), set()
     scores = {}                                     # each loop edge's match score
 
-    def match_pair(m, k, x):
-        """The loop edge m -> k matched on the layout ``x``: (pose or None, its score,
-        why not: None, 'weak' or 'ambiguous')."""
+    def match_pair(m, k, layout):
+        """The loop edge m -> k matched with its scans laid out by the poses ``layout``
+        (N, 3): (pose or None, its score, why not: None, 'weak' or 'ambiguous')."""
         if local is None:
-            lay_k, lay_m, frame_k, frame_m = x, x, x[k], x[m]
+            lay_k, lay_m, frame_k, frame_m = layout, layout, layout[k], layout[m]
         else:
             lay_k, lay_m = local.around(k, lp.window), local.around(m, lp.target_window)
             frame_k = frame_m = np.zeros(3)
@@ -1033,7 +1033,8 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
         target = _neighbourhood(lay_m, points, m, lp.target_window, frame_m)
         if len(query) < lp.min_points or len(target) < lp.min_points:
             return None, 0.0, 'weak'
-        pose, score, ambiguous, nq = match_correlative(query, target, relative(x[m], x[k]), lp)
+        pose, score, ambiguous, nq = match_correlative(query, target,
+                                                       relative(layout[m], layout[k]), lp)
         threshold = lp.min_score
         if lp.min_view_score > 0 and nq >= lp.min_points:
             threshold = lp.min_view_score
@@ -1055,9 +1056,9 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 if int(e) in removed:
                     continue
                 pose, score, _ = match_pair(graph.i[e], graph.j[e], x)
-                # where the filter is locally the better layout (a precise filter, a
-                # solution pulled by the loops), its match lays the scans over each
-                # other better and stays
+                # where the earlier layout was locally the better one (a precise
+                # filter, a solution pulled by the loops), its match lays the scans
+                # over each other better and stays
                 if pose is not None and score > scores[e]:
                     graph.z[e], scores[e] = pose, score
                     stats['rematched'] += 1
