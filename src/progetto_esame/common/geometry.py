@@ -10,6 +10,8 @@ from typing import Any, Tuple, Union
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .reproducible import column
+
 __all__ = ['wrap_angle', 'compose', 'inverse', 'relative', 'yaw_from_quaternion',
            'quaternion_from_yaw', 'point_segment_distance']
 
@@ -27,7 +29,8 @@ def compose(p: ArrayLike, q: ArrayLike) -> np.ndarray:
     """p (+) q: the pose q, given in the frame of pose p, expressed in p's parent frame."""
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
-    c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
+    th = column(p, 2)                     # contiguous: reproducible.py says why
+    c, s = np.cos(th), np.sin(th)
     x = p[..., 0] + c * q[..., 0] - s * q[..., 1]
     y = p[..., 1] + s * q[..., 0] + c * q[..., 1]
     return np.stack([x, y, wrap_angle(p[..., 2] + q[..., 2])], axis=-1)
@@ -36,7 +39,8 @@ def compose(p: ArrayLike, q: ArrayLike) -> np.ndarray:
 def inverse(p: ArrayLike) -> np.ndarray:
     """The pose that undoes ``p``: compose(p, inverse(p)) is the identity."""
     p = np.asarray(p, dtype=float)
-    c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
+    th = column(p, 2)                     # contiguous: reproducible.py says why
+    c, s = np.cos(th), np.sin(th)
     x = -c * p[..., 0] - s * p[..., 1]
     y = s * p[..., 0] - c * p[..., 1]
     return np.stack([x, y, wrap_angle(-p[..., 2])], axis=-1)

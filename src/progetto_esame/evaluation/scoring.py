@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..common.geometry import relative
+from ..common.reproducible import hypot_xy
 from ..common.robot_model import load_robot_model
 from ..common.world import Room, World, rasterize
 
@@ -108,7 +109,7 @@ def _path_samples(path_xy, spacing: float) -> np.ndarray:
     p = np.asarray(path_xy, dtype=float).reshape(-1, 2)
     if len(p) < 2:
         return p
-    travel = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+    travel = np.concatenate([[0.0], np.cumsum(hypot_xy(np.diff(p, axis=0)))])
     keep = np.unique(np.searchsorted(travel, np.arange(0.0, travel[-1], spacing)))
     return np.vstack([p[keep], p[-1:]])
 

@@ -35,6 +35,8 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from ..common.reproducible import hypot_xy
+
 __all__ = ['PlannerParams', 'CostMap', 'GlobalPlanner', 'lookahead_point', 'path_length',
            'path_clearance', 'Frontier', 'find_frontiers', 'pad_map']
 
@@ -360,7 +362,7 @@ def path_length(path: np.ndarray) -> float:
     """Length (m) of a polyline (N, 2)."""
     if path is None or len(path) < 2:
         return 0.0
-    return float(np.hypot(*np.diff(path, axis=0).T).sum())
+    return float(hypot_xy(np.diff(path, axis=0)).sum())
 
 
 def lookahead_point(path: np.ndarray, position: Sequence[float], lookahead: float) -> np.ndarray:
@@ -371,7 +373,7 @@ def lookahead_point(path: np.ndarray, position: Sequence[float], lookahead: floa
     p = p[i0:]
     if len(p) == 1:
         return p[0].copy()
-    seg = np.hypot(*np.diff(p, axis=0).T)
+    seg = hypot_xy(np.diff(p, axis=0))
     cum = np.concatenate([[0.0], np.cumsum(seg)])
     if cum[-1] <= lookahead:
         return p[-1].copy()
@@ -386,7 +388,7 @@ def path_clearance(costmap: CostMap, path: np.ndarray, position: Sequence[float]
     p = np.asarray(path, float)
     i0 = int(np.argmin(np.hypot(p[:, 0] - position[0], p[:, 1] - position[1])))
     p = p[i0:]
-    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+    cum = np.concatenate([[0.0], np.cumsum(hypot_xy(np.diff(p, axis=0)))])
     p = p[cum <= distance]
     rows = np.floor((p[:, 1] - costmap.origin[1]) / costmap.resolution).astype(int)
     cols = np.floor((p[:, 0] - costmap.origin[0]) / costmap.resolution).astype(int)

@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from ..common.reproducible import contiguous
+
 __all__ = ['match_sums', 'match_sums_numpy', 'have_numba']
 
 _TB = 4                                     # grid.TILE_BITS
@@ -124,6 +126,7 @@ def match_sums():
 def match_sums_numpy(ox, oy, th, krow, pcx, pcy, ux, uy, lut, wt, W, x0, y0, hits, visits,
                      mean, kernel, fullness, sc_gain, ll_gain, null_ll, front_test):
     """The same as ``match_sums``, vectorised over poses and beams in numpy."""
+    th = contiguous(th)                       # common/reproducible.py says why
     c, s = np.cos(th)[:, None], np.sin(th)[:, None]
     ex = c * pcx[None, :] - s * pcy[None, :] + ox[:, None]
     ey = s * pcx[None, :] + c * pcy[None, :] + oy[:, None]

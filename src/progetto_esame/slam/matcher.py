@@ -43,6 +43,7 @@ from typing import Optional, Tuple
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..common.reproducible import column, hypot_xy
 from .kernels import match_sums, match_sums_numpy
 
 __all__ = ['ScanMatcher', 'NULL_LIKELIHOOD']
@@ -130,8 +131,9 @@ class ScanMatcher:
         # pose in window cells (float32: exact enough and several times faster)
         ox = (centre.real - win.x0[k][:, None]).astype(f32)[..., None]
         oy = (centre.imag - win.y0[k][:, None]).astype(f32)[..., None]
-        c = np.cos(poses[..., 2]).astype(f32)[..., None]
-        s = np.sin(poses[..., 2]).astype(f32)[..., None]
+        th = column(poses, 2)                 # contiguous: common/reproducible.py says why
+        c = np.cos(th).astype(f32)[..., None]
+        s = np.sin(th).astype(f32)[..., None]
         px, py = np.ascontiguousarray(pc.real), np.ascontiguousarray(pc.imag)
         fx = c * px
         fx -= s * py
@@ -240,7 +242,7 @@ class ScanMatcher:
             cands = cur[a, None, :] + _MOVES[None, :, :] * step[:, None, :]
             # the lookup window holds search_radius around the start: stay inside it
             off = cands[..., :2] - start[a, None, :2]
-            far = np.hypot(off[..., 0], off[..., 1]) > self.search_radius
+            far = hypot_xy(off) > self.search_radius
             if far.any():
                 cands[..., :2] = np.where(far[..., None], cur[a, None, :2], cands[..., :2])
             sc = self._climb_score(win, a, cands, pc, pu)          # (na, 6)
@@ -286,7 +288,8 @@ class ScanMatcher:
             ex, ey, rx, ry = (a[:, 0, :].astype(np.float64)
                               for a in self._residuals(win, k, cur[:, None, :], pc))
             w = (ex * ex + ey * ey < 2.25).astype(np.float64)
-            c, s_ = np.cos(cur[:, 2])[:, None], np.sin(cur[:, 2])[:, None]
+            th = column(cur, 2)
+            c, s_ = np.cos(th)[:, None], np.sin(th)[:, None]
             nx = c * nb.real[None, :] - s_ * nb.imag[None, :]       # normals in the map frame
             ny = s_ * nb.real[None, :] + c * nb.imag[None, :]
             h = np.zeros((n, 3, 3))
@@ -325,8 +328,8 @@ class ScanMatcher:
             cur[:, 1] += step[:, 1] * self.grids.delta
             cur[:, 2] += step[:, 2]
             off = cur[:, :2] - start[:, :2]                         # stay in the window
-            far = np.hypot(off[:, 0], off[:, 1]) > self.search_radius
-            cur[far, :2] = start[far, :2] + off[far] / np.hypot(off[far, 0], off[far, 1])[:, None] \
+            far = hypot_xy(off) > self.search_radius
+            cur[far, :2] = start[far, :2] + off[far] / hypot_xy(off[far])[:, None] \
                 * self.search_radius
 
 

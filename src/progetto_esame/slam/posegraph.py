@@ -47,6 +47,7 @@ from typing import List, Optional, Sequence
 import numpy as np
 
 from ..common.geometry import compose, inverse, relative, wrap_angle
+from ..common.reproducible import column, hypot_xy
 
 __all__ = ['LoopClosureParams', 'PoseGraph', 'optimize_pose_graph', 'scan_points',
            'match_correlative', 'in_view', 'score_in_view', 'calibrate_odometry', 'odometry_noise',
@@ -181,8 +182,9 @@ class PoseGraph:
 def _errors(poses, i, j, z):
     """Edge errors t2v(Z^-1 (X_i^-1 X_j)) (E, 3) and their Jacobians A, B (E, 3, 3)."""
     xi, xj = poses[i], poses[j]
-    ci, si = np.cos(xi[:, 2]), np.sin(xi[:, 2])
-    cz, sz = np.cos(z[:, 2]), np.sin(z[:, 2])
+    ti, tz = column(xi, 2), column(z, 2)      # contiguous: common/reproducible.py says why
+    ci, si = np.cos(ti), np.sin(ti)
+    cz, sz = np.cos(tz), np.sin(tz)
     dx, dy = xj[:, 0] - xi[:, 0], xj[:, 1] - xi[:, 1]
     # R_i^T (t_j - t_i) and its derivative by theta_i
     lx, ly = ci * dx + si * dy, -si * dx + ci * dy
@@ -468,7 +470,7 @@ def match_correlative(query: np.ndarray, target: np.ndarray, guess: Sequence[flo
     # ambiguity on the exact field at the best rotation: any offset farther than
     # 3 sigma from the peak that scores nearly as well
     exact = _search(fld, fld.value, q, guess, np.array([th]), offsets, border)[0]
-    far = np.hypot(*(offsets * res - off).T) > 3 * lp.sigma + res
+    far = hypot_xy(offsets * res - off) > 3 * lp.sigma + res
     ambiguous = bool(np.any(exact[far] > lp.ambiguity * score))
     pose = np.array([guess[0] + off[0], guess[1] + off[1], wrap_angle(guess[2] + th)])
     return pose, score, ambiguous, len(q)
@@ -489,9 +491,9 @@ def in_view(pts: np.ndarray, poses: np.ndarray, points: Sequence[np.ndarray], lo
         c, s = np.cos(p[2]), np.sin(p[2])
         qx = p[0] + c * pts[:, 0] - s * pts[:, 1]
         qy = p[1] + s * pts[:, 0] + c * pts[:, 1]
-        tb = np.arctan2(points[t][:, 1], points[t][:, 0])
+        tb = np.arctan2(column(points[t], 1), column(points[t], 0))
         order = np.argsort(tb)
-        tb, tr = tb[order], np.hypot(*points[t][order].T)
+        tb, tr = tb[order], hypot_xy(points[t][order])
         gap = 2.0 * max(float(np.median(np.diff(tb))), 1e-3)
         b = np.arctan2(qy, qx)
         # the returns either side of each bearing, across the +-pi seam too
@@ -555,13 +557,13 @@ def calibrate_odometry(poses: np.ndarray, odometry: np.ndarray, trim: float = 4.
     measured (``odometry_noise``)."""
     x, od = np.asarray(poses, float), np.asarray(odometry, float)
     uo, uf = relative(od[:-1], od[1:]), relative(x[:-1], x[1:])
-    dist = np.hypot(uo[:, 0], uo[:, 1])
+    dist = hypot_xy(uo)
     use = np.ones(len(uo), bool)
     for _ in range(3):
         scale = float((uf[use, :2] * uo[use, :2]).sum() / max((uo[use, :2] ** 2).sum(), 1e-12))
         A = np.stack([uo[:, 2], dist], 1)
         (gain, drift), *_ = np.linalg.lstsq(A[use], uf[use, 2], rcond=None)
-        r_xy = np.hypot(*(uf[:, :2] - scale * uo[:, :2]).T)
+        r_xy = hypot_xy(uf[:, :2] - scale * uo[:, :2])
         r_th = np.abs(wrap_angle(uf[:, 2] - A @ [gain, drift]))
         use = ((r_xy <= trim * max(np.median(r_xy[use]), 1e-9))
                & (r_th <= trim * max(np.median(r_th[use]), 1e-9)))
@@ -682,7 +684,7 @@ def _normal_loglik(e: np.ndarray, cov: np.ndarray) -> float:
     their covariance ``cov`` (the fits of the odometry's heading noise compare it)."""
     L = np.linalg.cholesky(cov)
     w = np.linalg.solve(L, e)
-    return -0.5 * float(w @ w) - float(np.log(np.diag(L)).sum())
+    return -0.5 * float(w @ w) - float(np.log(np.diag(L).copy()).sum())
 
 
 def heading_noise_from_loops(odometry: np.ndarray, i, j, z, s_dist: np.ndarray,
@@ -819,7 +821,7 @@ def heading_calibration_from_loops(odometry: np.ndarray, i, j, z, sth: np.ndarra
     e, lo, hi, sign = _loop_heading_errors(od, i, j, z)
     u = relative(od[:-1], od[1:])
     c_rot = np.concatenate([[0.0], np.cumsum(u[:, 2])])
-    c_dist = np.concatenate([[0.0], np.cumsum(np.hypot(u[:, 0], u[:, 1]))])
+    c_dist = np.concatenate([[0.0], np.cumsum(hypot_xy(u))])
     c_var = np.concatenate([[0.0], np.cumsum(np.asarray(sth, float) ** 2)])
     # d e / d gain, d e / d drift of each edge's heading error
     G = np.stack([sign * (c_rot[hi] - c_rot[lo]), sign * (c_dist[hi] - c_dist[lo])], 1)
@@ -856,7 +858,7 @@ def recalibrate_heading(odometry: np.ndarray, gain: float, drift: float) -> np.n
     increment scaled by (1 + ``gain``) and ``drift`` (rad per m of its distance) added."""
     od = np.asarray(odometry, float)
     u = relative(od[:-1], od[1:])
-    u[:, 2] = u[:, 2] * (1.0 + gain) + drift * np.hypot(u[:, 0], u[:, 1])
+    u[:, 2] = u[:, 2] * (1.0 + gain) + drift * hypot_xy(u)
     return _integrate(od[0], u)
 
 
@@ -933,7 +935,7 @@ def _odometry_stds(od: np.ndarray, sigma, floor) -> tuple:
     heading std the ``floor`` (``LoopClosureParams.odometry_floor``) allows."""
     a, b, c, d = sigma
     u = relative(od[:-1], od[1:])
-    dist, rot = np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])
+    dist, rot = hypot_xy(u), np.abs(u[:, 2])
     return (u, dist, rot, a * dist + b * rot + 0.002, c * dist + d * rot + 0.001,
             floor[2] * dist + floor[3] * rot + 0.001)
 
@@ -1015,7 +1017,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     for t in range(n - 1):
         # re-weighed later, every filter increment has its edge; a gated one weighs 0
         graph.add(t, t + 1, seq[t], seq_info if use[t] else np.zeros((3, 3)), False)
-    step = np.hypot(*np.diff(x0[:, :2], axis=0).T)
+    step = hypot_xy(np.diff(x0[:, :2], axis=0))
     path = np.concatenate([[0.0], np.cumsum(step)])
     x = x0.copy()
     tried, removed = set(), set()
@@ -1066,7 +1068,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             far = np.flatnonzero(path[k] - path[:k + 1] >= lp.min_path)
             if len(far) == 0:
                 continue
-            gap = np.hypot(*(x[far, :2] - x[k, :2]).T)
+            gap = hypot_xy(x[far, :2] - x[k, :2])
             if gap.min() > lp.max_distance:
                 continue
             m = int(far[np.argmin(gap)])
