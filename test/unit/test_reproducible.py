@@ -117,15 +117,14 @@ def test_the_slam_back_end_and_planner_give_numpy_contiguous_inputs(strided_call
     # the guard: the filter (gmapping's defaults, and the mission's config/gmapping.yaml
     # with its extensions: the ICP, the odometry prior), the offline loop closure and the
     # planner's path helpers pass no strided float array to numpy's transcendental
-    # functions (before the
-    # fix: 6521 such calls on this drive, from compose(), the matcher and the graph).
+    # functions (before the fix: 6521 such calls on gmapping's defaults' drive, from
+    # compose(), the matcher and the graph; with the mission's set the ICP's as well).
     # On the mission's own scans the matcher then gave the same particles to the bit
     # on every run of a process (before: the first run differed from the others)
-    from progetto_esame.nodes.slam_gmapping_replay import close_trajectory_loops
+    from progetto_esame.common.paths import package_path
+    from progetto_esame.nodes.slam_gmapping_replay import close_trajectory_loops, load_params
     from progetto_esame.planning.global_planner import lookahead_point, path_length
     from progetto_esame.slam.posegraph import LoopClosureParams
-    from progetto_esame.common.paths import package_path
-    from progetto_esame.nodes.slam_gmapping_replay import load_params
     world = load_world()
     if params == 'mission':
         p, _ = load_params(package_path('config', 'gmapping.yaml'), use_master=False)
