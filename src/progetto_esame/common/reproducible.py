@@ -24,7 +24,7 @@ def column(a: ArrayLike, k: int) -> np.ndarray:
 
 
 def hypot_xy(d: ArrayLike) -> np.ndarray:
-    """Length of each row's (x, y), the first two of the last axis (m for metres in)."""
+    """Length of each (x, y): the first two entries of the last axis, in their unit."""
     return np.hypot(column(d, 0), column(d, 1))
 
 
