@@ -96,8 +96,9 @@ def test_replay_summary_gives_the_back_ends_cpu_per_update_apart():
     line = ('slam_gmapping_replay: 1000 scans, 401 integrated (400 updates), 0 without '
             'transform; filter 75 ms CPU per update, whole run 40.0 s CPU (41.0 s wall), max '
             'RSS 300 MB; map m.yaml, trajectory t.csv; loop closure: 30 loop edges of 33 '
-            "matched (120 tried, 60 matched again on the solution), 4 of the filter's steps "
-            'left out (the odometry contradicts them), odometry error measured 0.010 m/m '
+            "matched (120 tried, 60 matched again on the solution, 5 of them on the "
+            "odometry's layout), 4 of the filter's steps left out (the odometry "
+            'contradicts them), odometry error measured 0.010 m/m '
             '0.000 m/rad 0.0010 rad/m 0.010 rad/rad, 4.8 s CPU')
     r = bench.parse_replay_summary(line)
     assert (r['updates'], r['ms'], r['rss']) == (400, 75, 300)

@@ -238,8 +238,10 @@ def test_loop_closure_cuts_the_error_of_a_drifting_loop(drift):
     ate = lambda est: _ate(est, truth)
     # measured (laser seeds 1-3, the drift is deterministic): drift 0.005, 0.01 and
     # 0.015 rad/m: odometry 0.22, 0.35 and 0.49 m, after 0.056-0.079 m, 17-23 loop edges
-    # of 21-29 tried. At 0.015 only the matches judged on what both scans could see
-    # pass (min_view_score; on all the query's points none did, 0 of 13): the first
+    # of 21-29 tried (the edges matched again on the solution, the default since
+    # session 19, laser seed 1: 0.054, 0.053, 0.065 m, against 0.056, 0.057, 0.077).
+    # At 0.015 only the matches judged on what both scans could see pass
+    # (min_view_score; on all the query's points none did, 0 of 13): the first
     # closures within the search window (search_theta 0.21 rad) bring the rest in. At
     # 0.03 rad/m (0.88 m) every closure is >12 deg off, outside the window: no edge
     # may pass then (seeds 1-5: 0 of 14), nothing moves
@@ -336,9 +338,9 @@ def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle
     assert grid.data.size > 0
     assert st['loops'] >= 3 and len(st['odometry_sigma']) == 4
 
-    def err(est):
+    def ate(est):
         ref = np.array([truth[round(s, 3)] for s in est[:, 0]])
-        return float(np.sqrt((np.hypot(*(est[:, 1:3] - ref[:, :2]).T) ** 2).mean()))
+        return _ate(est[:, 1:], ref)
     # the odometry's bias (3 % long, 1 % over-turning, 0.01 rad/m of drift) found
     # from the filter's trajectory: measured over filter seeds 1-4, scale 0.970-0.973,
     # gain 0.988-0.990, drift -0.0084..-0.0095 rad/m
@@ -346,19 +348,21 @@ def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle
     assert scale == pytest.approx(1 / 1.03, abs=0.005)
     assert gain == pytest.approx(1 / 1.01, abs=0.005)
     assert drift == pytest.approx(-0.01, abs=0.0025)
-    # position RMS, filter seeds 1-4: the filter's own 0.029-0.055 m, after 0.007-0.015
-    # (ratio 0.18-0.52; at 0.02 rad/m of drift 0.039-0.067 m -> 0.013-0.046, 0.19-0.72);
-    # the fused layout 0.006-0.017 (the simulator's filter is precise: its jitter
-    # measured 6-8 mm and 0.12-0.25 deg, so the layout stays near the filter's own);
-    # the odometry re-weighed by the loop edges: 0.008-0.016, its heading error scaled
-    # by 0.001-0.64 (the odometry's drift calibrated out, the rest is small); its turn
-    # gain and drift corrected by the loop edges as well: 0.009-0.020 (ratio 0.19-0.69,
-    # corrections of at most 0.0014 and 0.00075 rad/m: the filter's fit was close);
-    # fitted again to the solution: 0.010-0.025 (ratio 0.18-0.63). The heading noise
-    # per metre and per radian fitted apart by the loop edges: 0.009-0.016 (ratio
-    # 0.16-0.56), with the turn gain and drift by the loops as well 0.009-0.020
-    # (0.18-0.69); the per-metre factor 0.010-0.224
-    assert err(out) < 0.75 * err(traj)
+    # the position RMS after the rigid alignment slam_score.py's ATE uses (loop edges
+    # cannot undo the trajectory's rotation about its first pose, which dominated the
+    # unaligned figure this test used before session 19: docs/slam.md, session 18).
+    # Measured over filter seeds 1-4 and these eight cases, the edges matched again on
+    # the solution's and the odometry's layouts (the default): the filter's own
+    # 0.022-0.037 m, after 0.004-0.011, ratio 0.15-0.46 (the solution's layout only:
+    # 0.15-0.50; each edge as first matched, rematch off: 0.15-0.47). The estimate's
+    # layout without the loops' re-weighing 0.005-0.006 (0.17-0.28); the fused layout
+    # 0.004-0.007 (0.15-0.30; the simulator's filter is precise: its jitter measured
+    # 6-8 mm and 0.12-0.25 deg); the odometry re-weighed by the loop edges
+    # 0.0065-0.0075 (0.21-0.34), its heading error scaled by 0.001-0.45; its turn gain
+    # and drift corrected by the loops 0.0065-0.0087 (0.26-0.34); fitted again to the
+    # solution 0.006-0.010 (0.20-0.46); the heading noise's two terms fitted apart
+    # 0.006-0.009 (0.21-0.34); particle_free_space 0.008-0.011 (0.21-0.31)
+    assert ate(out) < 0.6 * ate(traj)
     if from_loops and noise == 'scale':
         assert st['odometry_loop_scale'] < 1.0
     if noise == 'ml':
@@ -545,7 +549,9 @@ def test_the_loop_edges_are_matched_again_on_the_solution():
         filt = _jittering_filter(truth, np.random.default_rng(seed), 0.02)
         ate = {}
         for rematch in (False, True):
-            x, st = close_loops(filt, points, LoopClosureParams(rematch=rematch),
+            # the solution's layout alone (the odometry's: the next test)
+            x, st = close_loops(filt, points,
+                                LoopClosureParams(rematch=rematch, rematch_odometry=False),
                                 odometry=odom)
             assert (st['rematched'] > 0) == rematch
             i, j, z = st['loop_edges']
@@ -560,6 +566,49 @@ def test_the_loop_edges_are_matched_again_on_the_solution():
     # -> 0.82 deg)
     assert max(ate_ratio) < 1.0 and np.mean(ate_ratio) < 0.85
     assert np.mean(err[True]) < 0.85 * np.mean(err[False])
+
+
+def test_the_loop_edges_are_matched_again_on_the_odometrys_layout():
+    # the corridor loop, the filter as above (a heading walk and each pose jittered by
+    # 2 cm and 1.1 deg), fair odometry (1 % scale, 0.002 rad/m): the solution's layout
+    # keeps part of the filter's bend, the odometry's does not
+    truth, odom, points = _corridor_loop((0.01, 0.01), 0.002)
+    err, ate = {False: [], True: []}, {False: [], True: []}
+    for seed in range(4):
+        filt = _jittering_filter(truth, np.random.default_rng(seed), 0.02)
+        for on in (False, True):
+            x, st = close_loops(filt, points, LoopClosureParams(rematch_odometry=on),
+                                odometry=odom)
+            assert (st['rematched_odometry'] > 0) == on
+            i, j, z = st['loop_edges']
+            e = wrap_angle(z[:, 2] - relative(truth[i], truth[j])[:, 2])
+            err[on].append(np.degrees(np.median(np.abs(e))))
+            ate[on].append(_ate(x, truth))
+    # measured over seeds 0-7: the kept edges' median heading error 0.15-1.27 deg on
+    # the solution's layout alone, 0.04-0.35 with the odometry's (ratio 0.13-0.43);
+    # ATE ratio 0.53-1.14, mean 0.87 (seeds 0-3: 0.96, 0.83, 1.14, 0.87)
+    assert all(b < 0.5 * a for a, b in zip(err[False], err[True]))
+    assert np.mean(np.array(ate[True]) / ate[False]) < 1.0
+
+
+def test_a_jittering_odometrys_layout_is_not_kept():
+    # a precise filter (1 cm, 0.1 deg per pose) and odometry that jitters per pose
+    # (3 cm, 2.9 deg): laid out by the odometry the scans blur and score lower, so the
+    # edges stay as the solution's layout matched them
+    truth, odom, points = _corridor_loop((0.01, 0.01), 0.002)
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        filt = truth + rng.normal(0, 1, truth.shape) * [0.01, 0.01, 0.002]
+        odj = odom + rng.normal(0, 1, truth.shape) * [0.03, 0.03, 0.05]
+        x0, st0 = close_loops(filt, points, LoopClosureParams(rematch_odometry=False),
+                              odometry=odj)
+        x1, st1 = close_loops(filt, points, LoopClosureParams(rematch_odometry=True),
+                              odometry=odj)
+        # measured over seeds 0-5: 0-2 of 12-19 edges replaced, ATE ratio 1.00-1.02.
+        # (The graph itself is 5-8x worse than this filter here, 0.07-0.12 m: a
+        # per-pose jitter is not in the odometry's noise model; docs/slam.md)
+        assert st1['rematched_odometry'] <= 0.15 * st1['loops']
+        assert _ate(x1, truth) < 1.05 * _ate(x0, truth)
 
 
 def test_the_layout_must_be_known():
@@ -807,7 +856,9 @@ def test_the_replay_drops_a_calibration_to_a_lost_filter(drift_f):
     x, st = close_loops(filt, points, LoopClosureParams(), odometry=odom)
     keep, ll_raw, ll_cal = st['odometry_calibration_by_loops']
     # measured: ll_cal - ll_raw +4.9 (the filter right) and -6.6 (bent); the loop
-    # closed to 0.011 and 0.012 m either way (0.013 m keeping the bent calibration)
+    # closed to 0.0085 and 0.0101 m (0.0109 keeping the bent calibration). The edges
+    # matched again on the solution's layout only: 0.0080 and 0.0082 (0.0109); each
+    # as first matched, rematch off: 0.0113 and 0.0120 (0.0133)
     assert keep == (drift_f == 0.0) and abs(ll_cal - ll_raw) > 3.0
     assert _ate(x, truth) < 0.03
     x_off, st_off = close_loops(filt, points, LoopClosureParams(check_calibration=False),

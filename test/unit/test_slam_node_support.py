@@ -98,6 +98,12 @@ def test_replay_weighs_the_odometry_by_the_loops_unless_told_not_to():
     assert lp.check_calibration and LoopClosureParams.check_calibration
     lp = loop_closure_params(parser().parse_args(base + ['--no_check_calibration']))
     assert not lp.check_calibration and lp.odometry_from_loops
-    assert not lp.rematch and not LoopClosureParams.rematch
+    assert lp.rematch and LoopClosureParams.rematch
+    lp = loop_closure_params(parser().parse_args(base + ['--no_rematch']))
+    assert not lp.rematch and lp.check_calibration
     lp = loop_closure_params(parser().parse_args(base + ['--rematch']))
     assert lp.rematch and lp.check_calibration
+    assert lp.rematch_odometry == LoopClosureParams.rematch_odometry
+    for flag, on in (('--rematch_odometry', True), ('--no_rematch_odometry', False)):
+        lp = loop_closure_params(parser().parse_args(base + [flag]))
+        assert lp.rematch_odometry == on and lp.rematch

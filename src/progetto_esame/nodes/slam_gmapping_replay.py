@@ -4,7 +4,8 @@
 [--seed N] [--map_file PREFIX] [--trajectory_file PATH] [--params YAML]
 [--close_loops [--loop_layout estimate|fused] [--no_odometry_from_loops]
 [--odometry_calibration filter|loops|solution] [--loop_noise scale|ml]
-[--no_check_calibration] [--rematch] [--raw_map_file PREFIX]]``
+[--no_check_calibration] [--no_rematch] [--[no_]rematch_odometry]
+[--raw_map_file PREFIX]]``
 
 Every scan of ``--scan_topic`` is fed to the filter with the odometry pose
 ``odom_frame -> base_frame`` that the bag's /tf (and /tf_static) give at its stamp;
@@ -38,10 +39,12 @@ The odometry's calibration to the filter is kept only where the loop edges find 
 headings likelier than the logged ones (a lost filter bends it);
 ``--no_check_calibration`` keeps it always (``LoopClosureParams.check_calibration``,
 docs/slam.md, session 16).
-``--rematch`` matches the kept loop edges again, after the first round, on the last
-solution's layout of their scans instead of the filter's, whose heading jitter bends
-them, keeping the match that scores higher (``LoopClosureParams.rematch``,
-docs/slam.md, session 17).
+After the first round the kept loop edges are matched again on the last solution's
+layout of their scans instead of the filter's, whose heading jitter bends them, and
+the match that scores higher is kept (``LoopClosureParams.rematch``, docs/slam.md,
+sessions 17-19); ``--no_rematch`` keeps every edge as first matched.
+``--rematch_odometry`` matches them on the odometry's layout of their scans too
+(``LoopClosureParams.rematch_odometry``, docs/slam.md, session 19).
 """
 import argparse
 import math
@@ -249,7 +252,7 @@ def loop_closure_params(a: argparse.Namespace) -> LoopClosureParams:
                              odometry_calibration=a.odometry_calibration,
                              loop_noise=a.loop_noise,
                              check_calibration=not a.no_check_calibration,
-                             rematch=a.rematch)
+                             rematch=a.rematch, rematch_odometry=a.rematch_odometry)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -287,10 +290,20 @@ def parser() -> argparse.ArgumentParser:
                     help="with --close_loops: keep the odometry's calibration to the filter even "
                          "where the loop edges prefer its headings as logged (docs/slam.md, "
                          "session 16)")
-    ap.add_argument('--rematch', action='store_true',
-                    help="with --close_loops: match the loop edges again on the last "
-                         "solution's layout of their scans, keeping the match that scores "
-                         "higher (docs/slam.md, session 17)")
+    ap.add_argument('--no_rematch', dest='rematch', action='store_false',
+                    help="with --close_loops: keep every loop edge as first matched, on the "
+                         "filter's layout of its scans, instead of matching it again on the "
+                         "last solution's (docs/slam.md, sessions 17-19)")
+    ap.add_argument('--rematch', dest='rematch', action='store_true',
+                    help="with --close_loops: match the loop edges again on the last solution "
+                         "(the default since session 19; kept for older command lines)")
+    ap.add_argument('--rematch_odometry', dest='rematch_odometry', action='store_true',
+                    default=LoopClosureParams.rematch_odometry,
+                    help="with --close_loops: match the loop edges again on the odometry's "
+                         "layout of their scans too, keeping the match that scores highest "
+                         "(docs/slam.md, session 19)")
+    ap.add_argument('--no_rematch_odometry', dest='rematch_odometry', action='store_false',
+                    help="with --close_loops: not on the odometry's layout")
     ap.add_argument('--raw_map_file', default=None,
                     help="with --close_loops: also write the filter's own map and trajectory")
     return ap
@@ -329,12 +342,13 @@ def main(argv=None) -> int:
             traj, m, st = close_trajectory_loops(slam, traj, np.asarray(r['odometry']),
                                                  loop_closure_params(a))
             loops = ('; loop closure: %d loop edges of %d matched (%d tried, %d matched '
-                     "again on the solution), %d of the filter's steps left out (the "
+                     "again on the solution, %d of them on the odometry's layout), %d of the "
+                     "filter's steps left out (the "
                      "odometry contradicts them), odometry "
                      'error measured %.3f m/m %.3f m/rad %.4f rad/m %.3f rad/rad, the '
                      "filter's step jitter %.3f m %.4f rad, %.1f s CPU"
                      % ((st['loops'], st['accepted'], st['tried'], st['rematched'],
-                         st.get('sequential_gated', 0))
+                         st['rematched_odometry'], st.get('sequential_gated', 0))
                         + st.get('odometry_sigma', (math.nan,) * 4)
                         + st.get('filter_sigma', (math.nan,) * 2) + (st['cpu_s'],)))
             if 'odometry_loop_calibration' in st:

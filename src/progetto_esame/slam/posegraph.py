@@ -133,11 +133,23 @@ class LoopClosureParams:
     # solution's layout of their neighbourhoods, and keeps the new match where it
     # scores higher: the filter's poses, which the first round lays them out by, bend
     # by the filter's heading jitter (up to 5 deg over +-5 scans on orebro), and the
-    # edges inherit the bend. The edges come out closer to the reference, but the
-    # solution can still lose: with odometry_from_loops, the odometry's heading
-    # factor drops with the better edges, and why the graph then gets worse is not
-    # known yet. Off by default (docs/slam.md, session 17)
-    rematch: bool = False
+    # edges inherit the bend. On the shared logs the kept edges come out closer to the
+    # reference on 18 of 20 drifting runs per parameter set; the report's set gains,
+    # gmapping's defaults are level (docs/slam.md, session 17). The one counter-case,
+    # the simulator's replay, was an unaligned metric: aligned, it is level there
+    # (session 18). On by default since session 19
+    rematch: bool = True
+    # with rematch, each kept loop edge is also matched with its scans laid out by the
+    # odometry's relative poses (calibrated as the graph uses them), and that match is
+    # kept where it scores higher still: where the filter jumped and the solution kept
+    # the jump's bend (orebro's last corridor, 3-5 deg over +-5 scans), the odometry's
+    # local layout is straight; where the odometry jitters per pose, its layout blurs
+    # the scans and mostly scores lower. On the shared logs' dumps: the report's set
+    # gains (precision up on 8 of 12 drifting runs, orebro's ATE 0.374 -> 0.278 m),
+    # gmapping's defaults are level. One counter-case: on orebro's bag 2 the better
+    # edges loosen the odometry's re-weighed stds, fewer filter jumps are gated and
+    # the solution bends (0.344 -> 0.555 m; docs/slam.md, session 19)
+    rematch_odometry: bool = True
 
     def __post_init__(self):
         if self.layout not in ('fused', 'estimate'):
@@ -884,6 +896,22 @@ def fuse_poses(a: np.ndarray, b: np.ndarray, var_a: np.ndarray, var_b: np.ndarra
     return out
 
 
+class _OdometryLayout:
+    """The scans around a node laid out in its frame by the odometry's relative poses
+    alone (``_FusedLayout``'s interface)."""
+
+    def __init__(self, od):
+        self.od = od
+
+    def around(self, k: int, window: int) -> np.ndarray:
+        """Poses (N, 3) with those of scans k-window..k+window in node k's frame."""
+        n = len(self.od)
+        lo, hi = max(0, k - window), min(n, k + window + 1)
+        out = np.zeros((n, 3))
+        out[lo:hi] = relative(np.broadcast_to(self.od[k], (hi - lo, 3)), self.od[lo:hi])
+        return out
+
+
 class _FusedLayout:
     """The scans around a node laid out in its frame by both sources: the filter's
     pose relative to the node (its error: its jitter at the two ends, bounded) and
@@ -973,13 +1001,15 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     edges prefer the odometry's headings as logged (``odometry_calibration_by_loops``:
     kept or not, and the two log-likelihoods). With ``rematch``, the rounds after the
     first match the kept loop edges again on the last solution (``rematched``: how
-    many matches replaced an edge's). ``loop_edges``: the last round's kept loop
-    edges (i, j, z: pose j seen from pose i)."""
+    many matches replaced an edge's), with ``rematch_odometry`` on the odometry's
+    layout of their scans too (``rematched_odometry``: how many of those).
+    ``loop_edges``: the last round's kept loop edges (i, j, z: pose j seen from pose
+    i)."""
     lp = lp or LoopClosureParams()
     x0 = np.array(poses, dtype=float).reshape(-1, 3)
     n = len(x0)
     stats = {'nodes': n, 'tried': 0, 'accepted': 0, 'ambiguous': 0, 'weak': 0,
-             'removed': 0, 'loops': 0, 'rematched': 0}
+             'removed': 0, 'loops': 0, 'rematched': 0, 'rematched_odometry': 0}
     if n < 3:
         return x0.copy(), stats
     graph = PoseGraph(x0)
@@ -1023,9 +1053,10 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     tried, removed = set(), set()
     scores = {}                                     # each loop edge's match score
 
-    def match_pair(m, k, layout):
-        """The loop edge m -> k matched with its scans laid out by the poses ``layout``
-        (N, 3): (pose or None, its score, why not: None, 'weak' or 'ambiguous')."""
+    def match_pair(m, k, layout, local=local):
+        """The loop edge m -> k matched from the guess the poses ``layout`` (N, 3) give,
+        its scans laid out by them or by ``local`` (``_FusedLayout``, ``_OdometryLayout``):
+        (pose or None, its score, why not: None, 'weak' or 'ambiguous')."""
         if local is None:
             lay_k, lay_m, frame_k, frame_m = layout, layout, layout[k], layout[m]
         else:
@@ -1054,16 +1085,22 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             # the loop edges matched again on the last solution's layout of their
             # neighbourhoods: the filter's, which the first round used, bends by its
             # heading jitter (docs/slam.md, session 17; the fused layout stays as built)
+            layouts = [None]
+            if lp.rematch_odometry and odometry is not None and n > lp.min_odometry_nodes:
+                layouts.append(_OdometryLayout(od))     # as calibrated (or kept raw) by now
             for e in np.flatnonzero(np.asarray(graph.loop, bool)):
                 if int(e) in removed:
                     continue
-                pose, score, _ = match_pair(graph.i[e], graph.j[e], x)
-                # where the earlier layout was locally the better one (a precise
-                # filter, a solution pulled by the loops), its match lays the scans
-                # over each other better and stays
-                if pose is not None and score > scores[e]:
-                    graph.z[e], scores[e] = pose, score
-                    stats['rematched'] += 1
+                for lay in layouts:
+                    pose, score, _ = match_pair(graph.i[e], graph.j[e], x, lay)
+                    # where the earlier layout was locally the better one (a precise
+                    # filter, a solution pulled by the loops), its match lays the
+                    # scans over each other better and stays
+                    if pose is not None and score > scores[e]:
+                        graph.z[e], scores[e] = pose, score
+                        stats['rematched'] += 1
+                        if lay is not None:
+                            stats['rematched_odometry'] += 1
         for k in range(0, n, lp.stride):
             far = np.flatnonzero(path[k] - path[:k + 1] >= lp.min_path)
             if len(far) == 0:
