@@ -107,3 +107,6 @@ def test_replay_weighs_the_odometry_by_the_loops_unless_told_not_to():
     for flag, on in (('--rematch_odometry', True), ('--no_rematch_odometry', False)):
         lp = loop_closure_params(parser().parse_args(base + [flag]))
         assert lp.rematch_odometry == on and lp.rematch
+    assert lp.filter_from_loops and LoopClosureParams.filter_from_loops
+    lp = loop_closure_params(parser().parse_args(base + ['--no_filter_from_loops']))
+    assert not lp.filter_from_loops and lp.rematch_odometry == LoopClosureParams.rematch_odometry

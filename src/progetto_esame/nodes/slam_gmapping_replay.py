@@ -5,7 +5,7 @@
 [--close_loops [--loop_layout estimate|fused] [--no_odometry_from_loops]
 [--odometry_calibration filter|loops|solution] [--loop_noise scale|ml]
 [--no_check_calibration] [--no_rematch] [--[no_]rematch_odometry]
-[--raw_map_file PREFIX]]``
+[--no_filter_from_loops] [--raw_map_file PREFIX]]``
 
 Every scan of ``--scan_topic`` is fed to the filter with the odometry pose
 ``odom_frame -> base_frame`` that the bag's /tf (and /tf_static) give at its stamp;
@@ -45,6 +45,9 @@ the match that scores higher is kept (``LoopClosureParams.rematch``, docs/slam.m
 sessions 17-19); ``--no_rematch`` keeps every edge as first matched.
 ``--rematch_odometry`` matches them on the odometry's layout of their scans too
 (``LoopClosureParams.rematch_odometry``, docs/slam.md, session 19).
+Once the loops re-weigh the odometry, the filter's steps are weighed by the heading
+walk the loops leave to them (``LoopClosureParams.filter_from_loops``, docs/slam.md,
+session 20); ``--no_filter_from_loops`` holds them to ``sigma_seq_theta``.
 """
 import argparse
 import math
@@ -252,7 +255,8 @@ def loop_closure_params(a: argparse.Namespace) -> LoopClosureParams:
                              odometry_calibration=a.odometry_calibration,
                              loop_noise=a.loop_noise,
                              check_calibration=not a.no_check_calibration,
-                             rematch=a.rematch, rematch_odometry=a.rematch_odometry)
+                             rematch=a.rematch, rematch_odometry=a.rematch_odometry,
+                             filter_from_loops=a.filter_from_loops)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -304,6 +308,11 @@ def parser() -> argparse.ArgumentParser:
                          "(docs/slam.md, session 19)")
     ap.add_argument('--no_rematch_odometry', dest='rematch_odometry', action='store_false',
                     help="with --close_loops: not on the odometry's layout")
+    ap.add_argument('--no_filter_from_loops', dest='filter_from_loops', action='store_false',
+                    default=LoopClosureParams.filter_from_loops,
+                    help="with --close_loops: weigh the filter's steps by sigma_seq_theta alone "
+                         "instead of by the heading walk the loop edges leave to it "
+                         "(docs/slam.md, session 20)")
     ap.add_argument('--raw_map_file', default=None,
                     help="with --close_loops: also write the filter's own map and trajectory")
     return ap
@@ -368,6 +377,9 @@ def main(argv=None) -> int:
             if 'odometry_loop_scale' in st:
                 loops += (", the odometry's heading error x %.2f by the loop edges"
                           % st['odometry_loop_scale'])
+            if 'filter_theta_rms' in st:
+                loops += (", the filter's steps weighed as %.2f deg RMS off in heading"
+                          % math.degrees(st['filter_theta_rms']))
         _write_map(a.map_file, m)
         write_trajectory(a.trajectory_file, traj)
     except OSError as e:

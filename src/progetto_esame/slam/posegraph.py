@@ -150,6 +150,13 @@ class LoopClosureParams:
     # edges loosen the odometry's re-weighed stds, fewer filter jumps are gated and
     # the solution bends (0.344 -> 0.555 m; docs/slam.md, session 19)
     rematch_odometry: bool = True
+    # with odometry_from_loops, the filter's increments weighed by what the loops say
+    # of the odometry: ``odometry_noise`` fits the heading walk of the odometry and the
+    # filter together and gives it all to the odometry; the loops scale the odometry's
+    # part down (0.3-0.6 on the shared logs' drifting bags) and the rest is the
+    # filter's (``filter_heading_stds``), where ``sigma_seq_theta`` alone held its
+    # steps to 0.43 deg against the 0.7-1.4 deg they are off the reference there
+    filter_from_loops: bool = True
 
     def __post_init__(self):
         if self.layout not in ('fused', 'estimate'):
@@ -968,6 +975,17 @@ def _odometry_stds(od: np.ndarray, sigma, floor) -> tuple:
             floor[2] * dist + floor[3] * rot + 0.001)
 
 
+def filter_heading_stds(total: np.ndarray, odometry: np.ndarray, floor: float) -> np.ndarray:
+    """The filter's heading std (rad) per increment: the part of the heading walk
+    ``total`` fitted between the two trajectories (``odometry_noise``, which cannot
+    tell whose it is) that the loop edges do not give the odometry (its stds
+    ``odometry``, re-weighed by them), at least ``floor`` (``sigma_seq_theta``). A
+    three-cornered hat: the odometry-filter difference holds both errors, the loops
+    measure the odometry's alone, so the rest is the filter's."""
+    share = np.asarray(total, float) ** 2 - np.asarray(odometry, float) ** 2
+    return np.maximum(floor, np.sqrt(np.maximum(share, 0.0)))
+
+
 def _gate_sequential(seq: np.ndarray, u: np.ndarray, sxy: np.ndarray, sth: np.ndarray,
                      lp: LoopClosureParams) -> np.ndarray:
     """Mask of the filter's increments ``seq`` to keep: those within ``chi2_max`` of the
@@ -1174,10 +1192,22 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 sth = np.maximum(s_th * sth0, floor_th)
             for t in range(n - 1):              # the odometry's edges come first
                 graph.info[t] = np.diag([sxy[t] ** -2, sxy[t] ** -2, sth[t] ** -2])
+            fth = None
+            if lp.filter_from_loops:
+                fth = filter_heading_stds(sth0, sth, lp.sigma_seq_theta)
+                stats['filter_theta_rms'] = float(np.sqrt(np.mean(fth ** 2)))
+            # the gate keeps sigma_seq_theta: the filter's share is inflated by the very
+            # jumps the gate is there to catch (gated by the share, precision fell on
+            # 7 of 9 runs where it acts; docs/slam.md, session 20)
             use = _gate_sequential(seq, u, sxy, sth, lp)
             stats['sequential_gated'] = int((~use).sum())
             for t in range(n - 1):
-                graph.info[first_seq + t] = seq_info if use[t] else np.zeros((3, 3))
+                if not use[t]:
+                    graph.info[first_seq + t] = np.zeros((3, 3))
+                elif fth is None:
+                    graph.info[first_seq + t] = seq_info
+                else:
+                    graph.info[first_seq + t] = np.diag([lp.sigma_seq_xy ** -2] * 2 + [fth[t] ** -2])
         (x, keep), dropped = solve_robust(graph, x0, lp.chi2_max, lp.iterations, removed)
         stats['removed'] += dropped
         loop = np.asarray(graph.loop, bool)
