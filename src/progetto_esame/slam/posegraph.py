@@ -155,7 +155,11 @@ class LoopClosureParams:
     # filter together and gives it all to the odometry; the loops scale the odometry's
     # part down (0.3-0.6 on the shared logs' drifting bags) and the rest is the
     # filter's (``filter_heading_stds``), where ``sigma_seq_theta`` alone held its
-    # steps to 0.43 deg against the 0.7-1.4 deg they are off the reference there
+    # steps to 0.43 deg against the 0.7-1.4 deg they are off the reference there. On
+    # the shared logs' dumps the report's set gains most (fhw 0.448 -> 0.581, orebro
+    # 0.394 -> 0.642 in precision), gmapping's defaults are level; logged odometry
+    # that jitters per pose, which the loops cannot see, loses (fhw 0.690 -> 0.569;
+    # docs/slam.md, session 20)
     filter_from_loops: bool = True
 
     def __post_init__(self):
@@ -1197,8 +1201,8 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 fth = filter_heading_stds(sth0, sth, lp.sigma_seq_theta)
                 stats['filter_theta_rms'] = float(np.sqrt(np.mean(fth ** 2)))
             # the gate keeps sigma_seq_theta: the filter's share is inflated by the very
-            # jumps the gate is there to catch (gated by the share, precision fell on
-            # 7 of 9 runs where it acts; docs/slam.md, session 20)
+            # jumps the gate is there to catch (gated by the share, precision was lower
+            # on 8 of 9 runs of aces, csail and fhw; docs/slam.md, session 20)
             use = _gate_sequential(seq, u, sxy, sth, lp)
             stats['sequential_gated'] = int((~use).sum())
             for t in range(n - 1):
