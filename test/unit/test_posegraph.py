@@ -605,9 +605,11 @@ def test_a_jittering_odometrys_layout_is_not_kept():
                               odometry=odj)
         x1, st1 = close_loops(filt, points, LoopClosureParams(rematch_odometry=True),
                               odometry=odj)
-        # measured over seeds 0-5: 0-2 of 12-19 edges replaced, ATE ratio 1.00-1.02.
-        # (The graph itself is 5-8x worse than this filter here, 0.07-0.12 m: a
-        # per-pose jitter is not in the odometry's noise model; docs/slam.md)
+        # measured over seeds 0-5: 0-1 of 13-17 edges replaced, ATE ratio 1.00-1.02
+        # (session 19, before filter_from_loops: 0-2 of 12-19). The graph itself is
+        # 5-9x worse than this filter here, 0.075-0.125 m: a per-pose jitter is not in
+        # the odometry's noise model, and where the loops scale the odometry down
+        # (seeds 2, 3, 5) the filter's steps lose weight too (docs/slam.md, session 20)
         assert st1['rematched_odometry'] <= 0.15 * st1['loops']
         assert _ate(x1, truth) < 1.05 * _ate(x0, truth)
 
