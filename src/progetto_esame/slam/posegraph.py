@@ -1196,7 +1196,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 sth = np.maximum(s_th * sth0, floor_th)
             for t in range(n - 1):              # the odometry's edges come first
                 graph.info[t] = np.diag([sxy[t] ** -2, sxy[t] ** -2, sth[t] ** -2])
-            fth = None
+            fth = np.full(n - 1, lp.sigma_seq_theta)
             if lp.filter_from_loops:
                 fth = filter_heading_stds(sth0, sth, lp.sigma_seq_theta)
                 stats['filter_theta_rms'] = float(np.sqrt(np.mean(fth ** 2)))
@@ -1206,12 +1206,8 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             use = _gate_sequential(seq, u, sxy, sth, lp)
             stats['sequential_gated'] = int((~use).sum())
             for t in range(n - 1):
-                if not use[t]:
-                    graph.info[first_seq + t] = np.zeros((3, 3))
-                elif fth is None:
-                    graph.info[first_seq + t] = seq_info
-                else:
-                    graph.info[first_seq + t] = np.diag([lp.sigma_seq_xy ** -2] * 2 + [fth[t] ** -2])
+                graph.info[first_seq + t] = (np.diag([lp.sigma_seq_xy ** -2] * 2 + [fth[t] ** -2])
+                                             if use[t] else np.zeros((3, 3)))
         (x, keep), dropped = solve_robust(graph, x0, lp.chi2_max, lp.iterations, removed)
         stats['removed'] += dropped
         loop = np.asarray(graph.loop, bool)
