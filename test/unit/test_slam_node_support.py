@@ -110,3 +110,6 @@ def test_replay_weighs_the_odometry_by_the_loops_unless_told_not_to():
     assert lp.filter_from_loops and LoopClosureParams.filter_from_loops
     lp = loop_closure_params(parser().parse_args(base + ['--no_filter_from_loops']))
     assert not lp.filter_from_loops and lp.rematch_odometry == LoopClosureParams.rematch_odometry
+    assert lp.scale_from_crispness and LoopClosureParams.scale_from_crispness
+    lp = loop_closure_params(parser().parse_args(base + ['--no_scale_from_crispness']))
+    assert not lp.scale_from_crispness and lp.filter_from_loops

@@ -5,7 +5,7 @@
 [--close_loops [--loop_layout estimate|fused] [--no_odometry_from_loops]
 [--odometry_calibration filter|loops|solution] [--loop_noise scale|ml]
 [--no_check_calibration] [--no_rematch] [--[no_]rematch_odometry]
-[--no_filter_from_loops] [--raw_map_file PREFIX]]``
+[--no_filter_from_loops] [--no_scale_from_crispness] [--raw_map_file PREFIX]]``
 
 Every scan of ``--scan_topic`` is fed to the filter with the odometry pose
 ``odom_frame -> base_frame`` that the bag's /tf (and /tf_static) give at its stamp;
@@ -48,6 +48,10 @@ sessions 17-19); ``--no_rematch`` keeps every edge as first matched.
 Once the loops re-weigh the odometry, the filter's steps are weighed by the heading
 walk the loops leave to them (``LoopClosureParams.filter_from_loops``, docs/slam.md,
 session 20); ``--no_filter_from_loops`` holds them to ``sigma_seq_theta``.
+Where the laser sees beyond maxUrange, the solution is then scaled to where the end
+points of its beams to 30 m fall crispest (``LoopClosureParams.scale_from_crispness``,
+docs/slam.md, session 21: loops hardly see the scale, a filter matching to 6 m biased
+it by 0.4-0.7 %); ``--no_scale_from_crispness`` keeps the solution's scale.
 """
 import argparse
 import math
@@ -240,12 +244,32 @@ def close_trajectory_loops(slam: GridSlamProcessor, traj: np.ndarray,
               for r in slam.history_ranges]
     use_odom = odometry is not None and len(odometry) == len(traj)
     poses, st = close_loops(traj[:, 1:], points, lp, odometry=odometry if use_odom else None)
+    poses = rescale_by_crispness(slam, poses, lp or LoopClosureParams(), st)
     m = map_from_trajectory(slam.params, slam.geometry, slam.range_min, slam.range_max,
                             poses, slam.history_ranges)
     st['cpu_s'] = time.process_time() - c0
     out = traj.copy()
     out[:, 1:] = poses
     return out, m, st
+
+
+def rescale_by_crispness(slam: GridSlamProcessor, poses: np.ndarray, lp: LoopClosureParams,
+                         stats: dict) -> np.ndarray:
+    """``poses`` at the scale where the end points of the integrated scans' beams to
+    ``lp.crisp_range`` fall crispest (``crispness.crisp_scale``; ``stats['crisp_scale']``),
+    when ``lp.scale_from_crispness`` and the laser sees ``lp.crisp_beyond`` beyond the
+    filter's maxUrange: those beams are what the filter's steps did not see (otherwise
+    ``poses`` as given)."""
+    from progetto_esame.slam.crispness import crisp_scale, scale_trajectory
+    from progetto_esame.slam.posegraph import scan_points
+    reach = min(lp.crisp_range, slam.range_max)
+    if not lp.scale_from_crispness or reach < slam.max_urange + lp.crisp_beyond or len(poses) < 2:
+        return poses
+    points = [scan_points(r, slam.geometry, slam.range_min, slam.range_max, reach)
+              for r in slam.history_ranges]
+    scale, _ = crisp_scale(poses, points, slam.params.delta)
+    stats['crisp_scale'] = scale
+    return scale_trajectory(poses, scale)
 
 
 def loop_closure_params(a: argparse.Namespace) -> LoopClosureParams:
@@ -256,7 +280,8 @@ def loop_closure_params(a: argparse.Namespace) -> LoopClosureParams:
                              loop_noise=a.loop_noise,
                              check_calibration=not a.no_check_calibration,
                              rematch=a.rematch, rematch_odometry=a.rematch_odometry,
-                             filter_from_loops=a.filter_from_loops)
+                             filter_from_loops=a.filter_from_loops,
+                             scale_from_crispness=a.scale_from_crispness)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -308,6 +333,11 @@ def parser() -> argparse.ArgumentParser:
                          "(docs/slam.md, session 19)")
     ap.add_argument('--no_rematch_odometry', dest='rematch_odometry', action='store_false',
                     help="with --close_loops: not on the odometry's layout")
+    ap.add_argument('--no_scale_from_crispness', dest='scale_from_crispness',
+                    action='store_false', default=LoopClosureParams.scale_from_crispness,
+                    help="with --close_loops: keep the solution's scale (by default, where the "
+                         'laser sees beyond maxUrange, the scale at which the end points of its '
+                         'beams to %g m fall crispest)' % LoopClosureParams.crisp_range)
     ap.add_argument('--no_filter_from_loops', dest='filter_from_loops', action='store_false',
                     default=LoopClosureParams.filter_from_loops,
                     help="with --close_loops: weigh the filter's steps by sigma_seq_theta alone "
@@ -380,6 +410,9 @@ def main(argv=None) -> int:
             if 'filter_theta_rms' in st:
                 loops += (", the filter's steps weighed as %.2f deg RMS off in heading"
                           % math.degrees(st['filter_theta_rms']))
+            if 'crisp_scale' in st:
+                loops += (', the trajectory scaled by %.4f (its scans crispest there)'
+                          % st['crisp_scale'])
         _write_map(a.map_file, m)
         write_trajectory(a.trajectory_file, traj)
     except OSError as e:

@@ -88,7 +88,6 @@ class LoopClosureParams:
     # stds together), the filter's is left out: a scan matched into the wrong place
     gate_sequential: bool = True
     iterations: int = 20            # Gauss-Newton iterations per solve
-    max_range: float = 30.0         # m, end points farther than this are not used
     # the least odometry error an edge assumes (m/m, m/rad, rad/m, rad/rad): where the
     # filter's own error hides the odometry's, odometry_noise can measure ~0
     odometry_floor: tuple = (0.01, 0.0, 0.001, 0.01)
@@ -161,6 +160,16 @@ class LoopClosureParams:
     # that jitters per pose, which the loops cannot see, loses (fhw 0.690 -> 0.569;
     # docs/slam.md, session 20)
     filter_from_loops: bool = True
+    # after the solve, the trajectory's scale measured by how crisp the end points of
+    # the beams to crisp_range fall (``crispness.crisp_scale``), where the filter matched
+    # with a shorter maxUrange: loop edges hardly see the scale, and a matcher that sees
+    # only 6 m (the report's set) biased the shared logs' steps by 0.4-0.7 %. On the
+    # shared logs the report's set gains (csail 0.692 -> 0.763, fhw 0.581 -> 0.696 in
+    # precision at bag seed 0); gmapping's 80 m is left as it is (its scale within
+    # 0.2 %, and the crispness there moved it by noise; docs/slam.md, session 21)
+    scale_from_crispness: bool = True
+    crisp_range: float = 30.0       # m
+    crisp_beyond: float = 1.0       # m the laser must see beyond maxUrange to be used
 
     def __post_init__(self):
         if self.layout not in ('fused', 'estimate'):
