@@ -53,8 +53,8 @@ def crisp_scale(poses: np.ndarray, points: Sequence[np.ndarray], resolution: flo
     cells = np.array([endpoint_cells(scale_trajectory(poses, s), points, resolution)
                       for s in grid], float)
     table = np.column_stack([grid, cells])
-    k = int(cells.argmin())
-    if k == 0 or k == len(grid) - 1 or cells[k - 1] <= cells[k] or cells[k + 1] <= cells[k]:
+    k = int(cells.argmin())                 # the first minimum: cells[k - 1] > cells[k]
+    if k == 0 or k == len(grid) - 1 or cells[k + 1] == cells[k]:
         return 1.0, table
     lo, hi = max(k - 2, 0), min(k + 3, len(grid))
     a, b, _ = np.polyfit(grid[lo:hi] - grid[k], cells[lo:hi], 2)

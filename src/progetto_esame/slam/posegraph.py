@@ -163,10 +163,11 @@ class LoopClosureParams:
     # after the solve, the trajectory's scale measured by how crisp the end points of
     # the beams to crisp_range fall (``crispness.crisp_scale``), where the filter matched
     # with a shorter maxUrange: loop edges hardly see the scale, and a matcher that sees
-    # only 6 m (the report's set) biased the shared logs' steps by 0.4-0.7 %. On the
-    # shared logs the report's set gains (csail 0.692 -> 0.763, fhw 0.581 -> 0.696 in
-    # precision at bag seed 0); gmapping's 80 m is left as it is (its scale within
-    # 0.2 %, and the crispness there moved it by noise; docs/slam.md, session 21)
+    # only 6 m (the report's set) left the shared logs' trajectories 0.4-0.7 % off in
+    # scale. On the shared logs the report's set gains (precision up on 11 of 15 runs,
+    # csail 0.692 -> 0.757 and fhw 0.581 -> 0.702 at bag seed 0; orebro bag 1 loses
+    # 0.028); gmapping's 80 m is left as it is (its scale within 0.2 %, and the
+    # crispness there moved it by noise; docs/slam.md, session 21)
     scale_from_crispness: bool = True
     crisp_range: float = 30.0       # m
     crisp_beyond: float = 1.0       # m the laser must see beyond maxUrange to be used
