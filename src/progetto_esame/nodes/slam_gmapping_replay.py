@@ -230,7 +230,8 @@ def _write_map(prefix: str, m) -> None:
 
 
 def close_trajectory_loops(slam: GridSlamProcessor, traj: np.ndarray,
-                           odometry: Optional[np.ndarray] = None, lp=None):
+                           odometry: Optional[np.ndarray] = None, lp=None,
+                           matched: Optional[np.ndarray] = None):
     """(trajectory, map, stats) after offline loop closure of the filter's best
     trajectory ``traj`` (rows stamp, x, y, theta), with the odometry poses at the same
     scans as edges whose stds are measured against the filter's trajectory
@@ -243,7 +244,8 @@ def close_trajectory_loops(slam: GridSlamProcessor, traj: np.ndarray,
     points = [scan_points(r, slam.geometry, slam.range_min, slam.range_max, slam.max_urange)
               for r in slam.history_ranges]
     use_odom = odometry is not None and len(odometry) == len(traj)
-    poses, st = close_loops(traj[:, 1:], points, lp, odometry=odometry if use_odom else None)
+    poses, st = close_loops(traj[:, 1:], points, lp, odometry=odometry if use_odom else None,
+                            matched=matched)
     poses = rescale_by_crispness(slam, poses, lp or LoopClosureParams(), st)
     m = map_from_trajectory(slam.params, slam.geometry, slam.range_min, slam.range_max,
                             poses, slam.history_ranges)
@@ -369,6 +371,7 @@ def main(argv=None) -> int:
         return 1
     try:
         traj = slam.trajectory()
+        matched = slam.matched_steps()
         m = slam.occupancy_grid()
         loops = ''
         if a.close_loops:
@@ -379,7 +382,7 @@ def main(argv=None) -> int:
             # their memory goes to it (aces with defaults: max RSS 449 -> 283 MB)
             slam.release_maps()
             traj, m, st = close_trajectory_loops(slam, traj, np.asarray(r['odometry']),
-                                                 loop_closure_params(a))
+                                                 loop_closure_params(a), matched)
             loops = ('; loop closure: %d loop edges of %d matched (%d tried, %d matched '
                      "again on the solution, %d of them on the odometry's layout), %d of the "
                      "filter's steps left out (the "
@@ -390,6 +393,9 @@ def main(argv=None) -> int:
                          st['rematched_odometry'], st.get('sequential_gated', 0))
                         + st.get('odometry_sigma', (math.nan,) * 4)
                         + st.get('filter_sigma', (math.nan,) * 2) + (st['cpu_s'],)))
+            if st.get('unmatched'):
+                loops += (", %d more left out: the filter's pose there is the motion model's "
+                          "draw (its match scored at most minimumScore)" % st['unmatched'])
             if 'odometry_loop_calibration' in st:
                 loops += (", the odometry's turn gain corrected by %+.4f and its heading drift "
                           "by %+.5f rad/m by the loop edges" % st['odometry_loop_calibration'])

@@ -169,6 +169,13 @@ class LoopClosureParams:
     # 0.028); gmapping's 80 m is left as it is (its scale within 0.2 %, and the
     # crispness there moved it by noise; docs/slam.md, session 21)
     scale_from_crispness: bool = True
+    # where the filter's pose at a scan is the motion model's draw, not its match (the
+    # match scored at most minimumScore), the filter's increment to it is the
+    # odometry's with sampling noise added: left out, the odometry's edge stands alone
+    # there. With the report's minimumScore of 100, fhw's 180 beams to 6 m score 61-138
+    # (10th-90th percentile) and 43 % of its updates keep no particle's match
+    # (docs/slam.md, session 23)
+    drop_unmatched: bool = True
     crisp_range: float = 30.0       # m
     crisp_beyond: float = 1.0       # m the laser must see beyond maxUrange to be used
 
@@ -1016,7 +1023,7 @@ def _gate_sequential(seq: np.ndarray, u: np.ndarray, sxy: np.ndarray, sth: np.nd
 
 def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 lp: Optional[LoopClosureParams] = None, log=None, odometry=None,
-                odometry_sigma=None):
+                odometry_sigma=None, matched=None):
     """Poses (N, 3) of the trajectory after loop closure, and what was done (a dict:
     loop edges tried, accepted, removed as inconsistent; with odometry, the filter's
     increments left out where it contradicts them, the odometry's measured stds and
@@ -1036,7 +1043,10 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     many matches replaced an edge's), with ``rematch_odometry`` on the odometry's
     layout of their scans too (``rematched_odometry``: how many of those).
     ``loop_edges``: the last round's kept loop edges (i, j, z: pose j seen from pose
-    i)."""
+    i). ``matched`` (N,) bools: whether the filter's pose at each scan is its scan
+    match's (``GridSlamProcessor.matched_steps``); with odometry and
+    ``drop_unmatched``, the filter's increment into an unmatched pose is left out
+    (``unmatched``: how many)."""
     lp = lp or LoopClosureParams()
     x0 = np.array(poses, dtype=float).reshape(-1, 3)
     n = len(x0)
@@ -1049,6 +1059,12 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     loop_info = np.diag([lp.sigma_loop_xy ** -2] * 2 + [lp.sigma_loop_theta ** -2])
     seq = relative(x0[:-1], x0[1:])                 # the filter's increments
     use = np.ones(n - 1, bool)
+    measured = np.ones(n - 1, bool)                 # increments into a matched pose
+    if matched is not None and lp.drop_unmatched and odometry is not None:
+        m = np.asarray(matched, bool).reshape(-1)
+        if len(m) != n:
+            raise ValueError('close_loops: %d poses, %d matched flags' % (n, len(m)))
+        measured = m[1:].copy()
     local = None                                    # the layout of the neighbourhoods
     rescale = False                                 # the odometry re-weighed by the loops
     check = False                                   # the calibration to be checked by loops
@@ -1067,8 +1083,10 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
         if rescale:                             # the fitted stds, before the loops scale them
             sth0 = sth
             gain = drift = 0.0                  # the loops' correction of the heading
-        use = _gate_sequential(seq, u, sxy, sth, lp)
-        stats['sequential_gated'] = int((~use).sum())
+        gated = _gate_sequential(seq, u, sxy, sth, lp)
+        stats['sequential_gated'] = int((~gated).sum())
+        use = gated & measured
+        stats['unmatched'] = int((~measured).sum())
         for t in range(n - 1):
             graph.add(t, t + 1, u[t], np.diag([sxy[t] ** -2, sxy[t] ** -2, sth[t] ** -2]), False)
         if lp.layout == 'fused':
@@ -1167,8 +1185,9 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 u, dist, rot, sxy, sth, floor_th = _odometry_stds(od, odometry_sigma,
                                                                    lp.odometry_floor)
                 sth0 = sth
-                use = _gate_sequential(seq, u, sxy, sth, lp)
-                stats['sequential_gated'] = int((~use).sum())
+                gated = _gate_sequential(seq, u, sxy, sth, lp)
+                stats['sequential_gated'] = int((~gated).sum())
+                use = gated & measured
                 for t in range(n - 1):          # the odometry's edges come first
                     graph.z[t] = u[t]
                     graph.info[t] = np.diag([sxy[t] ** -2, sxy[t] ** -2, sth[t] ** -2])
@@ -1213,8 +1232,9 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             # the gate keeps sigma_seq_theta: the filter's share is inflated by the very
             # jumps the gate is there to catch (gated by the share, precision was lower
             # on 8 of 9 runs of aces, csail and fhw; docs/slam.md, session 20)
-            use = _gate_sequential(seq, u, sxy, sth, lp)
-            stats['sequential_gated'] = int((~use).sum())
+            gated = _gate_sequential(seq, u, sxy, sth, lp)
+            stats['sequential_gated'] = int((~gated).sum())
+            use = gated & measured
             for t in range(n - 1):
                 graph.info[first_seq + t] = (np.diag([lp.sigma_seq_xy ** -2] * 2 + [fth[t] ** -2])
                                              if use[t] else np.zeros((3, 3)))

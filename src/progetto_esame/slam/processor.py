@@ -110,6 +110,9 @@ class GridSlamProcessor:
         self.history_stamps = []
         self.history_poses = []
         self.history_parents = []
+        # whether each particle's pose at each integrated scan is its scan match's
+        # (the match scored above minimumScore) or the motion model's draw alone
+        self.history_matched = []
         self.history_ranges = []       # each integrated scan's ranges, for the map
         self._map_cache = None         # (grid, poses it holds) of the published map
         self.timing = {}               # CPU seconds of each step of the last integrated scan
@@ -157,7 +160,7 @@ class GridSlamProcessor:
             self._register(scan, np.zeros(1, np.int64))
             self.grids.copy_particles(np.zeros(self.n, np.int64))
             self.count = 1
-            self._record(stamp, np.zeros(self.n, np.int64))
+            self._record(stamp, np.zeros(self.n, np.int64), np.ones(self.n, bool))
             return True
         move = relative(self.last_odom, odom)
         self.linear_distance += math.hypot(move[0], move[1])
@@ -198,6 +201,7 @@ class GridSlamProcessor:
             self.log_weights = np.zeros(self.n)
             self.grids.copy_particles(idx)
             parents = idx
+            take = take[idx]
             self.resamples += 1
             # copies of one parent are identical: integrate once, then share the result
             _, first, inv = np.unique(idx, return_index=True, return_inverse=True)
@@ -213,16 +217,17 @@ class GridSlamProcessor:
         self.last_update_time = stamp
         self.linear_distance = self.angular_distance = 0.0
         self.count += 1
-        self._record(stamp, parents)
+        self._record(stamp, parents, take)
         return True
 
-    def _record(self, stamp: float, parents: np.ndarray) -> None:
+    def _record(self, stamp: float, parents: np.ndarray, matched: np.ndarray) -> None:
         # kept with particle_free_space too: the offline loop closure redraws the map
         # from them (a few MB for thousands of scans)
         self.history_ranges.append(self._ranges)
         self.history_stamps.append(stamp)
         self.history_poses.append(self.poses.copy())
         self.history_parents.append(np.asarray(parents, np.int32))
+        self.history_matched.append(np.asarray(matched, bool).copy())
 
     def trajectory(self, particle: Optional[int] = None) -> np.ndarray:
         """(count, 4) rows stamp (s), x, y, theta (m, rad) of a particle's (default: the
@@ -232,6 +237,20 @@ class GridSlamProcessor:
         for t in range(len(self.history_poses) - 1, -1, -1):
             out[t, 0] = self.history_stamps[t]
             out[t, 1:] = self.history_poses[t][k]
+            k = int(self.history_parents[t][k])
+        return out
+
+    def matched_steps(self, particle: Optional[int] = None) -> np.ndarray:
+        """(count,) bools along a particle's (default: the best one's) trajectory: True
+        where its pose is its scan match's, False where the match scored at most
+        minimumScore and the pose is the motion model's draw from the odometry: there
+        the trajectory's step is the odometry's with sampling noise added, no
+        measurement (the first scan counts as matched)."""
+        k = self.best_index() if particle is None else int(particle)
+        out = np.ones(len(self.history_poses), bool)
+        for t in range(len(self.history_poses) - 1, -1, -1):
+            if t < len(self.history_matched):
+                out[t] = bool(self.history_matched[t][k])
             k = int(self.history_parents[t][k])
         return out
 
