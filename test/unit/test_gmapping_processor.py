@@ -113,13 +113,32 @@ def test_minimum_score_keeps_the_odometry_pose(world):
         for _, truth, odom, r in drive(world, [(5.5, 2.5)], scale=(0.1, 0.0), dt=0.2):
             if slam.process_scan(r, odom, 0.0):
                 at_update = odom
-        runs[ms] = (slam.matched_last, slam.best_pose(), at_update)
-    matched, pose, odom = runs[1e9]
+        runs[ms] = (slam.matched_last, slam.best_pose(), at_update, slam.matched_steps())
+    matched, pose, odom, steps = runs[1e9]
     assert matched == 0
     assert np.allclose(pose[:2], odom[:2], atol=1e-9)     # no noise, no matching: odometry
-    matched, pose, odom = runs[100.0]
+    # the trajectory says so: every pose after the first is the motion model's
+    assert len(steps) >= 3 and steps[0] and not steps[1:].any()
+    matched, pose, odom, steps = runs[100.0]
     assert matched == 5
     assert not np.allclose(pose[:2], odom[:2], atol=0.02)
+    assert steps.all()
+
+
+def test_matched_steps_follow_the_particles_ancestry():
+    """matched_steps reads each pose's match flag along the trajectory tree, as
+    trajectory() reads the poses: after a resampling a particle's past is its parent's."""
+    slam = make_slam(particles=3)
+    slam.history_poses = [np.zeros((3, 3))] * 3
+    slam.history_stamps = [0.0, 1.0, 2.0]
+    slam.history_parents = [np.zeros(3, np.int32), np.array([0, 0, 0], np.int32),
+                            np.array([2, 1, 1], np.int32)]
+    slam.history_matched = [np.ones(3, bool), np.array([True, False, True]),
+                            np.array([False, True, True])]
+    # particle 0 at the last scan: unmatched there; its parent at scan 1 was particle 2
+    assert slam.matched_steps(0).tolist() == [True, True, False]
+    assert slam.matched_steps(1).tolist() == [True, False, True]
+    assert slam.matched_steps(2).tolist() == [True, False, True]
 
 
 def test_motion_noise_is_drawn_at_every_scan_as_gmapping_does(world):

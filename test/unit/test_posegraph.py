@@ -468,6 +468,45 @@ def test_a_filter_jump_the_odometry_contradicts_is_left_out(jump_deg):
     assert err(x_on) < 1.0
 
 
+def test_the_filters_steps_into_unmatched_poses_are_left_out():
+    # poses 10-19 of the filter's trajectory are the motion model's draws (their matches
+    # scored under minimumScore): the odometry's increments plus 1.5 deg of sampled
+    # heading noise each, which turn the rest of the square with them; the odometry is
+    # good there and the filter's matched steps are good everywhere else
+    truth = _square()
+    rng = np.random.default_rng(3)
+    odom = _noisy_odometry(truth, 0.01, 0.001, 0.01, rng)
+    u = relative(truth[:-1], truth[1:]) + rng.normal(0.0, 1.0, (len(truth) - 1, 3)) * [
+        0.005, 0.005, 0.001]
+    drawn = np.arange(9, 19)                     # the increments into poses 10..19
+    u[drawn] = relative(odom[:-1], odom[1:])[drawn]
+    u[drawn, 2] += rng.normal(0.0, math.radians(1.5), len(drawn))
+    poses = [truth[0]]
+    for step in u:
+        poses.append(compose(poses[-1], step))
+    poses = np.array(poses)
+    matched = np.ones(len(truth), bool)
+    matched[10:20] = False
+    empty = [np.zeros((0, 2))] * len(truth)      # no scans: no loop edge either way
+    # the odometry's stds given: four corner turns are too few to calibrate its turn gain
+    sig = (0.01, 0.001, 0.001, 0.01)
+    lp = LoopClosureParams(gate_sequential=False)
+    x_all, _ = close_loops(poses, empty, lp, odometry=odom, odometry_sigma=sig)
+    x_out, st = close_loops(poses, empty, lp, odometry=odom, odometry_sigma=sig, matched=matched)
+    x_kept, st_kept = close_loops(poses, empty, LoopClosureParams(gate_sequential=False,
+                                                                  drop_unmatched=False),
+                                  odometry=odom, odometry_sigma=sig, matched=matched)
+    tail = lambda x: math.degrees(np.abs(wrap_angle(x[20:, 2] - truth[20:, 2])).mean())
+    assert st['unmatched'] == 10 and st_kept.get('unmatched', 0) == 0
+    # measured: the draws' walk turns the rest by 3.7 deg (kept: the trajectory as the
+    # filter made it); left out, the odometry's increments carry it (1.0 deg)
+    assert tail(x_all) > 2.0
+    assert np.allclose(x_kept, x_all)
+    assert tail(x_out) < 0.5 * tail(x_all)
+    with pytest.raises(ValueError, match='matched flags'):
+        close_loops(poses, empty, lp, odometry=odom, matched=matched[:-1])
+
+
 def test_fused_poses_are_the_inverse_variance_average():
     a = np.array([[1.0, 0.0, 0.10], [0.5, 0.2, math.pi - 0.01]])
     b = np.array([[0.8, 0.2, 0.00], [0.5, 0.2, -math.pi + 0.01]])

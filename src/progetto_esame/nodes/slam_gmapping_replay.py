@@ -52,6 +52,10 @@ Where the laser sees beyond maxUrange, the solution is then scaled to where the 
 points of its beams to 30 m fall crispest (``LoopClosureParams.scale_from_crispness``,
 docs/slam.md, session 21: loops hardly see the scale, a filter matching to 6 m biased
 it by 0.4-0.7 %); ``--no_scale_from_crispness`` keeps the solution's scale.
+The filter's step into a pose where no particle's match scored above minimumScore
+(the pose is the motion model's draw, its heading the sampled noise) is left out and
+the odometry carries the graph there (``LoopClosureParams.drop_unmatched``,
+docs/slam.md, session 24); ``--no_drop_unmatched`` keeps every step.
 """
 import argparse
 import math
@@ -237,7 +241,9 @@ def close_trajectory_loops(slam: GridSlamProcessor, traj: np.ndarray,
     scans as edges whose stds are measured against the filter's trajectory
     (``posegraph.odometry_noise``: srr..stt are the filter's sampling noise, inflated
     on purpose, not the odometry's): the map is drawn at the corrected poses from the
-    scans the filter integrated, as slam_gmapping's updateMap."""
+    scans the filter integrated, as slam_gmapping's updateMap. ``matched`` (N,) bools
+    (``GridSlamProcessor.matched_steps``): which of the filter's poses are its scan
+    matches', for ``LoopClosureParams.drop_unmatched``."""
     from progetto_esame.slam.posegraph import close_loops, scan_points
     from progetto_esame.slam.processor import map_from_trajectory
     c0 = time.process_time()
@@ -283,7 +289,8 @@ def loop_closure_params(a: argparse.Namespace) -> LoopClosureParams:
                              check_calibration=not a.no_check_calibration,
                              rematch=a.rematch, rematch_odometry=a.rematch_odometry,
                              filter_from_loops=a.filter_from_loops,
-                             scale_from_crispness=a.scale_from_crispness)
+                             scale_from_crispness=a.scale_from_crispness,
+                             drop_unmatched=a.drop_unmatched)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -345,6 +352,11 @@ def parser() -> argparse.ArgumentParser:
                     help="with --close_loops: weigh the filter's steps by sigma_seq_theta alone "
                          "instead of by the heading walk the loop edges leave to it "
                          "(docs/slam.md, session 20)")
+    ap.add_argument('--no_drop_unmatched', dest='drop_unmatched', action='store_false',
+                    default=LoopClosureParams.drop_unmatched,
+                    help="with --close_loops: keep the filter's steps into poses whose match "
+                         'scored at most minimumScore (by default left out: the pose is the '
+                         "motion model's draw; docs/slam.md, session 24)")
     ap.add_argument('--raw_map_file', default=None,
                     help="with --close_loops: also write the filter's own map and trajectory")
     return ap
