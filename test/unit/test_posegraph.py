@@ -15,6 +15,7 @@ from progetto_esame.slam.posegraph import (
     _Field,
     _search,
     _voxel,
+    calibrate_odometry,
     calibration_by_loops,
     close_loops,
     filter_heading_stds,
@@ -468,11 +469,11 @@ def test_a_filter_jump_the_odometry_contradicts_is_left_out(jump_deg):
     assert err(x_on) < 1.0
 
 
-def test_the_filters_steps_into_unmatched_poses_are_left_out():
-    # poses 10-19 of the filter's trajectory are the motion model's draws (their matches
-    # scored under minimumScore): the odometry's increments plus 1.5 deg of sampled
-    # heading noise each, which turn the rest of the square with them; the odometry is
-    # good there and the filter's matched steps are good everywhere else
+def _square_with_drawn_steps():
+    """The square's truth, its odometry (1 %, 0.001 rad/m, 1 %) and a filter's
+    trajectory whose poses 10-19 are the motion model's draws: the odometry's
+    increments plus 1.5 deg of sampled heading noise each; the rest matched (5 mm,
+    0.06 deg of jitter per step)."""
     truth = _square()
     rng = np.random.default_rng(3)
     odom = _noisy_odometry(truth, 0.01, 0.001, 0.01, rng)
@@ -484,7 +485,15 @@ def test_the_filters_steps_into_unmatched_poses_are_left_out():
     poses = [truth[0]]
     for step in u:
         poses.append(compose(poses[-1], step))
-    poses = np.array(poses)
+    return truth, odom, np.array(poses)
+
+
+def test_the_filters_steps_into_unmatched_poses_are_left_out():
+    # poses 10-19 of the filter's trajectory are the motion model's draws (their matches
+    # scored under minimumScore): the odometry's increments plus 1.5 deg of sampled
+    # heading noise each, which turn the rest of the square with them; the odometry is
+    # good there and the filter's matched steps are good everywhere else
+    truth, odom, poses = _square_with_drawn_steps()
     matched = np.ones(len(truth), bool)
     matched[10:20] = False
     empty = [np.zeros((0, 2))] * len(truth)      # no scans: no loop edge either way
@@ -505,6 +514,54 @@ def test_the_filters_steps_into_unmatched_poses_are_left_out():
     assert tail(x_out) < 0.5 * tail(x_all)
     with pytest.raises(ValueError, match='matched flags'):
         close_loops(poses, empty, lp, odometry=odom, matched=matched[:-1])
+
+
+def _biased_odometry(truth, scale, gain, drift):
+    """Odometry whose increments are the true ones seen by a mis-set wheel radius
+    (translation x 1/scale), wheel base (turns x 1/gain) and a heading drift (rad per m)
+    that calibrate_odometry must take out."""
+    u = relative(truth[:-1], truth[1:])
+    dist = np.hypot(u[:, 0], u[:, 1])
+    ub = np.column_stack([u[:, :2] / scale, (u[:, 2] - drift * dist) / gain])
+    od = [truth[0]]
+    for step in ub:
+        od.append(compose(od[-1], step))
+    return np.array(od)
+
+
+@pytest.mark.parametrize('scale, gain, drift', [(1.02, 0.97, 0.002), (0.99, 1.03, -0.001)])
+def test_the_odometrys_bias_is_fitted_to_the_filters_trajectory(scale, gain, drift):
+    # a drive of many small turns (as a recorded log has): the filter's trajectory is
+    # the truth with 1 cm and 0.2 deg of jitter per pose and one 0.5 m jump
+    rng = np.random.default_rng(5)
+    n = 400
+    truth = [np.zeros(3)]
+    for k in range(n):
+        truth.append(compose(truth[-1], [0.1, 0.0, 0.15 * math.sin(k / 15.0)]))
+    truth = np.array(truth)
+    poses = truth + rng.normal(0.0, 1.0, truth.shape) * [0.01, 0.01, math.radians(0.2)]
+    poses[200:, :2] += 0.5
+    od = _biased_odometry(truth, scale, gain, drift)
+    od_cal, (s_fit, g_fit, d_fit) = calibrate_odometry(poses, od)
+    assert s_fit == pytest.approx(scale, abs=0.005)
+    assert g_fit == pytest.approx(gain, abs=0.01)
+    assert d_fit == pytest.approx(drift, abs=0.0005)
+    err = np.hypot(*(od_cal[:, :2] - od_cal[0, :2] - (truth[:, :2] - truth[0, :2])).T)
+    assert err.max() < 0.1 * np.hypot(*(od[:, :2] - truth[:, :2]).T).max()
+
+
+def test_a_few_turns_do_not_calibrate_the_turn_gain():
+    # a square's four corners are all the turning there is; beside the filter's drawn
+    # steps (1.5 deg of noise each) their residuals are beyond the trim and all four go
+    truth, od, poses = _square_with_drawn_steps()
+    od_cal, (s_fit, g_fit, d_fit) = calibrate_odometry(poses, od)
+    assert g_fit == 1.0 and abs(s_fit - 1.0) < 0.02 and abs(d_fit) < 0.01
+    herr = lambda x: math.degrees(np.abs(wrap_angle(x[:, 2] - truth[:, 2])).max())
+    assert herr(od_cal) <= herr(od) + 1.0
+    # measured without the guard (min_turn 0): a gain of -0.62 from what the trim
+    # leaves, which turns each corner the wrong way (the heading 200+ deg off)
+    od_any, (_, g_any, _) = calibrate_odometry(poses, od, min_turn=0.0)
+    assert g_any < 0.5 and herr(od_any) > 90.0
 
 
 def test_fused_poses_are_the_inverse_variance_average():

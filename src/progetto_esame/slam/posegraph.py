@@ -174,7 +174,10 @@ class LoopClosureParams:
     # odometry's with sampling noise added: left out, the odometry's edge stands alone
     # there. With the report's minimumScore of 100, fhw's 180 beams to 6 m score 61-138
     # (10th-90th percentile) and 43 % of its updates keep no particle's match
-    # (docs/slam.md, session 23)
+    # (docs/slam.md, session 23). Report's set, bag seeds 0-2, loop-closed: orebro's
+    # ATE 0.213 / 0.084 / 0.560 -> 0.145 / 0.100 / 0.152 m, fhw's 0.127 / 0.111 /
+    # 0.159 -> 0.101 / 0.117 / 0.152 m; precision up on 5 of the 9 runs it touches,
+    # down on 4 by at most 0.044 (docs/slam.md, session 24)
     drop_unmatched: bool = True
     crisp_range: float = 30.0       # m
     crisp_beyond: float = 1.0       # m the laser must see beyond maxUrange to be used
@@ -587,14 +590,18 @@ def solve_robust(graph: PoseGraph, x0: np.ndarray, chi2_max: float, iterations: 
         dropped += len(worst)
 
 
-def calibrate_odometry(poses: np.ndarray, odometry: np.ndarray, trim: float = 4.0):
+def calibrate_odometry(poses: np.ndarray, odometry: np.ndarray, trim: float = 4.0,
+                       min_turn: float = np.pi):
     """Odometry poses (N, 3) with their systematic errors taken out, and the
     calibration (translation scale, turn gain, heading drift rad per m): fitted by
     least squares of the odometry's increments to the filter's ``poses`` (increments
     beyond ``trim`` x the median residual dropped: a filter that jumped). A
     mis-set wheel radius or wheel base biases every increment the same way; a
     graph's edges must carry zero-mean errors, so the bias goes before the noise is
-    measured (``odometry_noise``)."""
+    measured (``odometry_noise``). The turn gain is fitted only where the increments
+    kept turn by ``min_turn`` rad in all (default half a turn); with fewer turns it
+    stays 1, since a gain fitted to a few degrees of turning is noise (a square's four
+    corners, all trimmed as outliers beside its straight runs, gave a gain of -0.62)."""
     x, od = np.asarray(poses, float), np.asarray(odometry, float)
     uo, uf = relative(od[:-1], od[1:]), relative(x[:-1], x[1:])
     dist = hypot_xy(uo)
@@ -602,7 +609,12 @@ def calibrate_odometry(poses: np.ndarray, odometry: np.ndarray, trim: float = 4.
     for _ in range(3):
         scale = float((uf[use, :2] * uo[use, :2]).sum() / max((uo[use, :2] ** 2).sum(), 1e-12))
         A = np.stack([uo[:, 2], dist], 1)
-        (gain, drift), *_ = np.linalg.lstsq(A[use], uf[use, 2], rcond=None)
+        if np.abs(uo[use, 2]).sum() >= min_turn:
+            (gain, drift), *_ = np.linalg.lstsq(A[use], uf[use, 2], rcond=None)
+        else:                                    # too little turning to see a gain
+            gain = 1.0
+            drift = float((dist[use] * (uf[use, 2] - uo[use, 2])).sum()
+                          / max((dist[use] ** 2).sum(), 1e-12))
         r_xy = hypot_xy(uf[:, :2] - scale * uo[:, :2])
         r_th = np.abs(wrap_angle(uf[:, 2] - A @ [gain, drift]))
         use = ((r_xy <= trim * max(np.median(r_xy[use]), 1e-9))
