@@ -169,6 +169,16 @@ class LoopClosureParams:
     # 0.028); gmapping's 80 m is left as it is (its scale within 0.2 %, and the
     # crispness there moved it by noise; docs/slam.md, session 21)
     scale_from_crispness: bool = True
+    # where the filter's pose at a scan is the motion model's draw, not its match (the
+    # match scored at most minimumScore), the filter's increment to it is the
+    # odometry's with sampling noise added: left out, the odometry's edge stands alone
+    # there. With the report's minimumScore of 100, fhw's 180 beams to 6 m score 61-138
+    # (10th-90th percentile) and 43 % of its updates keep no particle's match
+    # (docs/slam.md, session 23). Report's set, bag seeds 0-2, loop-closed: orebro's
+    # ATE 0.213 / 0.084 / 0.560 -> 0.145 / 0.100 / 0.152 m, fhw's 0.127 / 0.111 /
+    # 0.159 -> 0.101 / 0.117 / 0.152 m; precision up on 5 of the 9 runs it touches,
+    # down on 4 by at most 0.044 (docs/slam.md, session 24)
+    drop_unmatched: bool = True
     crisp_range: float = 30.0       # m
     crisp_beyond: float = 1.0       # m the laser must see beyond maxUrange to be used
 
@@ -580,14 +590,18 @@ def solve_robust(graph: PoseGraph, x0: np.ndarray, chi2_max: float, iterations: 
         dropped += len(worst)
 
 
-def calibrate_odometry(poses: np.ndarray, odometry: np.ndarray, trim: float = 4.0):
+def calibrate_odometry(poses: np.ndarray, odometry: np.ndarray, trim: float = 4.0,
+                       min_turn: float = np.pi):
     """Odometry poses (N, 3) with their systematic errors taken out, and the
     calibration (translation scale, turn gain, heading drift rad per m): fitted by
     least squares of the odometry's increments to the filter's ``poses`` (increments
     beyond ``trim`` x the median residual dropped: a filter that jumped). A
     mis-set wheel radius or wheel base biases every increment the same way; a
     graph's edges must carry zero-mean errors, so the bias goes before the noise is
-    measured (``odometry_noise``)."""
+    measured (``odometry_noise``). The turn gain is fitted only where the increments
+    kept turn by ``min_turn`` rad in all (default half a turn); with fewer turns it
+    stays 1, since a gain fitted to a few degrees of turning is noise (a square's four
+    corners, all trimmed as outliers beside its straight runs, gave a gain of -0.62)."""
     x, od = np.asarray(poses, float), np.asarray(odometry, float)
     uo, uf = relative(od[:-1], od[1:]), relative(x[:-1], x[1:])
     dist = hypot_xy(uo)
@@ -595,7 +609,12 @@ def calibrate_odometry(poses: np.ndarray, odometry: np.ndarray, trim: float = 4.
     for _ in range(3):
         scale = float((uf[use, :2] * uo[use, :2]).sum() / max((uo[use, :2] ** 2).sum(), 1e-12))
         A = np.stack([uo[:, 2], dist], 1)
-        (gain, drift), *_ = np.linalg.lstsq(A[use], uf[use, 2], rcond=None)
+        if np.abs(uo[use, 2]).sum() >= min_turn:
+            (gain, drift), *_ = np.linalg.lstsq(A[use], uf[use, 2], rcond=None)
+        else:                                    # too little turning to see a gain
+            gain = 1.0
+            drift = float((dist[use] * (uf[use, 2] - uo[use, 2])).sum()
+                          / max((dist[use] ** 2).sum(), 1e-12))
         r_xy = hypot_xy(uf[:, :2] - scale * uo[:, :2])
         r_th = np.abs(wrap_angle(uf[:, 2] - A @ [gain, drift]))
         use = ((r_xy <= trim * max(np.median(r_xy[use]), 1e-9))
@@ -1016,7 +1035,7 @@ def _gate_sequential(seq: np.ndarray, u: np.ndarray, sxy: np.ndarray, sth: np.nd
 
 def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 lp: Optional[LoopClosureParams] = None, log=None, odometry=None,
-                odometry_sigma=None):
+                odometry_sigma=None, matched=None):
     """Poses (N, 3) of the trajectory after loop closure, and what was done (a dict:
     loop edges tried, accepted, removed as inconsistent; with odometry, the filter's
     increments left out where it contradicts them, the odometry's measured stds and
@@ -1036,7 +1055,10 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     many matches replaced an edge's), with ``rematch_odometry`` on the odometry's
     layout of their scans too (``rematched_odometry``: how many of those).
     ``loop_edges``: the last round's kept loop edges (i, j, z: pose j seen from pose
-    i)."""
+    i). ``matched`` (N,) bools: whether the filter's pose at each scan is its scan
+    match's (``GridSlamProcessor.matched_steps``); with odometry and
+    ``drop_unmatched``, the filter's increment into an unmatched pose is left out
+    (``unmatched``: how many)."""
     lp = lp or LoopClosureParams()
     x0 = np.array(poses, dtype=float).reshape(-1, 3)
     n = len(x0)
@@ -1049,6 +1071,12 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     loop_info = np.diag([lp.sigma_loop_xy ** -2] * 2 + [lp.sigma_loop_theta ** -2])
     seq = relative(x0[:-1], x0[1:])                 # the filter's increments
     use = np.ones(n - 1, bool)
+    measured = np.ones(n - 1, bool)                 # increments into a matched pose
+    if matched is not None and lp.drop_unmatched and odometry is not None:
+        m = np.asarray(matched, bool).reshape(-1)
+        if len(m) != n:
+            raise ValueError('close_loops: %d poses, %d matched flags' % (n, len(m)))
+        measured = m[1:].copy()
     local = None                                    # the layout of the neighbourhoods
     rescale = False                                 # the odometry re-weighed by the loops
     check = False                                   # the calibration to be checked by loops
@@ -1067,8 +1095,10 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
         if rescale:                             # the fitted stds, before the loops scale them
             sth0 = sth
             gain = drift = 0.0                  # the loops' correction of the heading
-        use = _gate_sequential(seq, u, sxy, sth, lp)
-        stats['sequential_gated'] = int((~use).sum())
+        gated = _gate_sequential(seq, u, sxy, sth, lp)
+        stats['sequential_gated'] = int((~gated).sum())
+        use = gated & measured
+        stats['unmatched'] = int((~measured).sum())
         for t in range(n - 1):
             graph.add(t, t + 1, u[t], np.diag([sxy[t] ** -2, sxy[t] ** -2, sth[t] ** -2]), False)
         if lp.layout == 'fused':
@@ -1167,8 +1197,9 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 u, dist, rot, sxy, sth, floor_th = _odometry_stds(od, odometry_sigma,
                                                                    lp.odometry_floor)
                 sth0 = sth
-                use = _gate_sequential(seq, u, sxy, sth, lp)
-                stats['sequential_gated'] = int((~use).sum())
+                gated = _gate_sequential(seq, u, sxy, sth, lp)
+                stats['sequential_gated'] = int((~gated).sum())
+                use = gated & measured
                 for t in range(n - 1):          # the odometry's edges come first
                     graph.z[t] = u[t]
                     graph.info[t] = np.diag([sxy[t] ** -2, sxy[t] ** -2, sth[t] ** -2])
@@ -1213,8 +1244,9 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             # the gate keeps sigma_seq_theta: the filter's share is inflated by the very
             # jumps the gate is there to catch (gated by the share, precision was lower
             # on 8 of 9 runs of aces, csail and fhw; docs/slam.md, session 20)
-            use = _gate_sequential(seq, u, sxy, sth, lp)
-            stats['sequential_gated'] = int((~use).sum())
+            gated = _gate_sequential(seq, u, sxy, sth, lp)
+            stats['sequential_gated'] = int((~gated).sum())
+            use = gated & measured
             for t in range(n - 1):
                 graph.info[first_seq + t] = (np.diag([lp.sigma_seq_xy ** -2] * 2 + [fth[t] ** -2])
                                              if use[t] else np.zeros((3, 3)))
