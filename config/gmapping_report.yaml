@@ -20,6 +20,9 @@ stt: 0.02                     # 0.2: rotation error from rotation (rad/rad)
 linearUpdate: 0.5             # 1.0: integrate a scan after this much travel (m)
 angularUpdate: 0.436          # 0.5: ... or this much rotation (rad)
 minimumScore: 100             # 0: below this match score the odometry pose is kept
+# (the score is at most 1 per beam: with 180 beams to 6 m, fhw's log scores 61-138 and
+#  43-47 % of its updates keep the motion model's draw; the offline back end leaves those
+#  steps out, docs/slam.md session 24)
 maxUrange: 6.0                # 80: beams used up to this range (the laser stops at 4 m)
 maxRange: 8.0
 map_update_interval: 1.0      # 5.0 (the report's "0.5 -> 1"): /map at most every s
