@@ -229,15 +229,24 @@ class GridSlamProcessor:
         self.history_parents.append(np.asarray(parents, np.int32))
         self.history_matched.append(np.asarray(matched, bool).copy())
 
+    def _lineage(self, particle: Optional[int] = None) -> np.ndarray:
+        """(count,) index of a particle's (default: the best one's) ancestor at every
+        integrated scan, following the resampling parents back."""
+        k = self.best_index() if particle is None else int(particle)
+        out = np.zeros(len(self.history_poses), np.int64)
+        for t in range(len(self.history_poses) - 1, -1, -1):
+            out[t] = k
+            k = int(self.history_parents[t][k])
+        return out
+
     def trajectory(self, particle: Optional[int] = None) -> np.ndarray:
         """(count, 4) rows stamp (s), x, y, theta (m, rad) of a particle's (default: the
         best one's) pose at every integrated scan, from its ancestors' history."""
-        k = self.best_index() if particle is None else int(particle)
-        out = np.zeros((len(self.history_poses), 4))
-        for t in range(len(self.history_poses) - 1, -1, -1):
+        lineage = self._lineage(particle)
+        out = np.zeros((len(lineage), 4))
+        for t, k in enumerate(lineage):
             out[t, 0] = self.history_stamps[t]
             out[t, 1:] = self.history_poses[t][k]
-            k = int(self.history_parents[t][k])
         return out
 
     def matched_steps(self, particle: Optional[int] = None) -> np.ndarray:
@@ -245,13 +254,12 @@ class GridSlamProcessor:
         where its pose is its scan match's, False where the match scored at most
         minimumScore and the pose is the motion model's draw from the odometry: there
         the trajectory's step is the odometry's with sampling noise added, no
-        measurement (the first scan counts as matched)."""
-        k = self.best_index() if particle is None else int(particle)
-        out = np.ones(len(self.history_poses), bool)
-        for t in range(len(self.history_poses) - 1, -1, -1):
-            if t < len(self.history_matched):
-                out[t] = bool(self.history_matched[t][k])
-            k = int(self.history_parents[t][k])
+        measurement (the first scan counts as matched; so does every scan of a
+        history without match flags, as ``map_from_trajectory``'s)."""
+        lineage = self._lineage(particle)
+        out = np.ones(len(lineage), bool)
+        for t, k in enumerate(lineage[:len(self.history_matched)]):
+            out[t] = bool(self.history_matched[t][k])
         return out
 
     def _prepare(self, ranges):
