@@ -1,4 +1,5 @@
 """The offline loop closure (slam/posegraph.py): solver, matcher, and a drifting drive."""
+import dataclasses
 import math
 
 import numpy as np
@@ -649,9 +650,14 @@ def test_the_loop_edges_are_matched_again_on_the_solution():
         filt = _jittering_filter(truth, np.random.default_rng(seed), 0.02)
         ate = {}
         for rematch in (False, True):
-            # the solution's layout alone (the odometry's: the next test)
+            # the solution's layout alone (the odometry's: the next test); the
+            # translation's stds as measured: scaled by the loops (the default since
+            # session 25) the first solution holds the odometry's layout closer and
+            # the rematch gains less on it (seeds 0-3: the edges' median heading
+            # error 1.13 -> 1.03 deg, ATE ratio still under 0.85 on average)
             x, st = close_loops(filt, points,
-                                LoopClosureParams(rematch=rematch, rematch_odometry=False),
+                                LoopClosureParams(rematch=rematch, rematch_odometry=False,
+                                                  translation_from_loops=False),
                                 odometry=odom)
             assert (st['rematched'] > 0) == rematch
             i, j, z = st['loop_edges']
@@ -721,12 +727,13 @@ def test_the_filters_heading_std_is_the_walk_the_loops_leave_to_it():
     assert np.allclose(filter_heading_stds(total, 0.5 * total, 0.0), np.sqrt(0.75) * total)
 
 
-def _walking_filter(truth, rng, walk):
-    """A filter's trajectory along ``truth``: each true increment 1 cm off per axis and
-    turned by a heading error of std ``walk`` rad, the errors adding up (a walk)."""
+def _walking_filter(truth, rng, walk, walk_xy=0.01):
+    """A filter's trajectory along ``truth``: each true increment ``walk_xy`` m off per
+    axis and turned by a heading error of std ``walk`` rad, the errors adding up (a
+    walk)."""
     filt = [truth[0]]
     for u in relative(truth[:-1], truth[1:]):
-        filt.append(compose(filt[-1], u + rng.normal(0.0, 1.0, 3) * [0.01, 0.01, walk]))
+        filt.append(compose(filt[-1], u + rng.normal(0.0, 1.0, 3) * [walk_xy, walk_xy, walk]))
     return np.array(filt)
 
 
@@ -742,9 +749,14 @@ def test_the_filters_steps_are_weighed_by_the_walk_the_loops_leave_to_it():
         rng = np.random.default_rng(seed)
         odom = _noisy_odometry(truth, 0.01, 0.01, 0.01, rng)
         filt = _walking_filter(truth, rng, 0.02)
-        x0, st0 = close_loops(filt, points, LoopClosureParams(filter_from_loops=False),
+        # the translation's stds as measured on both sides: scaled by the loops too
+        # (the default since session 25), they take the filter's walk off the
+        # odometry as well, and filter_from_loops adds less on top (seeds 0-7: ratio
+        # 0.67-1.05, mean 0.90)
+        lp = LoopClosureParams(translation_from_loops=False)
+        x0, st0 = close_loops(filt, points, dataclasses.replace(lp, filter_from_loops=False),
                               odometry=odom)
-        x1, st1 = close_loops(filt, points, LoopClosureParams(), odometry=odom)
+        x1, st1 = close_loops(filt, points, lp, odometry=odom)
         assert 'filter_theta_rms' not in st0 and st1['loops'] >= 8
         fth.append(st1['filter_theta_rms'])
         ratio.append(_ate(x1, truth) / _ate(x0, truth))
@@ -754,6 +766,28 @@ def test_the_filters_steps_are_weighed_by_the_walk_the_loops_leave_to_it():
     # 1-3.5 cm off either way here)
     assert 0.7 * 0.02 < np.mean(fth) < 1.2 * 0.02
     assert max(ratio) < 1.0 and np.mean(ratio) < 0.85
+
+
+def test_the_odometrys_translation_stds_are_scaled_by_the_loops_too():
+    # a filter whose steps walk 3 cm per axis and 0.02 rad (the shared logs' filters
+    # are 3-5 cm and 0.6-1.2 deg off the reference per step) beside odometry of 1 % per
+    # m: odometry_noise gives the filter's xy walk to the odometry (0.054-0.088 m per m
+    # fitted here) as it gives it the heading's; the loops' factor for the heading
+    # scales the translation's stds too (LoopClosureParams.translation_from_loops)
+    truth, _, points = _corridor_loop((0.01, 0.01), 0.002)
+    ratio = []
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        odom = _noisy_odometry(truth, 0.01, 0.01, 0.01, rng)
+        filt = _walking_filter(truth, rng, 0.02, walk_xy=0.03)
+        x0, st0 = close_loops(filt, points, LoopClosureParams(translation_from_loops=False),
+                              odometry=odom)
+        x1, st1 = close_loops(filt, points, LoopClosureParams(), odometry=odom)
+        assert st0['loops'] >= 8 and st1['loops'] >= 8 and st1['odometry_loop_scale'] < 1.0
+        ratio.append(_ate(x1, truth) / _ate(x0, truth))
+    # measured over seeds 0-7: ATE ratio 0.31-0.93 (seeds 0-3: 0.31, 0.93, 0.41, 0.52);
+    # with the filter walking 1 cm per axis instead, level: 0.66-1.21, mean 1.01
+    assert max(ratio) < 1.0 and np.mean(ratio) < 0.75
 
 
 def test_the_layout_must_be_known():

@@ -56,6 +56,10 @@ The filter's step into a pose where no particle's match scored above minimumScor
 (the pose is the motion model's draw, its heading the sampled noise) is left out and
 the odometry carries the graph there (``LoopClosureParams.drop_unmatched``,
 docs/slam.md, session 24); ``--no_drop_unmatched`` keeps every step.
+The odometry's translation stds, measured against the filter as its heading stds are,
+are scaled by the loops' factor for the heading's
+(``LoopClosureParams.translation_from_loops``, docs/slam.md, session 25);
+``--no_translation_from_loops`` keeps them as measured.
 """
 import argparse
 import math
@@ -290,7 +294,8 @@ def loop_closure_params(a: argparse.Namespace) -> LoopClosureParams:
                              rematch=a.rematch, rematch_odometry=a.rematch_odometry,
                              filter_from_loops=a.filter_from_loops,
                              scale_from_crispness=a.scale_from_crispness,
-                             drop_unmatched=a.drop_unmatched)
+                             drop_unmatched=a.drop_unmatched,
+                             translation_from_loops=a.translation_from_loops)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -357,6 +362,11 @@ def parser() -> argparse.ArgumentParser:
                     help="with --close_loops: keep the filter's steps into poses whose match "
                          'scored at most minimumScore (by default left out: the pose is the '
                          "motion model's draw; docs/slam.md, session 24)")
+    ap.add_argument('--no_translation_from_loops', dest='translation_from_loops',
+                    action='store_false', default=LoopClosureParams.translation_from_loops,
+                    help="with --close_loops: keep the odometry's translation stds as measured "
+                         "against the filter (by default scaled by the loops' factor for its "
+                         'heading stds; docs/slam.md, session 25)')
     ap.add_argument('--raw_map_file', default=None,
                     help="with --close_loops: also write the filter's own map and trajectory")
     return ap
@@ -423,8 +433,9 @@ def main(argv=None) -> int:
                 loops += (", the odometry's heading noise x %.2f per m and x %.2f per rad by the "
                           "loop edges" % st['odometry_loop_noise'])
             if 'odometry_loop_scale' in st:
-                loops += (", the odometry's heading error x %.2f by the loop edges"
-                          % st['odometry_loop_scale'])
+                loops += (", the odometry's heading error%s x %.2f by the loop edges"
+                          % (' and translation error' if a.translation_from_loops else '',
+                             st['odometry_loop_scale']))
             if 'filter_theta_rms' in st:
                 loops += (", the filter's steps weighed as %.2f deg RMS off in heading"
                           % math.degrees(st['filter_theta_rms']))

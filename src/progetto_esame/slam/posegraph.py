@@ -179,6 +179,14 @@ class LoopClosureParams:
     # 0.159 -> 0.101 / 0.117 / 0.152 m; precision up on 5 of the 9 runs it touches,
     # down on 4 by at most 0.044 (docs/slam.md, session 24)
     drop_unmatched: bool = True
+    # with odometry_from_loops (loop_noise 'scale'), the odometry's translation stds
+    # scaled by the factor the loops find for its heading stds: ``odometry_noise``
+    # measures both against the filter, whose xy walk it gives to the odometry as it
+    # does the heading's (aces bag 0: 0.030 m per m and 0.026 m per rad against the
+    # converter's 0.02 and 0), and across a loop the translation's own share cannot
+    # be told apart from the heading's lever arms (``odometry_scale_from_loops``), so
+    # the heading's factor stands for both. docs/slam.md, session 25
+    translation_from_loops: bool = True
     crisp_range: float = 30.0       # m
     crisp_beyond: float = 1.0       # m the laser must see beyond maxUrange to be used
 
@@ -706,9 +714,10 @@ def odometry_scale_from_loops(odometry: np.ndarray, i, j, z, sth: np.ndarray,
     chi^2(1)'s (robust to a few wrong loops). The loop edges are a witness independent
     of the filter: ``odometry_noise`` can only measure the odometry against the
     filter, and where the filter walks, the odometry looks worse than it is (with the
-    reference's own poses as odometry it measured 0.001-0.019 rad per m). The
-    translation's stds are left alone: across a loop its error is mostly the
-    heading's through the lever arms, and its own share cannot be told apart."""
+    reference's own poses as odometry it measured 0.001-0.019 rad per m). Across a
+    loop the translation's error is mostly the heading's through the lever arms and
+    its own share cannot be told apart: the factor is applied to the translation's
+    stds too (``LoopClosureParams.translation_from_loops``)."""
     e, lo, hi, _ = _loop_heading_errors(np.asarray(odometry, float), i, j, z)
     c_th = np.concatenate([[0.0], np.cumsum(np.asarray(sth, float) ** 2)])
     sum_th = c_th[hi] - c_th[lo]
@@ -996,6 +1005,9 @@ class _FusedLayout:
         return self.cache[key]
 
 
+_MIN_STD_XY = 0.002     # m: the least translation std of an odometry edge
+
+
 def _odometry_stds(od: np.ndarray, sigma, floor) -> tuple:
     """(u, dist, rot, sxy, sth, floor_th) of the odometry poses ``od``: its increments,
     their lengths (m) and turns (rad), the translation and heading stds (m, rad) its
@@ -1004,7 +1016,7 @@ def _odometry_stds(od: np.ndarray, sigma, floor) -> tuple:
     a, b, c, d = sigma
     u = relative(od[:-1], od[1:])
     dist, rot = hypot_xy(u), np.abs(u[:, 2])
-    return (u, dist, rot, a * dist + b * rot + 0.002, c * dist + d * rot + 0.001,
+    return (u, dist, rot, a * dist + b * rot + _MIN_STD_XY, c * dist + d * rot + 0.001,
             floor[2] * dist + floor[3] * rot + 0.001)
 
 
@@ -1093,7 +1105,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
         u, dist, rot, sxy, sth, floor_th = _odometry_stds(od, odometry_sigma, lp.odometry_floor)
         rescale = lp.odometry_from_loops
         if rescale:                             # the fitted stds, before the loops scale them
-            sth0 = sth
+            sxy0, sth0 = sxy, sth
             gain = drift = 0.0                  # the loops' correction of the heading
         gated = _gate_sequential(seq, u, sxy, sth, lp)
         stats['sequential_gated'] = int((~gated).sum())
@@ -1196,7 +1208,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 od = od_scaled
                 u, dist, rot, sxy, sth, floor_th = _odometry_stds(od, odometry_sigma,
                                                                    lp.odometry_floor)
-                sth0 = sth
+                sxy0, sth0 = sxy, sth
                 gated = _gate_sequential(seq, u, sxy, sth, lp)
                 stats['sequential_gated'] = int((~gated).sum())
                 use = gated & measured
@@ -1235,6 +1247,10 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 s_th = odometry_scale_from_loops(od, li, lj, lz, sth0, lp.sigma_loop_theta)
                 stats['odometry_loop_scale'] = s_th
                 sth = np.maximum(s_th * sth0, floor_th)
+                if lp.translation_from_loops:   # the fitted part, down to the floor
+                    a_min, b_min = lp.odometry_floor[:2]
+                    sxy = np.maximum(s_th * (sxy0 - _MIN_STD_XY),
+                                     a_min * dist + b_min * rot) + _MIN_STD_XY
             for t in range(n - 1):              # the odometry's edges come first
                 graph.info[t] = np.diag([sxy[t] ** -2, sxy[t] ** -2, sth[t] ** -2])
             fth = np.full(n - 1, lp.sigma_seq_theta)
