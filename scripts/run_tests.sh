@@ -23,10 +23,16 @@ run_lint() {
   fi
 }
 
+# the unit tests spread over the cores with pytest-xdist (setup.sh installs it): 158 s
+# alone, 88 s on two workers here (session 26); UNIT_WORKERS=0 runs them in one process
 run_unit() {
-  local xml="$results/pytest.xml" out
+  local xml="$results/pytest.xml" out workers=()
   out=$(mktemp)
-  (cd "$root" && /usr/bin/python3 -m pytest test/unit -q -p no:cacheprovider --junitxml="$xml" "$@") 2>&1 | tee "$out"
+  if [ "${UNIT_WORKERS:-auto}" != "0" ] && /usr/bin/python3 -c "import xdist" 2>/dev/null; then
+    workers=(-n "${UNIT_WORKERS:-auto}")
+  fi
+  (cd "$root" && /usr/bin/python3 -m pytest test/unit -q -p no:cacheprovider "${workers[@]}" \
+     --junitxml="$xml" "$@") 2>&1 | tee "$out"
   local p f e
   p=$(grep -oE '[0-9]+ passed' "$out" | tail -1 | grep -oE '[0-9]+'); p=${p:-0}
   f=$(grep -oE '[0-9]+ failed' "$out" | tail -1 | grep -oE '[0-9]+'); f=${f:-0}

@@ -10,7 +10,7 @@ DEB_PACKAGES=(
   python3-std-msgs python3-geometry-msgs python3-nav-msgs python3-sensor-msgs
   python3-visualization-msgs python3-cv-bridge ros-robot-state-publisher
   python3-opencv python3-pyzbar python3-qrcode python3-numpy python3-scipy python3-yaml
-  python3-matplotlib python3-pytest python3-pip python3-numba
+  python3-matplotlib python3-pytest python3-pytest-xdist python3-pip python3-numba
   libegl1 libgl1-mesa-dri rviz xvfb imagemagick
 )
 

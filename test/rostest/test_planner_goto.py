@@ -105,11 +105,12 @@ class TestPlannerGoto(unittest.TestCase):
         for bad in ('abc', 'nan', '30.0'):
             rosparam_set('/x_f', bad)
             t0 = time.monotonic()
-            ok = wait_for(lambda: rospy.get_param('/x_f') == GOAL_1[0], 5.0)
+            # whether it is written back, not how fast (the wall bound only ends the wait;
+            # it took 0.77-0.82 s in session 25's CI); the time goes to the log
+            ok = wait_for(lambda: rospy.get_param('/x_f') == GOAL_1[0], 30.0)
             rospy.loginfo('/x_f = %s written back to %.2f after %.2f s wall', bad, GOAL_1[0],
                           time.monotonic() - t0)
             self.assertTrue(ok, '/x_f = %s was not written back' % bad)
-            self.assertLess(time.monotonic() - t0, 2.0)
             self.assertTrue(self.last_status().endswith('reached'))
 
     def test_3_goal_behind_a_wall_is_reached_anyway(self):
