@@ -9,6 +9,7 @@ WS := $(ROOT)/.ws
 ENV := source $(ROOT)/scripts/env.sh
 
 # make rostest T=sim         runs test/rostest/sim.test only
+# ROSTEST_JOBS=1 make test   the rostests one at a time (default: one per core)
 # make unit PYTEST_ARGS=-k world
 T ?=
 PYTEST_ARGS ?=

@@ -45,13 +45,14 @@ run_unit() {
   rm -f "$out"
 }
 
+# one rostest; its console lines go to $dir/console.txt, "passed failed seconds" to
+# $dir/counts and its failure block to $dir/recap, read back by collect_rostest
 run_one_rostest() {
   local file="$1" name dir start
   name="$(basename "$file" .test)"
   dir="$results/$name"
   rm -rf "$dir"; mkdir -p "$dir"
   start=$(date +%s)
-  echo "=== rostest $name"
   rostest --results-base-dir "$dir" progetto_esame "$name.test" > "$dir/rostest.log" 2>&1
   local rc=$?
   # test cases from the rosunit-*.xml of each <test> node; a <test> node that died
@@ -77,15 +78,26 @@ PY
 )
   if [ "$rc" -ne 0 ] && [ "$f" -eq 0 ]; then f=1; fi
   if [ "$t" -eq 0 ] && [ "$f" -eq 0 ]; then f=1; fi
-  local ok=$((t - f)); [ "$ok" -lt 0 ] && ok=0
-  passed=$((passed + ok)); failed=$((failed + f))
+  local ok=$((t - f)) secs=$(( $(date +%s) - start )); [ "$ok" -lt 0 ] && ok=0
   if [ "$f" -gt 0 ]; then
-    echo "--- rostest $name FAILED ($ok passed, $f failed, $(( $(date +%s) - start )) s); its log:"
-    grep -v -E '^(GL_|Version =|Vendor =|Renderer =|b3Warning|ven =)' "$dir/rostest.log" | tail -80
-    { echo "rostest $name ($ok passed, $f failed):"; failure_messages "$dir"; } >> "$recap"
+    { echo "--- rostest $name FAILED ($ok passed, $f failed, $secs s); its log:"
+      grep -v -E '^(GL_|Version =|Vendor =|Renderer =|b3Warning|ven =)' "$dir/rostest.log" | tail -80
+    } > "$dir/console.txt"
+    { echo "rostest $name ($ok passed, $f failed):"; failure_messages "$dir"; } > "$dir/recap"
   else
-    echo "--- rostest $name: $ok passed in $(( $(date +%s) - start )) s"
+    echo "--- rostest $name: $ok passed in $secs s" > "$dir/console.txt"
   fi
+  echo "$ok $f $secs" > "$dir/counts"
+}
+
+# adds one finished rostest's counts and prints its lines
+collect_rostest() {
+  local dir="$results/$1" ok=0 f=1 secs
+  [ -s "$dir/counts" ] && read -r ok f secs < "$dir/counts"
+  [ -s "$dir/console.txt" ] && cat "$dir/console.txt"
+  [ -s "$dir/recap" ] && cat "$dir/recap" >> "$recap"
+  [ -s "$dir/counts" ] || { echo "--- rostest $1: no result"; echo "rostest $1: no result" >> "$recap"; }
+  passed=$((passed + ok)); failed=$((failed + f))
 }
 
 # the first lines of each <failure>/<error> message in a rostest's result files
@@ -111,12 +123,44 @@ if not found:
 PY
 }
 
+# The rostests, ROSTEST_JOBS at a time (default: one per core). Each has its own
+# master on a free port, its own /tmp folder and Xvfb display, and the missions are
+# lockstepped to the simulator's clock, so what they assert does not depend on the
+# load (the determinism rostest checks exactly that). A .test file holding the comment
+# "run_tests: alone" runs by itself first (determinism: its quiet run must be quiet).
+# The rest start longest time-limit first, so that the long missions do not end last.
 run_rostests() {
-  local only="${1:-}"
+  local only="${1:-}" jobs="${ROSTEST_JOBS:-$(nproc)}" f name
+  local alone=() rest=()
   for f in "$root"/test/rostest/*.test; do
     [ -e "$f" ] || continue
-    if [ -n "$only" ] && [ "$(basename "$f" .test)" != "$only" ]; then continue; fi
-    run_one_rostest "$f"
+    name="$(basename "$f" .test)"
+    if [ -n "$only" ] && [ "$name" != "$only" ]; then continue; fi
+    if grep -q 'run_tests: alone' "$f"; then alone+=("$f"); else rest+=("$f"); fi
+  done
+  for f in "${alone[@]}"; do
+    echo "=== rostest $(basename "$f" .test) (alone)"
+    run_one_rostest "$f"; collect_rostest "$(basename "$f" .test)"
+  done
+  [ "${#rest[@]}" -eq 0 ] && return
+  mapfile -t rest < <(for f in "${rest[@]}"; do
+    local limit; limit=$(grep -oE 'time-limit="[0-9.]+"' "$f" | grep -oE '[0-9]+' | head -1)
+    echo "${limit:-60} $f"; done | sort -k1,1nr -k2,2 | cut -d' ' -f2-)
+  [ "$jobs" -ge 1 ] 2>/dev/null || jobs=1
+  echo "=== rostests, $jobs at a time: $(for f in "${rest[@]}"; do basename "$f" .test; done | tr '\n' ' ')"
+  local -A running=()
+  local pid
+  for f in "${rest[@]}"; do
+    while [ "${#running[@]}" -ge "$jobs" ]; do
+      wait -n -p pid "${!running[@]}"
+      collect_rostest "${running[$pid]}"; unset "running[$pid]"
+    done
+    run_one_rostest "$f" &
+    running[$!]="$(basename "$f" .test)"
+  done
+  while [ "${#running[@]}" -gt 0 ]; do
+    wait -n -p pid "${!running[@]}"
+    collect_rostest "${running[$pid]}"; unset "running[$pid]"
   done
 }
 
