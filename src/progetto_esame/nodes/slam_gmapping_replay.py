@@ -295,7 +295,9 @@ def loop_closure_params(a: argparse.Namespace) -> LoopClosureParams:
                              filter_from_loops=a.filter_from_loops,
                              scale_from_crispness=a.scale_from_crispness,
                              drop_unmatched=a.drop_unmatched,
-                             translation_from_loops=a.translation_from_loops)
+                             translation_from_loops=a.translation_from_loops,
+                             weak_view_score=(None if a.no_weak_loops
+                                              else LoopClosureParams.weak_view_score))
 
 
 def parser() -> argparse.ArgumentParser:
@@ -367,6 +369,11 @@ def parser() -> argparse.ArgumentParser:
                     help="with --close_loops: keep the odometry's translation stds as measured "
                          "against the filter (by default scaled by the loops' factor for its "
                          'heading stds; docs/slam.md, session 25)')
+    ap.add_argument('--no_weak_loops', action='store_true',
+                    help="with --close_loops: keep only the loop candidates that reach "
+                         "min_view_score (by default those from %g up are kept too where the "
+                         "last solution's marginal covariance of the pair agrees with them; "
+                         'docs/slam.md, session 27)' % LoopClosureParams.weak_view_score)
     ap.add_argument('--raw_map_file', default=None,
                     help="with --close_loops: also write the filter's own map and trajectory")
     return ap

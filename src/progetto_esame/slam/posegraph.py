@@ -187,6 +187,15 @@ class LoopClosureParams:
     # be told apart from the heading's lever arms (``odometry_scale_from_loops``), so
     # the heading's factor stands for both. docs/slam.md, session 25
     translation_from_loops: bool = True
+    # a loop candidate scoring from weak_view_score up to min_view_score in view is
+    # admitted only where it agrees with the last round's solution under that
+    # solution's marginal covariance of the pair (``loop_mahalanobis`` <= weak_chi2,
+    # chi^2 with 3 dof at 0.99); None: never. In that band 58-80 % of the matches on
+    # the shared logs are false (freiburg-079's, ~2 m off where the graph is sure of
+    # the pair), orebro's true ones score there too (its start passed again at the
+    # end, 0.6 m off where no loop held it). docs/slam.md, session 27
+    weak_view_score: Optional[float] = 0.5
+    weak_chi2: float = 11.34
     crisp_range: float = 30.0       # m
     crisp_beyond: float = 1.0       # m the laser must see beyond maxUrange to be used
 
@@ -266,38 +275,46 @@ def chi2(poses: np.ndarray, i, j, z, info) -> np.ndarray:
     return np.einsum('ea,eab,eb->e', e, info, e)
 
 
+def _normal_equations(x: np.ndarray, i, j, z, info):
+    """The Gauss-Newton system at poses ``x``: H (3N x 3N, sparse, node 0 held by a
+    stiff prior) and b, for the edges (i, j, z, info)."""
+    from scipy.sparse import coo_matrix
+    n = len(x)
+    r3 = np.arange(3)
+    e, A, B = _errors(x, i, j, z)
+    OA, OB = info @ A, info @ B
+    blocks = [(i, i, np.einsum('eba,ebc->eac', A, OA)),
+              (i, j, np.einsum('eba,ebc->eac', A, OB)),
+              (j, i, np.einsum('eba,ebc->eac', B, OA)),
+              (j, j, np.einsum('eba,ebc->eac', B, OB))]
+    rows, cols, vals = [], [], []
+    for bi, bj, h in blocks:
+        rows.append((3 * bi[:, None, None] + r3[None, :, None]).repeat(3, 2).ravel())
+        cols.append((3 * bj[:, None, None] + r3[None, None, :]).repeat(3, 1).ravel())
+        vals.append(h.ravel())
+    rows.append(r3)                      # the fixed first node: a stiff prior
+    cols.append(r3)
+    vals.append(np.full(3, 1e12))
+    H = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                   shape=(3 * n, 3 * n)).tocsc()
+    Oe = np.einsum('eab,eb->ea', info, e)
+    b = np.zeros(3 * n)
+    np.add.at(b, (3 * i[:, None] + r3).ravel(), np.einsum('eba,eb->ea', A, Oe).ravel())
+    np.add.at(b, (3 * j[:, None] + r3).ravel(), np.einsum('eba,eb->ea', B, Oe).ravel())
+    return H, b
+
+
 def optimize_pose_graph(poses: np.ndarray, i, j, z, info, iterations: int = 20,
                         tol: float = 1e-6) -> np.ndarray:
     """Least-squares poses (N, 3) of the graph by Gauss-Newton; node 0 stays fixed."""
-    from scipy.sparse import coo_matrix
     from scipy.sparse.linalg import spsolve
     x = np.array(poses, dtype=float)
     n = len(x)
     if n < 2 or len(i) == 0:
         return x
     i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
-    r3 = np.arange(3)
     for _ in range(iterations):
-        e, A, B = _errors(x, i, j, z)
-        OA, OB = info @ A, info @ B
-        blocks = [(i, i, np.einsum('eba,ebc->eac', A, OA)),
-                  (i, j, np.einsum('eba,ebc->eac', A, OB)),
-                  (j, i, np.einsum('eba,ebc->eac', B, OA)),
-                  (j, j, np.einsum('eba,ebc->eac', B, OB))]
-        rows, cols, vals = [], [], []
-        for bi, bj, h in blocks:
-            rows.append((3 * bi[:, None, None] + r3[None, :, None]).repeat(3, 2).ravel())
-            cols.append((3 * bj[:, None, None] + r3[None, None, :]).repeat(3, 1).ravel())
-            vals.append(h.ravel())
-        rows.append(r3)                      # the fixed first node: a stiff prior
-        cols.append(r3)
-        vals.append(np.full(3, 1e12))
-        H = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                       shape=(3 * n, 3 * n)).tocsc()
-        Oe = np.einsum('eab,eb->ea', info, e)
-        b = np.zeros(3 * n)
-        np.add.at(b, (3 * i[:, None] + r3).ravel(), np.einsum('eba,eb->ea', A, Oe).ravel())
-        np.add.at(b, (3 * j[:, None] + r3).ravel(), np.einsum('eba,eb->ea', B, Oe).ravel())
+        H, b = _normal_equations(x, i, j, z, info)
         dx = spsolve(H, -b).reshape(n, 3)
         if not np.all(np.isfinite(dx)):
             break
@@ -306,6 +323,36 @@ def optimize_pose_graph(poses: np.ndarray, i, j, z, info, iterations: int = 20,
         if np.max(np.abs(dx)) < tol:
             break
     return x
+
+
+def loop_mahalanobis(x: np.ndarray, edges, pairs, z, sigma_xy: float,
+                     sigma_theta: float) -> np.ndarray:
+    """Squared Mahalanobis distance (K,) of each candidate loop edge ``z[k]`` (pose
+    ``pairs[k][1]`` seen from ``pairs[k][0]``) from the solution ``x`` of the graph
+    ``edges`` (i, j, z, info), under the solution's marginal covariance of the pair
+    (Gauss-Newton's H^-1) plus the loop edge's own (sigma_xy m, sigma_theta rad): how
+    far the match is from where the graph already puts the pair, in units of how sure
+    the graph is of that (a pose-graph front end's gate for a candidate)."""
+    from scipy.sparse.linalg import splu
+    x = np.asarray(x, float)
+    pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
+    if len(pairs) == 0:
+        return np.zeros(0)
+    i, j, ze, info = edges
+    H, _ = _normal_equations(x, np.asarray(i, np.int64), np.asarray(j, np.int64), ze, info)
+    lu = splu(H)
+    e, A, B = _errors(x, pairs[:, 0], pairs[:, 1], np.asarray(z, float).reshape(-1, 3))
+    own = np.diag([sigma_xy ** 2, sigma_xy ** 2, sigma_theta ** 2])
+    out = np.empty(len(pairs))
+    for k, (m, q) in enumerate(pairs):
+        idx = np.r_[3 * m:3 * m + 3, 3 * q:3 * q + 3]
+        rhs = np.zeros((H.shape[0], 6))
+        rhs[idx, np.arange(6)] = 1.0
+        sigma = lu.solve(rhs)[idx]                  # the pair's 6x6 marginal covariance
+        J = np.hstack([A[k], B[k]])
+        C = J @ sigma @ J.T + own
+        out[k] = float(e[k] @ np.linalg.solve(C, e[k]))
+    return out
 
 
 def scan_points(ranges, geometry, range_min: float, range_max: float,
@@ -1126,11 +1173,13 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     x = x0.copy()
     tried, removed = set(), set()
     scores = {}                                     # each loop edge's match score
+    weak, solved = [], None                         # weak-band candidates; x's edges
 
-    def match_pair(m, k, layout, local=local):
+    def match_pair(m, k, layout, local=local, weak_ok=False):
         """The loop edge m -> k matched from the guess the poses ``layout`` (N, 3) give,
         its scans laid out by them or by ``local`` (``_FusedLayout``, ``_OdometryLayout``):
-        (pose or None, its score, why not: None, 'weak' or 'ambiguous')."""
+        (pose or None, its score, why not: None, 'weak' or 'ambiguous'; with ``weak_ok``
+        a match in the band from ``weak_view_score`` comes back as (pose, score, 'gate'))."""
         if local is None:
             lay_k, lay_m, frame_k, frame_m = layout, layout, layout[k], layout[m]
         else:
@@ -1148,10 +1197,13 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             score, nq = score_in_view(query, pose, target, lambda p: in_view(
                 p, lay_m, points, m - lp.target_window, m + lp.target_window + 1, frame_m,
                 lp.view_slack), lp)
+        if ambiguous and nq >= lp.min_points and score >= threshold:
+            return None, score, 'ambiguous'
+        if (weak_ok and not ambiguous and nq >= lp.min_points and score < threshold
+                and lp.weak_view_score is not None and score >= lp.weak_view_score):
+            return pose, score, 'gate'
         if nq < lp.min_points or score < threshold:
             return None, score, 'weak'
-        if ambiguous:
-            return None, score, 'ambiguous'
         return pose, score, None
 
     for rnd in range(lp.rounds):
@@ -1187,13 +1239,35 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 continue
             tried.add((m, k))
             stats['tried'] += 1
-            pose, score, why = match_pair(m, k, x)
+            pose, score, why = match_pair(m, k, x, weak_ok=lp.weak_view_score is not None)
+            if why == 'gate':                   # decided below, against the last solution
+                weak.append((m, k, pose, score))
+                continue
             if pose is None:
                 stats[why] += 1
                 continue
             scores[len(graph.i)] = score
             graph.add(m, k, pose, loop_info, True)
             stats['accepted'] += 1
+        if weak:
+            if solved is None:                  # no solution to judge them by yet
+                d2 = np.full(len(weak), np.inf)
+            else:
+                mask = np.zeros(len(graph.i), bool)
+                mask[:len(solved)] = solved     # (this round's new edges are not in x)
+                d2 = loop_mahalanobis(x, graph.arrays(mask), [w[:2] for w in weak],
+                                      [w[2] for w in weak], lp.sigma_loop_xy,
+                                      lp.sigma_loop_theta)
+            for (m, k, pose, score), q in zip(weak, d2):
+                if q <= lp.weak_chi2:
+                    scores[len(graph.i)] = score
+                    graph.add(m, k, pose, loop_info, True)
+                    stats['accepted'] += 1
+                    stats['weak_accepted'] = stats.get('weak_accepted', 0) + 1
+                else:
+                    tried.discard((m, k))       # tried again on the next solution
+                    stats['weak'] += 1
+            weak = []
         loop = np.asarray(graph.loop, bool)
         if check and loop.sum() >= lp.min_scale_loops:
             check = False                       # once, by the first round's loop edges
@@ -1267,6 +1341,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 graph.info[first_seq + t] = (np.diag([lp.sigma_seq_xy ** -2] * 2 + [fth[t] ** -2])
                                              if use[t] else np.zeros((3, 3)))
         (x, keep), dropped = solve_robust(graph, x0, lp.chi2_max, lp.iterations, removed)
+        solved = keep.copy()                    # the edges x is the solution of
         stats['removed'] += dropped
         loop = np.asarray(graph.loop, bool)
         if log:
