@@ -25,6 +25,7 @@ from progetto_esame.slam.posegraph import (
     heading_noise_from_loops,
     in_view,
     loop_heading_loglik,
+    loop_mahalanobis,
     match_correlative,
     odometry_noise,
     odometry_scale_from_loops,
@@ -780,9 +781,15 @@ def test_the_odometrys_translation_stds_are_scaled_by_the_loops_too():
         rng = np.random.default_rng(seed)
         odom = _noisy_odometry(truth, 0.01, 0.01, 0.01, rng)
         filt = _walking_filter(truth, rng, 0.02, walk_xy=0.03)
-        x0, st0 = close_loops(filt, points, LoopClosureParams(translation_from_loops=False),
+        # the weak band off on both sides: the factor alone (with it, seed 1's weak
+        # candidates are matched again on the later rounds' solutions and pass as
+        # strong ones, none through the gate: 0.056 -> 0.036 m without the factor,
+        # 0.052 -> 0.038 with it, ratio 1.05; seeds 0, 2, 3 unchanged)
+        x0, st0 = close_loops(filt, points, LoopClosureParams(translation_from_loops=False,
+                                                              weak_view_score=None),
                               odometry=odom)
-        x1, st1 = close_loops(filt, points, LoopClosureParams(), odometry=odom)
+        x1, st1 = close_loops(filt, points, LoopClosureParams(weak_view_score=None),
+                              odometry=odom)
         assert st0['loops'] >= 8 and st1['loops'] >= 8 and st1['odometry_loop_scale'] < 1.0
         ratio.append(_ate(x1, truth) / _ate(x0, truth))
     # measured over seeds 0-7: ATE ratio 0.31-0.93 (seeds 0-3: 0.31, 0.93, 0.41, 0.52);
@@ -1045,3 +1052,75 @@ def test_the_replay_drops_a_calibration_to_a_lost_filter(drift_f):
     assert 'odometry_calibration_by_loops' not in st_off
     if keep:
         np.testing.assert_allclose(x, x_off, atol=1e-9)
+
+
+def _chain(n, step, sxy, sth):
+    """A straight chain of n + 1 poses ``step`` m apart, its edges with stds sxy, sth."""
+    x = np.column_stack([np.arange(n + 1) * step, np.zeros(n + 1), np.zeros(n + 1)])
+    g = PoseGraph(x)
+    for t in range(n):
+        g.add(t, t + 1, [step, 0.0, 0.0], np.diag([sxy ** -2, sxy ** -2, sth ** -2]), False)
+    return x, g
+
+
+def test_the_loop_gate_is_the_chains_accumulated_covariance():
+    # a chain of 20 edges, 3 cm per axis and (nearly) no heading noise: the pair
+    # (0, 20) is uncertain by 20 x (3 cm)^2 per axis, plus the loop edge's own
+    n, sxy, own = 20, 0.03, 0.05
+    x, g = _chain(n, 0.5, sxy, 1e-6)
+    off = np.array([0.2, -0.1, 0.0])
+    z = relative(x[0], x[n]) + off
+    d2 = loop_mahalanobis(x, g.arrays(), [(0, n)], [z], own, 0.01)
+    var = n * sxy ** 2 + own ** 2
+    assert d2[0] == pytest.approx((off[0] ** 2 + off[1] ** 2) / var, rel=1e-4)
+    # with heading noise the lateral error grows with the lever arms: by Monte Carlo
+    sth = 0.01
+    x, g = _chain(n, 0.5, sxy, sth)
+    rng = np.random.default_rng(3)
+    ends = []
+    for _ in range(4000):
+        p = np.zeros(3)
+        for _ in range(n):
+            p = compose(p, [0.5 + rng.normal(0, sxy), rng.normal(0, sxy), rng.normal(0, sth)])
+        ends.append(p)
+    cov = np.cov(np.array(ends).T) + np.diag([own ** 2, own ** 2, 0.01 ** 2])
+    off = np.array([0.1, 0.4, 0.02])
+    d2 = loop_mahalanobis(x, g.arrays(), [(0, n)], [relative(x[0], x[n]) + off], own, 0.01)
+    # measured, rng seeds 0-4: within 3 % of the sampled covariance's
+    assert d2[0] == pytest.approx(float(off @ np.linalg.solve(cov, off)), rel=0.08)
+
+
+def test_the_loop_gate_passes_a_loose_end_and_stops_where_the_graph_is_sure():
+    # 0.5 m off: inside what 60 steps of odometry-like noise allow, far outside what a
+    # graph that already holds the pair by a loop edge allows
+    n = 60
+    x, g = _chain(n, 0.5, 0.03, 0.005)
+    z = relative(x[10], x[n]) + [0.0, 0.5, 0.0]
+    loose = loop_mahalanobis(x, g.arrays(), [(10, n)], [z], 0.05, 0.01)[0]
+    g.add(10, n, relative(x[10], x[n]), np.diag([400.0, 400.0, 1e4]), True)
+    sure = loop_mahalanobis(x, g.arrays(), [(10, n)], [z], 0.05, 0.01)[0]
+    chi2_99 = LoopClosureParams.weak_chi2
+    assert loose < chi2_99 < sure
+    assert loop_mahalanobis(x, g.arrays(), [], [], 0.05, 0.01).shape == (0,)
+
+
+def test_weak_loop_candidates_are_kept_only_through_the_gate():
+    # every true match of the corridor loop put in the weak band (min_view_score 0.99):
+    # without the band nothing closes; with it the first round defers them (no
+    # solution to judge them by), the next admits those the filter's chain allows
+    truth, odom, points = _corridor_loop((0.03, 0.01), 0.01)
+    strict = dict(min_view_score=0.99, weak_view_score=None)
+    x0, st0 = close_loops(odom, points, LoopClosureParams(**strict))
+    assert st0['loops'] == 0
+    x, st = close_loops(odom, points, LoopClosureParams(**dict(strict, weak_view_score=0.3)))
+    # measured (laser seed 1): odometry 0.354 m, after 0.070 m with 7 edges through the
+    # gate of 38 tried, none removed (the default, edges above 0.65: 0.053 m, 23 edges;
+    # at 0.005 rad/m 22 through the gate, 0.058 m; at 0.015 only 1, 0.340 m: the chain
+    # of the filter's steps at sigma_seq_* is sure of more than that drift allows)
+    assert st['weak_accepted'] >= 5 and st['loops'] == st['weak_accepted']
+    assert st['removed'] == 0
+    assert _ate(x, truth) < 0.5 * _ate(odom, truth)
+    # a gate that admits nothing (weak_chi2 0): the same as no band
+    x1, st1 = close_loops(odom, points, LoopClosureParams(**dict(strict, weak_view_score=0.3,
+                                                                  weak_chi2=0.0)))
+    assert st1['loops'] == 0 and st1.get('weak_accepted', 0) == 0
