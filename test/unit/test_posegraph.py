@@ -1086,7 +1086,8 @@ def test_the_loop_gate_is_the_chains_accumulated_covariance():
     cov = np.cov(np.array(ends).T) + np.diag([own ** 2, own ** 2, 0.01 ** 2])
     off = np.array([0.1, 0.4, 0.02])
     d2 = loop_mahalanobis(x, g.arrays(), [(0, n)], [relative(x[0], x[n]) + off], own, 0.01)
-    # measured, rng seeds 0-4: within 3 % of the sampled covariance's
+    # measured, rng seeds 0-4: -2.2..+2.7 % off the sampled covariance's (4000 draws;
+    # the tolerance is three times that spread)
     assert d2[0] == pytest.approx(float(off @ np.linalg.solve(cov, off)), rel=0.08)
 
 
