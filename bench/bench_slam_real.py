@@ -134,17 +134,22 @@ def cpp_rows(readme: str) -> dict:
     return rows
 
 
-def convert(data: str, work: str, name: str, seed: int, odometry: str = 'noisy'):
+def convert(data: str, work: str, name: str, seed: int, odometry: str = 'noisy',
+            noise: str = None):
     """(bag, poses CSV) of a CARMEN log converted with ``seed`` and carmen_to_bag's
     ``--odometry`` mode (noisy: the reference with seeded drift, the C++ rows' input;
-    corrected: the reference itself; raw: the log's ODOM lines), cached in ``work``."""
+    corrected: the reference itself; raw: the log's ODOM lines), cached in ``work``.
+    ``noise``: carmen_to_bag's ``--noise`` (None: its default, the C++ rows' drift)."""
     tag = '%s_s%d' % (name, seed) if odometry == 'noisy' else '%s_%s' % (name, odometry)
+    if noise is not None and odometry == 'noisy':
+        tag += '_n' + noise.replace(',', '_')
     bag = os.path.join(work, tag + '.bag')
     poses = os.path.join(work, tag + '_poses.csv')
     if not (os.path.exists(bag) and os.path.exists(poses)):
         subprocess.run([PY, os.path.join(TOOLS, 'carmen_to_bag.py'),
                         os.path.join(data, '%s-corrected.log.gz' % name), bag,
-                        '--poses', poses, '--seed', str(seed), '--odometry', odometry],
+                        '--poses', poses, '--seed', str(seed), '--odometry', odometry]
+                       + (['--noise', noise] if noise is not None else []),
                        check=True, stdout=subprocess.DEVNULL)
     return bag, poses
 
@@ -431,6 +436,11 @@ def main() -> None:
                          "input), corrected (the reference itself), raw (the logs' ODOM "
                          "lines: in these logs the reference again, sampled at other times). "
                          "Not noisy: one bag per log (--seeds' first), no C++ figures")
+    ap.add_argument('--noise', default=None,
+                    help="carmen_to_bag.py's --noise with --odometry noisy (per-step std of "
+                         "the translation and rotation scales, heading drift per m, scale "
+                         "bias; default its own 0.02,0.02,0.001,0.01): a drift unlike the C++ "
+                         "rows' input, so no C++ figures beside it")
     ap.add_argument('--work', default='/tmp/bench_slam_real')
     ap.add_argument('--jsonl', default=None, help='append each row as JSON here')
     ap.add_argument('--gmapping_ref', default=None,
@@ -465,7 +475,7 @@ def main() -> None:
                 if name == TURTLEBOT:
                     bag, poses = os.path.join(data, 'test_turtlebot.bag'), None
                 else:
-                    bag, poses = convert(data, a.work, name, seed, a.odometry)
+                    bag, poses = convert(data, a.work, name, seed, a.odometry, a.noise)
                 stem = ('%s_s%d' % (name, seed) if name == TURTLEBOT
                         else os.path.splitext(os.path.basename(bag))[0])
                 runs = [('ours', os.path.join(a.work, '%s_%s_f%d' % (stem, pname, fseed)))
@@ -494,7 +504,7 @@ def main() -> None:
                         sc = score(bag, poses, out) if poses else {}
                         ate, oate = sc.get('ate', {}), sc.get('odom_ate', {})
                         c = (cpp.get((name, CPP_ROW[pname])) if seed == 0 and fseed == 0
-                             and who == 'ours' and a.odometry == 'noisy' else None)
+                             and who == 'ours' and a.odometry == 'noisy' and a.noise is None else None)
                         cs = ('%s, %s, %s, %s, %s, %s' % (c['updates'], c['ms'], c['rss'],
                                                           c['precision'], c['recall'], c['ate'])
                               ) if c else ''
@@ -523,6 +533,7 @@ def main() -> None:
                             with open(a.jsonl, 'a') as f:
                                 f.write(json.dumps({'data': name, 'seed': seed,
                                                     'filter_seed': fseed, 'params': pname,
+                                                    'noise': a.noise,
                                                     'who': who, 'row': row, 'replay': r,
                                                     'score': sc, 'cpp': c}) + '\n')
     if len(a.filter_seeds) > 1:

@@ -124,3 +124,22 @@ def test_the_bench_names_the_code_it_runs_and_whether_it_is_edited(tmp_path, mon
     assert line.startswith('code under test: %s at ' % src) and 'uncommitted' not in line
     (src / 'progetto_esame' / 'slam' / 'posegraph.py').write_text('X = 2\n')
     assert bench.code_under_test().endswith(' with uncommitted changes')
+
+
+def test_a_noise_other_than_the_converters_gets_its_own_bag(tmp_path):
+    # --noise: carmen_to_bag's drift scaled; its bag is named apart from the default
+    # one (which the C++ rows stand beside), and its odometry drifts further
+    import csv
+    data = bench.find_data()
+
+    def final_drift(poses):
+        rows = list(csv.DictReader(open(poses)))
+        r = rows[-1]
+        return math.hypot(float(r['odom_x']) - float(r['ref_x']),
+                          float(r['odom_y']) - float(r['ref_y']))
+    bag0, poses0 = bench.convert(data, str(tmp_path), 'orebro', 0)
+    bag2, poses2 = bench.convert(data, str(tmp_path), 'orebro', 0,
+                                 noise='0.04,0.04,0.002,0.02')
+    assert os.path.basename(bag0) == 'orebro_s0.bag'
+    assert os.path.basename(bag2) == 'orebro_s0_n0.04_0.04_0.002_0.02.bag'
+    assert final_drift(poses2) > final_drift(poses0)

@@ -30,9 +30,11 @@ from progetto_esame.slam.posegraph import (
     odometry_noise,
     odometry_scale_from_loops,
     optimize_pose_graph,
+    pair_covariance,
     recalibrate_heading,
     scan_points,
     score_in_view,
+    search_windows,
     solve_robust,
 )
 
@@ -1125,3 +1127,84 @@ def test_weak_loop_candidates_are_kept_only_through_the_gate():
     x1, st1 = close_loops(odom, points, LoopClosureParams(**dict(strict, weak_view_score=0.3,
                                                                   weak_chi2=0.0)))
     assert st1['loops'] == 0 and st1.get('weak_accepted', 0) == 0
+
+
+def _square_outline(rng, x0, n=240):
+    """End points on a 1.5 m square's outline, its corner at (x0, 0)."""
+    t = rng.uniform(0.0, 1.5, n)
+    side = rng.integers(0, 4, n)
+    xy = np.where(side[:, None] == 0, np.stack([t, 0 * t], 1),
+         np.where(side[:, None] == 1, np.stack([1.5 + 0 * t, t], 1),
+         np.where(side[:, None] == 2, np.stack([t, 1.5 + 0 * t], 1), np.stack([0 * t, t], 1))))
+    return xy + [x0, 0.0]
+
+
+def _cross(rng, x0, n=100):
+    """End points on a 0.8 m cross at the centre of the square at (x0, 0)."""
+    t = rng.uniform(-0.4, 0.4, n)
+    arm = rng.integers(0, 2, n)
+    return np.where(arm[:, None] == 0, np.stack([t, 0 * t], 1),
+                    np.stack([0 * t, t], 1)) + [x0 + 0.75, 0.75]
+
+
+@pytest.mark.parametrize('seed', [1, 2, 3])
+def test_a_twin_inside_the_fixed_window_loses_to_the_true_place_outside_it(seed):
+    # two squares 3.3 m apart, the second with a cross inside; the query is the second
+    # seen with a guess that puts it on the first (the filter 3.3 m off, as on aces
+    # with twice the converter's drift): the fixed 2 m window holds only the twin,
+    # which matches the outline well enough to pass and is not ambiguous in it
+    rng = np.random.default_rng(seed)
+    shift = 3.3
+    target = np.concatenate([_square_outline(rng, 0.0), _square_outline(rng, shift),
+                             _cross(rng, shift)])
+    target += rng.normal(0.0, 0.01, target.shape)
+    query = np.concatenate([_square_outline(rng, shift), _cross(rng, shift)]) - [shift, 0.0]
+    query += rng.normal(0.0, 0.01, query.shape)
+    lp = LoopClosureParams()
+    pose, score, ambiguous, _ = match_correlative(query, target, [0.0, 0.0, 0.0], lp)
+    # measured, rng seeds 1-5: at the twin within 1.4 cm, score 0.78-0.83
+    assert np.hypot(*pose[:2]) < 0.1 and score > lp.min_score and not ambiguous
+    pose, score, ambiguous, _ = match_correlative(query, target, [0.0, 0.0, 0.0], lp,
+                                                  window=(4.0, 0.35))
+    # measured, rng seeds 1-5: 0.1-3.3 cm and 0-1.2 deg off the true pose, score 0.92-0.97
+    assert np.hypot(pose[0] - shift, pose[1]) < 0.05 and abs(pose[2]) < math.radians(2.0)
+    assert score > 0.9 and not ambiguous
+
+
+def test_the_search_window_is_what_the_graph_allows_of_the_pair():
+    lp = LoopClosureParams()
+    # a straight chain: the pair's covariance is the chain's sum (no heading noise)
+    n, sxy = 40, 0.1
+    x, g = _chain(n, 0.5, sxy, 1e-6)
+    cov = pair_covariance(x, g.arrays(), [(0, 10), (0, n)])
+    assert cov[:, 0, 0] == pytest.approx([10 * sxy ** 2, n * sxy ** 2], rel=1e-4)
+    # in the frame of an edge error against a z turned by 90 deg, x and y swap
+    x, g = _chain(n, 0.5, sxy, 0.01)
+    along = pair_covariance(x, g.arrays(), [(0, n)])[0]
+    turned = pair_covariance(x, g.arrays(), [(0, n)], [[0.0, 0.0, math.pi / 2]])[0]
+    assert along[1, 1] > 2 * along[0, 0]       # the heading lever arms: 0.91 against 0.40
+    assert turned[0, 0] == pytest.approx(along[1, 1]) and turned[1, 1] == pytest.approx(along[0, 0])
+    w = search_windows(np.array([np.diag([1e-4, 1e-4, 1e-6]),      # sure: the fixed window
+                                 np.diag([0.9 ** 2, 0.1, 0.1 ** 2]),  # 3 sigma: 2.7 m, 0.3 rad
+                                 np.diag([4.0, 4.0, 1.0])]), lp)      # capped
+    assert w[0] == pytest.approx([lp.search_xy, lp.search_theta])
+    assert w[1] == pytest.approx([2.7, 0.3])
+    assert w[2] == pytest.approx([lp.max_search_xy, lp.max_search_theta])
+    # a window that never narrows below the fixed one, even with a smaller cap
+    w = search_windows(np.array([np.diag([4.0, 4.0, 1.0])]),
+                       dataclasses.replace(lp, max_search_xy=1.0, max_search_theta=0.1))
+    assert w[0] == pytest.approx([lp.search_xy, lp.search_theta])
+
+
+def test_the_loop_search_widens_only_where_the_graph_is_unsure():
+    truth, odom, points = _corridor_loop((0.03, 0.01), 0.01)
+    # the filter's steps believed to 3 cm: the chain is sure within the fixed window
+    _, st = close_loops(odom, points, LoopClosureParams())
+    assert st['widened'] == 0 and st['loops'] >= 8
+    # believed to 15 cm: every candidate of the first round is searched wider, and the
+    # loop still closes on the true edges
+    x, st = close_loops(odom, points, LoopClosureParams(sigma_seq_xy=0.15))
+    assert st['widened'] > 0 and st['loops'] >= 8
+    assert _ate(x, truth) < 0.5 * _ate(odom, truth)
+    _, st = close_loops(odom, points, LoopClosureParams(sigma_seq_xy=0.15, window_sigmas=0.0))
+    assert st['widened'] == 0

@@ -297,7 +297,9 @@ def loop_closure_params(a: argparse.Namespace) -> LoopClosureParams:
                              drop_unmatched=a.drop_unmatched,
                              translation_from_loops=a.translation_from_loops,
                              weak_view_score=(None if a.no_weak_loops
-                                              else LoopClosureParams.weak_view_score))
+                                              else LoopClosureParams.weak_view_score),
+                             window_sigmas=(0.0 if a.fixed_loop_window
+                                            else LoopClosureParams.window_sigmas))
 
 
 def parser() -> argparse.ArgumentParser:
@@ -374,6 +376,11 @@ def parser() -> argparse.ArgumentParser:
                          "min_view_score (by default those from %g up are kept too where the "
                          "last solution's marginal covariance of the pair agrees with them; "
                          'docs/slam.md, session 27)' % LoopClosureParams.weak_view_score)
+    ap.add_argument('--fixed_loop_window', action='store_true',
+                    help='with --close_loops: search every loop candidate over search_xy / '
+                         'search_theta (by default over %g standard deviations of where the '
+                         "graph puts the pair, up to max_search_xy / max_search_theta; "
+                         'docs/slam.md, session 28)' % LoopClosureParams.window_sigmas)
     ap.add_argument('--raw_map_file', default=None,
                     help="with --close_loops: also write the filter's own map and trajectory")
     return ap

@@ -196,6 +196,16 @@ class LoopClosureParams:
     # end, 0.6 m off where no loop held it). docs/slam.md, session 27
     weak_view_score: Optional[float] = 0.5
     weak_chi2: float = 11.34
+    # each round's loop candidates searched over window_sigmas standard deviations of
+    # where the graph puts the pair (``pair_covariance``: the filter's and odometry's
+    # chain at first, the last solution's after), from search_xy / search_theta up to
+    # max_search_xy / max_search_theta; 0: the fixed window. A twin place inside the
+    # fixed window outscores nothing when the true one lies outside it: on aces with
+    # twice the converter's drift, five edges 3.4 m off along a corridor held the
+    # solution at 0.84 m (0.17 m with the window; docs/slam.md, session 28)
+    window_sigmas: float = 3.0
+    max_search_xy: float = 4.0      # m
+    max_search_theta: float = 0.35  # rad (20 deg)
     crisp_range: float = 30.0       # m
     crisp_beyond: float = 1.0       # m the laser must see beyond maxUrange to be used
 
@@ -325,34 +335,61 @@ def optimize_pose_graph(poses: np.ndarray, i, j, z, info, iterations: int = 20,
     return x
 
 
-def loop_mahalanobis(x: np.ndarray, edges, pairs, z, sigma_xy: float,
-                     sigma_theta: float) -> np.ndarray:
-    """Squared Mahalanobis distance (K,) of each candidate loop edge ``z[k]`` (pose
-    ``pairs[k][1]`` seen from ``pairs[k][0]``) from the solution ``x`` of the graph
-    ``edges`` (i, j, z, info), under the solution's marginal covariance of the pair
-    (Gauss-Newton's H^-1) plus the loop edge's own (sigma_xy m, sigma_theta rad): how
-    far the match is from where the graph already puts the pair, in units of how sure
-    the graph is of that (a pose-graph front end's gate for a candidate)."""
+def pair_covariance(x: np.ndarray, edges, pairs, z=None) -> np.ndarray:
+    """Covariance (K, 3, 3) of each pair's relative pose (pose ``pairs[k][1]`` seen
+    from ``pairs[k][0]``) under the graph ``edges`` (i, j, z, info) at poses ``x``
+    (Gauss-Newton's H^-1): how sure the graph is of where the two poses lie. In the
+    first pose's frame, or with ``z`` (K, 3) in the frame of the edge error against
+    each z."""
     from scipy.sparse.linalg import splu
     x = np.asarray(x, float)
     pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
     if len(pairs) == 0:
-        return np.zeros(0)
+        return np.zeros((0, 3, 3))
     i, j, ze, info = edges
     H, _ = _normal_equations(x, np.asarray(i, np.int64), np.asarray(j, np.int64), ze, info)
     lu = splu(H)
-    e, A, B = _errors(x, pairs[:, 0], pairs[:, 1], np.asarray(z, float).reshape(-1, 3))
-    own = np.diag([sigma_xy ** 2, sigma_xy ** 2, sigma_theta ** 2])
-    out = np.empty(len(pairs))
+    z = np.zeros((len(pairs), 3)) if z is None else np.asarray(z, float).reshape(-1, 3)
+    _, A, B = _errors(x, pairs[:, 0], pairs[:, 1], z)
+    out = np.empty((len(pairs), 3, 3))
     for k, (m, q) in enumerate(pairs):
         idx = np.r_[3 * m:3 * m + 3, 3 * q:3 * q + 3]
         rhs = np.zeros((H.shape[0], 6))
         rhs[idx, np.arange(6)] = 1.0
         sigma = lu.solve(rhs)[idx]                  # the pair's 6x6 marginal covariance
         J = np.hstack([A[k], B[k]])
-        C = J @ sigma @ J.T + own
-        out[k] = float(e[k] @ np.linalg.solve(C, e[k]))
+        out[k] = J @ sigma @ J.T
     return out
+
+
+def loop_mahalanobis(x: np.ndarray, edges, pairs, z, sigma_xy: float,
+                     sigma_theta: float) -> np.ndarray:
+    """Squared Mahalanobis distance (K,) of each candidate loop edge ``z[k]`` (pose
+    ``pairs[k][1]`` seen from ``pairs[k][0]``) from the solution ``x`` of the graph
+    ``edges`` (i, j, z, info), under the solution's marginal covariance of the pair
+    (``pair_covariance``) plus the loop edge's own (sigma_xy m, sigma_theta rad): how
+    far the match is from where the graph already puts the pair, in units of how sure
+    the graph is of that (a pose-graph front end's gate for a candidate)."""
+    pairs = np.asarray(pairs, np.int64).reshape(-1, 2)
+    if len(pairs) == 0:
+        return np.zeros(0)
+    z = np.asarray(z, float).reshape(-1, 3)
+    e, _, _ = _errors(np.asarray(x, float), pairs[:, 0], pairs[:, 1], z)
+    C = pair_covariance(x, edges, pairs, z) + np.diag([sigma_xy ** 2, sigma_xy ** 2,
+                                                        sigma_theta ** 2])
+    return np.einsum('ka,ka->k', e, np.linalg.solve(C, e[:, :, None])[:, :, 0])
+
+
+def search_windows(cov: np.ndarray, lp: 'LoopClosureParams') -> np.ndarray:
+    """Half-widths (K, 2: m, rad) of the loop search for pairs of relative-pose
+    covariance ``cov`` (K, 3, 3): ``window_sigmas`` standard deviations (the xy
+    ellipse's major axis), clipped to [search_*, max_search_*]."""
+    s_xy = np.sqrt(np.maximum(np.linalg.eigvalsh(cov[:, :2, :2])[:, -1], 0.0))
+    s_th = np.sqrt(np.maximum(cov[:, 2, 2], 0.0))
+    return np.column_stack([
+        np.clip(lp.window_sigmas * s_xy, lp.search_xy, max(lp.search_xy, lp.max_search_xy)),
+        np.clip(lp.window_sigmas * s_th, lp.search_theta,
+                max(lp.search_theta, lp.max_search_theta))])
 
 
 def scan_points(ranges, geometry, range_min: float, range_max: float,
@@ -520,18 +557,20 @@ def _peak_offsets(v: np.ndarray, at) -> tuple:
 
 
 def match_correlative(query: np.ndarray, target: np.ndarray, guess: Sequence[float],
-                      lp: LoopClosureParams):
+                      lp: LoopClosureParams, window: Optional[Sequence[float]] = None):
     """Pose of the query's frame in the target's frame that best lays ``query`` (M, 2)
-    over ``target`` (K, 2), searched around ``guess``: (pose, score, ambiguous, number
-    of query points after thinning)."""
+    over ``target`` (K, 2), searched around ``guess`` over ``window`` (half-widths, m
+    and rad; None: ``lp.search_xy``, ``lp.search_theta``): (pose, score, ambiguous,
+    number of query points after thinning)."""
     guess = np.asarray(guess, dtype=float)
     res = lp.resolution
+    search_xy, search_theta = (lp.search_xy, lp.search_theta) if window is None else window
     q = _voxel(query, lp.voxel)
     # coarse: 2 cells, 1 deg
-    n = int(round(lp.search_xy / (2 * res)))
+    n = int(round(search_xy / (2 * res)))
     g = np.arange(-n, n + 1) * 2
     offsets = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
-    na = int(round(lp.search_theta / np.radians(1.0)))
+    na = int(round(search_theta / np.radians(1.0)))
     thetas = np.arange(-na, na + 1) * np.radians(1.0)
     border = int(g.max()) + 2                # cells: the largest offset tried
     # a point clipped to the border lies beyond the target's box by margin - border
@@ -1117,12 +1156,14 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     i). ``matched`` (N,) bools: whether the filter's pose at each scan is its scan
     match's (``GridSlamProcessor.matched_steps``); with odometry and
     ``drop_unmatched``, the filter's increment into an unmatched pose is left out
-    (``unmatched``: how many)."""
+    (``unmatched``: how many). With ``window_sigmas``, each candidate is searched over
+    the window the graph's covariance of the pair asks for (``widened``: how many were
+    searched wider than ``search_xy`` / ``search_theta``)."""
     lp = lp or LoopClosureParams()
     x0 = np.array(poses, dtype=float).reshape(-1, 3)
     n = len(x0)
     stats = {'nodes': n, 'tried': 0, 'accepted': 0, 'ambiguous': 0, 'weak': 0,
-             'removed': 0, 'loops': 0, 'rematched': 0, 'rematched_odometry': 0}
+             'removed': 0, 'loops': 0, 'rematched': 0, 'rematched_odometry': 0, 'widened': 0}
     if n < 3:
         return x0.copy(), stats
     graph = PoseGraph(x0)
@@ -1175,9 +1216,10 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     scores = {}                                     # each loop edge's match score
     weak, solved = [], None                         # weak-band candidates; x's edges
 
-    def match_pair(m, k, layout, local=local, weak_ok=False):
+    def match_pair(m, k, layout, local=local, weak_ok=False, window=None):
         """The loop edge m -> k matched from the guess the poses ``layout`` (N, 3) give,
-        its scans laid out by them or by ``local`` (``_FusedLayout``, ``_OdometryLayout``):
+        over ``window`` (``match_correlative``), its scans laid out by them or by
+        ``local`` (``_FusedLayout``, ``_OdometryLayout``):
         (pose or None, its score, why not: None, 'weak' or 'ambiguous'; with ``weak_ok``
         a match in the band from ``weak_view_score`` comes back as (pose, score, 'gate'))."""
         if local is None:
@@ -1190,7 +1232,8 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
         if len(query) < lp.min_points or len(target) < lp.min_points:
             return None, 0.0, 'weak'
         pose, score, ambiguous, nq = match_correlative(query, target,
-                                                       relative(layout[m], layout[k]), lp)
+                                                       relative(layout[m], layout[k]), lp,
+                                                       window)
         threshold = lp.min_score
         if lp.min_view_score > 0 and nq >= lp.min_points:
             threshold = lp.min_view_score
@@ -1227,6 +1270,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                         stats['rematched'] += 1
                         if lay is not None:
                             stats['rematched_odometry'] += 1
+        pairs = []
         for k in range(0, n, lp.stride):
             far = np.flatnonzero(path[k] - path[:k + 1] >= lp.min_path)
             if len(far) == 0:
@@ -1235,11 +1279,24 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             if gap.min() > lp.max_distance:
                 continue
             m = int(far[np.argmin(gap)])
-            if (m, k) in tried:
-                continue
+            if (m, k) not in tried:
+                pairs.append((m, k))
+        windows = [None] * len(pairs)
+        if lp.window_sigmas > 0 and pairs:
+            # how sure the graph is of each pair: its chain alone at first, then the
+            # last solution's edges (this round's are not in x yet)
+            mask = ~np.asarray(graph.loop, bool)
+            if solved is not None:
+                mask = np.zeros(len(graph.i), bool)
+                mask[:len(solved)] = solved
+            windows = search_windows(pair_covariance(x, graph.arrays(mask), pairs), lp)
+            stats['widened'] += int(np.any(
+                windows > [lp.search_xy, lp.search_theta], axis=1).sum())
+        for (m, k), window in zip(pairs, windows):
             tried.add((m, k))
             stats['tried'] += 1
-            pose, score, why = match_pair(m, k, x, weak_ok=lp.weak_view_score is not None)
+            pose, score, why = match_pair(m, k, x, weak_ok=lp.weak_view_score is not None,
+                                          window=window)
             if why == 'gate':                   # decided below, against the last solution
                 weak.append((m, k, pose, score))
                 continue
