@@ -1216,6 +1216,13 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     scores = {}                                     # each loop edge's match score
     weak, solved = [], None                         # weak-band candidates; x's edges
 
+    def x_edges():
+        """Mask over the graph's edges of those the solution x solves (the edges added
+        since the last solve are not in x)."""
+        mask = np.zeros(len(graph.i), bool)
+        mask[:len(solved)] = solved
+        return mask
+
     def match_pair(m, k, layout, local=local, weak_ok=False, window=None):
         """The loop edge m -> k matched from the guess the poses ``layout`` (N, 3) give,
         over ``window`` (``match_correlative``), its scans laid out by them or by
@@ -1285,10 +1292,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
         if lp.window_sigmas > 0 and pairs:
             # how sure the graph is of each pair: its chain alone at first, then the
             # last solution's edges (this round's are not in x yet)
-            mask = ~np.asarray(graph.loop, bool)
-            if solved is not None:
-                mask = np.zeros(len(graph.i), bool)
-                mask[:len(solved)] = solved
+            mask = ~np.asarray(graph.loop, bool) if solved is None else x_edges()
             windows = search_windows(pair_covariance(x, graph.arrays(mask), pairs), lp)
             stats['widened'] += int(np.any(
                 windows > [lp.search_xy, lp.search_theta], axis=1).sum())
@@ -1310,9 +1314,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             if solved is None:                  # no solution to judge them by yet
                 d2 = np.full(len(weak), np.inf)
             else:
-                mask = np.zeros(len(graph.i), bool)
-                mask[:len(solved)] = solved     # (this round's new edges are not in x)
-                d2 = loop_mahalanobis(x, graph.arrays(mask), [w[:2] for w in weak],
+                d2 = loop_mahalanobis(x, graph.arrays(x_edges()), [w[:2] for w in weak],
                                       [w[2] for w in weak], lp.sigma_loop_xy,
                                       lp.sigma_loop_theta)
             for (m, k, pose, score), q in zip(weak, d2):
