@@ -28,6 +28,7 @@ from progetto_esame.slam.posegraph import (
     loop_mahalanobis,
     match_correlative,
     odometry_noise,
+    odometry_scale_by_likelihood,
     odometry_scale_from_loops,
     optimize_pose_graph,
     pair_covariance,
@@ -309,7 +310,9 @@ def test_odometry_noise_is_measured_against_the_filter_and_ignores_its_jumps(a, 
                           (False, 'estimate', True, 'loops', 'scale'),
                           (False, 'estimate', True, 'solution', 'scale'),
                           (False, 'estimate', True, 'filter', 'ml'),
-                          (False, 'estimate', True, 'loops', 'ml')])
+                          (False, 'estimate', True, 'loops', 'ml'),
+                          (False, 'estimate', True, 'filter', 'walk'),
+                          (False, 'estimate', True, 'loops', 'walk')])
 def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle_free_space,
                                                                        layout, from_loops,
                                                                        calibration, noise):
@@ -367,9 +370,12 @@ def test_the_replay_closes_the_filters_loop_with_the_odometry_beside_it(particle
     # 0.0065-0.0075 (0.21-0.34), its heading error scaled by 0.001-0.45; its turn gain
     # and drift corrected by the loops 0.0065-0.0087 (0.26-0.34); fitted again to the
     # solution 0.006-0.010 (0.20-0.46); the heading noise's two terms fitted apart
-    # 0.006-0.009 (0.21-0.34); particle_free_space 0.008-0.011 (0.21-0.31)
+    # 0.006-0.009 (0.21-0.34); particle_free_space 0.008-0.011 (0.21-0.31); the
+    # factor by the loops' likelihood, their shared walk one witness ('walk', the
+    # default since session 29) 0.0040-0.0061 (0.14-0.28), 0.0041-0.0062 (0.15-0.28)
+    # with the calibration by the loops, its factor 0.01-0.25
     assert ate(out) < 0.6 * ate(traj)
-    if from_loops and noise == 'scale':
+    if from_loops and noise in ('scale', 'walk'):
         assert st['odometry_loop_scale'] < 1.0
     if noise == 'ml':
         assert 'odometry_loop_scale' not in st and st['odometry_loop_noise'][0] < 0.3
@@ -657,10 +663,16 @@ def test_the_loop_edges_are_matched_again_on_the_solution():
             # translation's stds as measured: scaled by the loops (the default since
             # session 25) the first solution holds the odometry's layout closer and
             # the rematch gains less on it (seeds 0-3: the edges' median heading
-            # error 1.13 -> 1.03 deg, ATE ratio still under 0.85 on average)
+            # error 1.13 -> 1.03 deg, ATE ratio still under 0.85 on average). The
+            # odometry's factor by the edges' median chi^2, as measured ('scale'): by
+            # their likelihood (the default since session 29) the rematch still gains
+            # (seeds 0-9: ATE ratio 0.56-1.13, mean 0.79; the edges' median heading
+            # error 1.25 -> 0.99 deg, lower on 7 of 10) but not on seeds 0-3's edges
+            # (1.26 -> 1.26 deg)
             x, st = close_loops(filt, points,
                                 LoopClosureParams(rematch=rematch, rematch_odometry=False,
-                                                  translation_from_loops=False),
+                                                  translation_from_loops=False,
+                                                  loop_noise='scale'),
                                 odometry=odom)
             assert (st['rematched'] > 0) == rematch
             i, j, z = st['loop_edges']
@@ -838,6 +850,51 @@ def test_the_odometrys_heading_error_is_measured_on_the_loop_edges(k, jitter):
     else:
         assert 0.35 * k < min(scales) and max(scales) < 2.0 * k   # measured 0.40-1.80 k
         assert 0.75 * k < np.median(scales) < 1.33 * k
+
+
+def _one_revisit_many_edges(rng):
+    """Odometry (gmapping's noise, 0.002 rad/m and 0.02 rad/rad of heading) on a
+    600-step drive, its per-step heading stds handed in at twice the truth, and 50
+    loop edges measured to 0.005 rad: one revisit matched 40 times (poses 0-39 against
+    300-339, the walk between them shared) and ten revisits matched once each."""
+    truth = [np.zeros(3)]
+    for _ in range(600):
+        truth.append(compose(truth[-1], [rng.uniform(0.3, 0.5), 0.0, rng.uniform(-0.5, 0.5)]))
+    truth = np.array(truth)
+    od = _noisy_odometry(truth, 0.02, 0.002, 0.02, rng)
+    u = relative(od[:-1], od[1:])
+    sth = 2.0 * (0.002 * np.hypot(u[:, 0], u[:, 1]) + 0.02 * np.abs(u[:, 2]))
+    i = np.concatenate([np.arange(40), 350 + 25 * np.arange(10)])
+    j = np.concatenate([300 + np.arange(40), 350 + 25 * np.arange(10) + 20])
+    z = relative(truth[i], truth[j]) + rng.normal(0.0, 1.0, (50, 3)) * [0.03, 0.03, 0.005]
+    return od, i, j, z, sth
+
+
+def test_a_revisit_matched_many_times_is_one_witness_of_the_odometrys_noise():
+    # the true factor is 0.5. Measured over seeds 0-39: the median chi^2 of the edges
+    # (the one revisit's 40 edges are its median) 0.09-1.92, |log error| median 0.51;
+    # the likelihood with the walk the edges share 0.33-0.66, median 0.14, closer on
+    # 35 of 40
+    med, lik = [], []
+    for seed in range(20):
+        od, i, j, z, sth = _one_revisit_many_edges(np.random.default_rng(seed))
+        med.append(odometry_scale_from_loops(od, i, j, z, sth, 0.005))
+        lik.append(odometry_scale_by_likelihood(od, i, j, z, sth, 0.005))
+    med, lik = np.array(med), np.array(lik)
+    assert 0.3 < lik.min() and lik.max() < 0.7
+    assert np.median(np.abs(np.log(lik / 0.5))) < 0.25
+    assert np.median(np.abs(np.log(med / 0.5))) > 0.35     # what the one witness costs
+    assert (np.abs(np.log(lik / 0.5)) < np.abs(np.log(med / 0.5))).sum() >= 14
+
+
+def test_the_likelihood_scale_leaves_out_wrong_and_removed_edges():
+    od, i, j, z, sth = _one_revisit_many_edges(np.random.default_rng(5))
+    clean = odometry_scale_by_likelihood(od, i, j, z, sth, 0.005)
+    z[40:43, 2] += 0.5          # 3 single revisits 29 deg off: untrimmed, 2.19 against 0.35
+    assert odometry_scale_by_likelihood(od, i, j, z, sth, 0.005) == pytest.approx(clean, rel=0.35)
+    assert odometry_scale_by_likelihood(od, i, j, z, sth, 0.005, removed=range(40, 43)) \
+        == pytest.approx(clean, rel=0.35)
+    assert odometry_scale_by_likelihood(od, i, j, z, sth, 0.005, removed=range(50)) == 1.0
 
 
 def test_the_heading_recalibration_scales_the_turns_and_adds_the_drift():

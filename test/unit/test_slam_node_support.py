@@ -92,9 +92,10 @@ def test_replay_weighs_the_odometry_by_the_loops_unless_told_not_to():
     for mode in ('filter', 'loops', 'solution'):
         lp = loop_closure_params(parser().parse_args(base + ['--odometry_calibration', mode]))
         assert lp.odometry_from_loops and lp.odometry_calibration == mode
-    assert lp.loop_noise == LoopClosureParams.loop_noise == 'scale'
-    lp = loop_closure_params(parser().parse_args(base + ['--loop_noise', 'ml']))
-    assert lp.loop_noise == 'ml' and lp.odometry_calibration == 'filter'
+    assert lp.loop_noise == LoopClosureParams.loop_noise == 'walk'
+    for mode in ('scale', 'ml'):
+        lp = loop_closure_params(parser().parse_args(base + ['--loop_noise', mode]))
+        assert lp.loop_noise == mode and lp.odometry_calibration == 'filter'
     assert lp.check_calibration and LoopClosureParams.check_calibration
     lp = loop_closure_params(parser().parse_args(base + ['--no_check_calibration']))
     assert not lp.check_calibration and lp.odometry_from_loops

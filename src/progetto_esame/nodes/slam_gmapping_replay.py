@@ -3,7 +3,7 @@
 ``rosrun progetto_esame slam_gmapping_replay --bag_filename B --scan_topic /scan
 [--seed N] [--map_file PREFIX] [--trajectory_file PATH] [--params YAML]
 [--close_loops [--loop_layout estimate|fused] [--no_odometry_from_loops]
-[--odometry_calibration filter|loops|solution] [--loop_noise scale|ml]
+[--odometry_calibration filter|loops|solution] [--loop_noise walk|scale|ml]
 [--no_check_calibration] [--no_rematch] [--[no_]rematch_odometry]
 [--no_filter_from_loops] [--no_scale_from_crispness] [--raw_map_file PREFIX]]``
 
@@ -32,9 +32,11 @@ weighs it as measured against the filter alone (session 12's graph). Before that
 ``--odometry_calibration loops|solution`` fits the odometry's systematic errors again
 by the loop edges or against the last loop-closed solution instead of the filter
 (``LoopClosureParams.odometry_calibration``, docs/slam.md, session 14).
-``--loop_noise ml`` re-weighs the odometry's heading noise per metre and per radian
-apart, by the likelihood of the loop edges, instead of by one factor
-(``LoopClosureParams.loop_noise``, docs/slam.md, session 15).
+The factor comes from the likelihood of the loop edges with the odometry's walk they
+share, so that the edges of one revisit are one witness (``LoopClosureParams.
+loop_noise`` walk, docs/slam.md, session 29); ``--loop_noise scale`` takes it from
+their median chi^2 instead, each edge a witness (before session 29), and ``--loop_noise
+ml`` re-weighs the odometry's heading noise per metre and per radian apart (session 15).
 The odometry's calibration to the filter is kept only where the loop edges find its
 headings likelier than the logged ones (a lost filter bends it);
 ``--no_check_calibration`` keeps it always (``LoopClosureParams.check_calibration``,
@@ -329,10 +331,13 @@ def parser() -> argparse.ArgumentParser:
                          "the filter (filter), correct its turn gain and drift by the loop edges "
                          "(loops) or fit them again to the last loop-closed solution (solution; "
                          "docs/slam.md, session 14)")
-    ap.add_argument('--loop_noise', choices=('scale', 'ml'), default=LoopClosureParams.loop_noise,
+    ap.add_argument('--loop_noise', choices=('walk', 'scale', 'ml'),
+                    default=LoopClosureParams.loop_noise,
                     help="with --close_loops: re-weigh the odometry's heading noise by the loop "
-                         "edges with one factor (scale) or a factor per metre and per radian by "
-                         "their likelihood (ml; docs/slam.md, session 15)")
+                         "edges with one factor by their likelihood, the edges of one revisit "
+                         "one witness (walk; docs/slam.md, session 29), one factor by their "
+                         "median chi^2 (scale) or a factor per metre and per radian by their "
+                         "likelihood (ml; session 15)")
     ap.add_argument('--no_check_calibration', action='store_true',
                     help="with --close_loops: keep the odometry's calibration to the filter even "
                          "where the loop edges prefer its headings as logged (docs/slam.md, "

@@ -119,10 +119,16 @@ class LoopClosureParams:
     # loop-closed solution). docs/slam.md, session 14
     odometry_calibration: str = 'filter'
     # with odometry_from_loops, how the loop edges re-weigh the odometry's heading
-    # stds: 'scale' (one factor for the per-metre and the per-radian parts,
-    # ``odometry_scale_from_loops``) or 'ml' (a factor for each, by the likelihood of
-    # the loop edges, ``heading_noise_from_loops``)
-    loop_noise: str = 'scale'
+    # stds: 'walk' (one factor for the per-metre and the per-radian parts, by the
+    # likelihood of the loop edges with the walk they share, so that the edges of one
+    # revisit are one witness: ``odometry_scale_by_likelihood``), 'scale' (one factor,
+    # the edges' median chi^2 matched to chi^2(1)'s, each edge a witness of its own:
+    # ``odometry_scale_from_loops``; the default until session 29) or 'ml' (a factor
+    # for each part, by the likelihood, ``heading_noise_from_loops``). Against the
+    # factor the reference's own relative headings give, on 28 runs of the shared
+    # logs 'scale' was off by a median x 1.54 (up to x 3.4: a revisit matched 30
+    # times sets the median), 'walk' by x 1.15 (docs/slam.md, session 29)
+    loop_noise: str = 'walk'
     # where the odometry was calibrated against the filter (``calibrate_odometry``),
     # keep its turn gain and heading drift only if the first round's loop edges find
     # its headings likelier than the logged ones (``calibration_by_loops``): a lost
@@ -179,7 +185,7 @@ class LoopClosureParams:
     # 0.159 -> 0.101 / 0.117 / 0.152 m; precision up on 5 of the 9 runs it touches,
     # down on 4 by at most 0.044 (docs/slam.md, session 24)
     drop_unmatched: bool = True
-    # with odometry_from_loops (loop_noise 'scale'), the odometry's translation stds
+    # with odometry_from_loops (loop_noise 'walk' or 'scale'), the odometry's translation stds
     # scaled by the factor the loops find for its heading stds: ``odometry_noise``
     # measures both against the filter, whose xy walk it gives to the odometry as it
     # does the heading's (aces bag 0: 0.030 m per m and 0.026 m per rad against the
@@ -216,8 +222,8 @@ class LoopClosureParams:
         if self.odometry_calibration not in ('filter', 'loops', 'solution'):
             raise ValueError("LoopClosureParams.odometry_calibration must be 'filter', 'loops' "
                              "or 'solution', not %r" % (self.odometry_calibration,))
-        if self.loop_noise not in ('scale', 'ml'):
-            raise ValueError("LoopClosureParams.loop_noise must be 'scale' or 'ml', not %r"
+        if self.loop_noise not in ('scale', 'ml', 'walk'):
+            raise ValueError("LoopClosureParams.loop_noise must be 'scale', 'ml' or 'walk', not %r"
                              % (self.loop_noise,))
 
 
@@ -817,6 +823,37 @@ def odometry_scale_from_loops(odometry: np.ndarray, i, j, z, sth: np.ndarray,
     return float(10.0 ** (0.5 * (lo_s + hi_s)))
 
 
+def odometry_scale_by_likelihood(odometry: np.ndarray, i, j, z, sth: np.ndarray,
+                                 sigma_loop_theta: float, trim: float = 3.0, removed=(),
+                                 log_range=(-2.0, 1.0), log_step: float = 0.02) -> float:
+    """The factor for the odometry's per-step heading stds ``sth`` (rad) under which
+    its relative headings across the loop edges (pose j seen from pose i, measured
+    ``z``, std ``sigma_loop_theta`` rad) are likeliest, the edges' errors with the
+    walk they share (``_shared_walk``): the edges of one revisit are one witness, so
+    a revisit matched 30 times weighs as one matched twice. ``odometry_scale_from_loops``
+    counts each edge alone, and a revisit with many edges sets its median. Edges
+    beyond ``trim`` sigmas under that median scale are left out first, as are those
+    indexed in ``removed``; with none left, 1."""
+    od = np.asarray(odometry, float)
+    i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
+    z = np.asarray(z, float).reshape(-1, 3)
+    e, lo, hi, sign = _loop_heading_errors(od, i, j, z)
+    ok = np.ones(len(e), bool)
+    ok[list(removed)] = False
+    if not ok.any():
+        return 1.0
+    c = np.concatenate([[0.0], np.cumsum(np.asarray(sth, float) ** 2)])
+    s1 = odometry_scale_from_loops(od, i[ok], j[ok], z[ok], sth, sigma_loop_theta)
+    ok &= e ** 2 <= trim ** 2 * (s1 ** 2 * (c[hi] - c[lo]) + sigma_loop_theta ** 2)
+    if not ok.any():
+        return 1.0
+    walk = _shared_walk(c, lo[ok], hi[ok], sign[ok])
+    eye = np.eye(int(ok.sum())) * sigma_loop_theta ** 2
+    grid = np.arange(log_range[0], log_range[1] + 1e-9, log_step)
+    ll = [_normal_loglik(e[ok], 10.0 ** (2 * ls) * walk + eye) for ls in grid]
+    return float(10.0 ** grid[int(np.argmax(ll))])
+
+
 def _shared_walk(c_var: np.ndarray, lo: np.ndarray, hi: np.ndarray, sign: np.ndarray) -> np.ndarray:
     """Covariance (K, K) of K loop edges' odometry heading errors: the variance the
     odometry accumulates (cumulative per-step variances ``c_var``) along the stretch
@@ -1377,7 +1414,11 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 stats['odometry_loop_noise'] = (al, be)
                 sth = np.maximum(al * c * dist + be * d * rot + 0.001, floor_th)
             else:
-                s_th = odometry_scale_from_loops(od, li, lj, lz, sth0, lp.sigma_loop_theta)
+                if lp.loop_noise == 'walk':
+                    s_th = odometry_scale_by_likelihood(od, li, lj, lz, sth0, lp.sigma_loop_theta,
+                                                        removed=out)
+                else:
+                    s_th = odometry_scale_from_loops(od, li, lj, lz, sth0, lp.sigma_loop_theta)
                 stats['odometry_loop_scale'] = s_th
                 sth = np.maximum(s_th * sth0, floor_th)
                 if lp.translation_from_loops:   # the fitted part, down to the floor
