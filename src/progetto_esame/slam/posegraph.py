@@ -830,8 +830,9 @@ def odometry_scale_by_likelihood(odometry: np.ndarray, i, j, z, sth: np.ndarray,
     its relative headings across the loop edges (pose j seen from pose i, measured
     ``z``, std ``sigma_loop_theta`` rad) are likeliest, the edges' errors with the
     walk they share (``_shared_walk``): the edges of one revisit are one witness, so
-    a revisit matched 30 times weighs as one matched twice. ``odometry_scale_from_loops``
-    counts each edge alone, and a revisit with many edges sets its median. Edges
+    a revisit matched 30 times weighs little more than one matched once.
+    ``odometry_scale_from_loops`` counts each edge alone, and a revisit with many edges
+    sets its median. Edges
     beyond ``trim`` sigmas under that median scale are left out first, as are those
     indexed in ``removed``; with none left, 1."""
     od = np.asarray(odometry, float)
