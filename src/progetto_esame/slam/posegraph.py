@@ -832,8 +832,7 @@ def odometry_scale_by_likelihood(odometry: np.ndarray, i, j, z, sth: np.ndarray,
     walk they share (``_shared_walk``): the edges of one revisit are one witness, so
     a revisit matched 30 times weighs little more than one matched once.
     ``odometry_scale_from_loops`` counts each edge alone, and a revisit with many edges
-    sets its median. Edges
-    beyond ``trim`` sigmas under that median scale are left out first, as are those
+    sets its median. Edges beyond ``trim`` sigmas under that median scale are left out first, as are those
     indexed in ``removed``; with none left, 1."""
     od = np.asarray(odometry, float)
     i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
@@ -848,11 +847,23 @@ def odometry_scale_by_likelihood(odometry: np.ndarray, i, j, z, sth: np.ndarray,
     ok &= e ** 2 <= trim ** 2 * (s1 ** 2 * (c[hi] - c[lo]) + sigma_loop_theta ** 2)
     if not ok.any():
         return 1.0
-    walk = _shared_walk(c, lo[ok], hi[ok], sign[ok])
-    eye = np.eye(int(ok.sum())) * sigma_loop_theta ** 2
+    log_s, _ = _likeliest_walk_scale(e[ok], _shared_walk(c, lo[ok], hi[ok], sign[ok]),
+                                     sigma_loop_theta, log_range, log_step)
+    return float(10.0 ** log_s)
+
+
+def _likeliest_walk_scale(e: np.ndarray, walk: np.ndarray, sigma_loop_theta: float,
+                          log_range, log_step: float) -> tuple:
+    """(log10 factor, log-likelihood): the factor on a grid of log10 factors over
+    ``log_range`` under which the loop edges' heading errors ``e`` (rad) are likeliest,
+    their covariance the odometry's shared walk ``walk`` (``_shared_walk``) scaled by
+    its square plus ``sigma_loop_theta`` (rad) each; the factor's fit and the
+    comparison of two odometries by their loops both ask it."""
+    eye = np.eye(len(e)) * sigma_loop_theta ** 2
     grid = np.arange(log_range[0], log_range[1] + 1e-9, log_step)
-    ll = [_normal_loglik(e[ok], 10.0 ** (2 * ls) * walk + eye) for ls in grid]
-    return float(10.0 ** grid[int(np.argmax(ll))])
+    ll = [_normal_loglik(e, 10.0 ** (2 * ls) * walk + eye) for ls in grid]
+    best = int(np.argmax(ll))
+    return float(grid[best]), float(ll[best])
 
 
 def _shared_walk(c_var: np.ndarray, lo: np.ndarray, hi: np.ndarray, sign: np.ndarray) -> np.ndarray:
@@ -939,9 +950,7 @@ def loop_heading_loglik(odometry: np.ndarray, i, j, z, sth: np.ndarray,
         return 0.0
     walk = _shared_walk(np.concatenate([[0.0], np.cumsum(np.asarray(sth, float) ** 2)]),
                         lo, hi, sign)
-    eye = np.eye(len(e)) * sigma_loop_theta ** 2
-    return max(_normal_loglik(e, 10.0 ** (2 * ls) * walk + eye)
-               for ls in np.arange(log_range[0], log_range[1] + 1e-9, log_step))
+    return _likeliest_walk_scale(e, walk, sigma_loop_theta, log_range, log_step)[1]
 
 
 def calibration_by_loops(raw: np.ndarray, calibrated: np.ndarray, i, j, z, sth: np.ndarray,
