@@ -14,6 +14,7 @@ from progetto_esame.slam.posegraph import (
     _branch_and_bound,
     _errors,
     _Field,
+    _filter_xy_shapes,
     _search,
     _voxel,
     calibrate_odometry,
@@ -33,6 +34,7 @@ from progetto_esame.slam.posegraph import (
     optimize_pose_graph,
     pair_covariance,
     recalibrate_heading,
+    scan_normal_information,
     scan_points,
     score_in_view,
     search_windows,
@@ -1265,3 +1267,66 @@ def test_the_loop_search_widens_only_where_the_graph_is_unsure():
     assert _ate(x, truth) < 0.5 * _ate(odom, truth)
     _, st = close_loops(odom, points, LoopClosureParams(sigma_seq_xy=0.15, window_sigmas=0.0))
     assert st['widened'] == 0
+
+
+def _walls_seen(angles, walls, max_range=4.0):
+    """End points (M, 2, beam order) of beams from the origin at ``angles`` on the
+    nearest of the infinite lines ``walls`` ((point, direction) pairs) within reach."""
+    out = []
+    for a in angles:
+        d = np.array([np.cos(a), np.sin(a)])
+        best = np.inf
+        for p, v in walls:
+            p, v = np.asarray(p, float), np.asarray(v, float)
+            den = d[0] * -v[1] + d[1] * v[0]
+            if abs(den) < 1e-12:
+                continue
+            r = (p[0] * -v[1] + p[1] * v[0]) / den
+            if 0 < r < best:
+                best = r
+        if best <= max_range:
+            out.append(best * d)
+    return np.array(out)
+
+
+def test_a_corridor_scan_informs_across_it_and_not_along_it():
+    rng = np.random.default_rng(0)
+    angles = np.linspace(-np.pi, np.pi, 360, endpoint=False)
+    corridor = [((0.0, 1.0), (1.0, 0.0)), ((0.0, -1.0), (1.0, 0.0))]
+    pts = _walls_seen(angles, corridor)
+    pts = pts + rng.normal(0.0, 0.002, pts.shape)                 # 2 mm of range noise
+    J = scan_normal_information(pts)
+    w, v = np.linalg.eigh(J)
+    # two straight walls along x: every normal is +-y, so nothing along the corridor
+    # (the least eigenvalue with 2 mm of noise, rng seeds 0-4: 0.0030-0.0039; 5 mm 0.014-0.025)
+    assert w[1] == pytest.approx(1.0)
+    assert w[0] < 0.01 and abs(v[0, 0]) > 0.99
+    # the same corridor turned by 30 deg: the information turns with it
+    c, s = np.cos(np.pi / 6), np.sin(np.pi / 6)
+    J30 = scan_normal_information(pts @ np.array([[c, s], [-s, c]]))
+    w30, v30 = np.linalg.eigh(J30)
+    assert w30[0] < 0.01 and abs(v30[:, 0] @ [c, s]) > 0.99
+    # a square room sees both ways alike
+    room = [((0.0, 1.5), (1.0, 0.0)), ((0.0, -1.5), (1.0, 0.0)),
+            ((1.5, 0.0), (0.0, 1.0)), ((-1.5, 0.0), (0.0, 1.0))]
+    assert np.linalg.eigvalsh(scan_normal_information(_walls_seen(angles, room)))[0] > 0.9
+    # too few end points, or none with a neighbour near enough: no shape to trust
+    assert np.array_equal(scan_normal_information(pts[:4]), np.eye(2))
+    assert np.array_equal(scan_normal_information(np.zeros((0, 2))), np.eye(2))
+    sparse = np.stack([np.arange(20.0), np.zeros(20)], 1)          # 1 m apart
+    assert np.array_equal(scan_normal_information(sparse), np.eye(2))
+
+
+def test_the_filter_steps_xy_information_follows_its_scan_with_a_floor():
+    angles = np.linspace(-np.pi, np.pi, 360, endpoint=False)
+    corridor = _walls_seen(angles, [((0.0, 1.0), (1.0, 0.0)), ((0.0, -1.0), (1.0, 0.0))])
+    # scan 1 sees a corridor along its own x; the step 0 -> 1 turned by 90 deg, so in
+    # pose 0's frame the corridor runs along y
+    seq = np.array([[0.5, 0.0, np.pi / 2]])
+    shape = _filter_xy_shapes(seq, [corridor, corridor], 0.2)
+    w, v = np.linalg.eigh(shape[0])
+    assert w == pytest.approx([0.2, 1.0], abs=1e-3)
+    assert abs(v[1, 0]) > 0.99                       # the floor along pose 0's y
+    assert np.array_equal(_filter_xy_shapes(seq, [corridor, corridor], 1.0)[0], np.eye(2))
+    with pytest.raises(ValueError, match='filter_xy_floor'):
+        LoopClosureParams(filter_xy_floor=0.0)

@@ -114,3 +114,8 @@ def test_replay_weighs_the_odometry_by_the_loops_unless_told_not_to():
     assert lp.scale_from_crispness and LoopClosureParams.scale_from_crispness
     lp = loop_closure_params(parser().parse_args(base + ['--no_scale_from_crispness']))
     assert not lp.scale_from_crispness and lp.filter_from_loops
+    assert lp.filter_xy_floor == LoopClosureParams.filter_xy_floor == 0.2
+    lp = loop_closure_params(parser().parse_args(base + ['--filter_xy_floor', '1']))
+    assert lp.filter_xy_floor == 1.0 and lp.scale_from_crispness
+    with pytest.raises(ValueError, match='filter_xy_floor'):
+        loop_closure_params(parser().parse_args(base + ['--filter_xy_floor', '0']))

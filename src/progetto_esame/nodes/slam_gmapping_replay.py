@@ -5,7 +5,8 @@
 [--close_loops [--loop_layout estimate|fused] [--no_odometry_from_loops]
 [--odometry_calibration filter|loops|solution] [--loop_noise walk|scale|ml]
 [--no_check_calibration] [--no_rematch] [--[no_]rematch_odometry]
-[--no_filter_from_loops] [--no_scale_from_crispness] [--raw_map_file PREFIX]]``
+[--no_filter_from_loops] [--no_scale_from_crispness] [--filter_xy_floor F]
+[--raw_map_file PREFIX]]``
 
 Every scan of ``--scan_topic`` is fed to the filter with the odometry pose
 ``odom_frame -> base_frame`` that the bag's /tf (and /tf_static) give at its stamp;
@@ -62,6 +63,11 @@ The odometry's translation stds, measured against the filter as its heading stds
 are scaled by the loops' factor for the heading's
 (``LoopClosureParams.translation_from_loops``, docs/slam.md, session 25);
 ``--no_translation_from_loops`` keeps them as measured.
+The filter's steps weigh in x and y as their scans' walls constrain a match: along a
+corridor's axis, where a scan match keeps only the motion model's guess, down to
+``--filter_xy_floor`` of the best direction's information (``LoopClosureParams.
+filter_xy_floor`` 0.2, docs/slam.md, session 30); ``--filter_xy_floor 1`` weighs them
+the same in every direction.
 """
 import argparse
 import math
@@ -298,6 +304,7 @@ def loop_closure_params(a: argparse.Namespace) -> LoopClosureParams:
                              scale_from_crispness=a.scale_from_crispness,
                              drop_unmatched=a.drop_unmatched,
                              translation_from_loops=a.translation_from_loops,
+                             filter_xy_floor=a.filter_xy_floor,
                              weak_view_score=(None if a.no_weak_loops
                                               else LoopClosureParams.weak_view_score),
                              window_sigmas=(0.0 if a.fixed_loop_window
@@ -331,6 +338,10 @@ def parser() -> argparse.ArgumentParser:
                          "the filter (filter), correct its turn gain and drift by the loop edges "
                          "(loops) or fit them again to the last loop-closed solution (solution; "
                          "docs/slam.md, session 14)")
+    ap.add_argument('--filter_xy_floor', type=float, default=LoopClosureParams.filter_xy_floor,
+                    help="with --close_loops: the least share of the filter's xy information in "
+                         "a direction its scan's walls do not constrain (a corridor's axis), "
+                         "1 for the same in every direction (docs/slam.md, session 30)")
     ap.add_argument('--loop_noise', choices=('walk', 'scale', 'ml'),
                     default=LoopClosureParams.loop_noise,
                     help="with --close_loops: re-weigh the odometry's heading noise by the loop "

@@ -51,6 +51,7 @@ from ..common.reproducible import column, hypot_xy
 
 __all__ = ['LoopClosureParams', 'PoseGraph', 'optimize_pose_graph', 'scan_points',
            'match_correlative', 'in_view', 'score_in_view', 'calibrate_odometry', 'odometry_noise',
+           'scan_normal_information',
            'odometry_scale_from_loops', 'heading_calibration_from_loops',
            'recalibrate_heading', 'fuse_poses', 'close_loops']
 
@@ -134,6 +135,13 @@ class LoopClosureParams:
     # its headings likelier than the logged ones (``calibration_by_loops``): a lost
     # filter bends the calibration with it (docs/slam.md, session 16)
     check_calibration: bool = True
+    # the filter's increment weighs in x and y as its scan's walls constrain a match:
+    # the mean outer product of the end points' surface normals, its largest
+    # eigenvalue 1, each eigenvalue held at this floor (``scan_normal_information``).
+    # Along a corridor a scan match only keeps the motion model's guess. Over 38 runs
+    # of the shared logs ATE -0.11 m in all (better on 18, worse on 13), 34 instead of
+    # 31 under 0.15 m (docs/slam.md, session 30). 1: the same in every direction.
+    filter_xy_floor: float = 0.2
     # each round after the first matches the loop edges it keeps again, on the last
     # solution's layout of their neighbourhoods, and keeps the new match where it
     # scores higher: the filter's poses, which the first round lays them out by, bend
@@ -219,6 +227,9 @@ class LoopClosureParams:
         if self.layout not in ('fused', 'estimate'):
             raise ValueError("LoopClosureParams.layout must be 'fused' or 'estimate', not %r"
                              % (self.layout,))
+        if not 0.0 < self.filter_xy_floor <= 1.0:
+            raise ValueError('LoopClosureParams.filter_xy_floor must be in (0, 1], not %r'
+                             % (self.filter_xy_floor,))
         if self.odometry_calibration not in ('filter', 'loops', 'solution'):
             raise ValueError("LoopClosureParams.odometry_calibration must be 'filter', 'loops' "
                              "or 'solution', not %r" % (self.odometry_calibration,))
@@ -1178,6 +1189,43 @@ def _gate_sequential(seq: np.ndarray, u: np.ndarray, sxy: np.ndarray, sth: np.nd
     return c2 <= lp.chi2_max
 
 
+def scan_normal_information(points: np.ndarray, max_gap: float = 0.3,
+                            min_normals: int = 5) -> np.ndarray:
+    """The shape (2, 2, largest eigenvalue 1) of the information a scan's end points
+    ``points`` (M, 2, beam order) give a match in x and y: the mean outer product of
+    their surface normals, each from its two beam neighbours (none where those lie
+    over ``max_gap`` m apart). In a corridor every normal points across it and the shape has no
+    information along it: a scan match there keeps the motion model's guess (the
+    degeneracy of Censi 2007's ICP covariance). With fewer than ``min_normals``
+    normals, the identity."""
+    p = np.asarray(points, float).reshape(-1, 2)
+    if len(p) < 3:
+        return np.eye(2)
+    d = p[2:] - p[:-2]
+    length = hypot_xy(d)
+    ok = (length > 1e-6) & (length < max_gap)
+    if ok.sum() < min_normals:
+        return np.eye(2)
+    n = np.stack([-d[ok, 1], d[ok, 0]], 1) / length[ok, None]
+    J = n.T @ n / ok.sum()
+    return J / np.linalg.eigvalsh(J)[-1]
+
+
+def _filter_xy_shapes(seq: np.ndarray, points: Sequence[np.ndarray], floor: float) -> np.ndarray:
+    """(N-1, 2, 2): for each filter increment ``seq`` t -> t+1, the xy information's
+    shape of scan t+1 (``scan_normal_information``) in pose t's frame, each
+    eigenvalue at least ``floor`` (1: the identity)."""
+    shapes = np.tile(np.eye(2), (len(seq), 1, 1))
+    if floor >= 1.0:
+        return shapes
+    for t, th in enumerate(seq[:, 2]):
+        c, s = np.cos(th), np.sin(th)
+        rot = np.array([[c, -s], [s, c]])
+        w, v = np.linalg.eigh(rot @ scan_normal_information(points[t + 1]) @ rot.T)
+        shapes[t] = (v * np.maximum(w, floor)) @ v.T
+    return shapes
+
+
 def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 lp: Optional[LoopClosureParams] = None, log=None, odometry=None,
                 odometry_sigma=None, matched=None):
@@ -1214,7 +1262,6 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
     if n < 3:
         return x0.copy(), stats
     graph = PoseGraph(x0)
-    seq_info = np.diag([lp.sigma_seq_xy ** -2] * 2 + [lp.sigma_seq_theta ** -2])
     loop_info = np.diag([lp.sigma_loop_xy ** -2] * 2 + [lp.sigma_loop_theta ** -2])
     seq = relative(x0[:-1], x0[1:])                 # the filter's increments
     use = np.ones(n - 1, bool)
@@ -1253,9 +1300,19 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                               lp.filter_floor)
             local = _FusedLayout(x0, od, use, sxy, sth, fsig)
     first_seq = len(graph.i)
+    xy_shape = _filter_xy_shapes(seq, points, lp.filter_xy_floor)
+
+    def seq_info(t, sigma_theta=lp.sigma_seq_theta):
+        """The information of the filter's increment t -> t+1 (zero where gated)."""
+        info = np.zeros((3, 3))
+        if use[t]:
+            info[:2, :2] = xy_shape[t] * lp.sigma_seq_xy ** -2
+            info[2, 2] = sigma_theta ** -2
+        return info
+
     for t in range(n - 1):
         # re-weighed later, every filter increment has its edge; a gated one weighs 0
-        graph.add(t, t + 1, seq[t], seq_info if use[t] else np.zeros((3, 3)), False)
+        graph.add(t, t + 1, seq[t], seq_info(t), False)
     step = hypot_xy(np.diff(x0[:, :2], axis=0))
     path = np.concatenate([[0.0], np.cumsum(step)])
     x = x0.copy()
@@ -1395,7 +1452,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
                 for t in range(n - 1):          # the odometry's edges come first
                     graph.z[t] = u[t]
                     graph.info[t] = np.diag([sxy[t] ** -2, sxy[t] ** -2, sth[t] ** -2])
-                    graph.info[first_seq + t] = seq_info if use[t] else np.zeros((3, 3))
+                    graph.info[first_seq + t] = seq_info(t)
                 if local is not None:
                     local = _FusedLayout(x0, od, use, sxy, sth, fsig)
         if rescale and loop.sum() >= lp.min_scale_loops:
@@ -1448,8 +1505,7 @@ def close_loops(poses: np.ndarray, points: Sequence[np.ndarray],
             stats['sequential_gated'] = int((~gated).sum())
             use = gated & measured
             for t in range(n - 1):
-                graph.info[first_seq + t] = (np.diag([lp.sigma_seq_xy ** -2] * 2 + [fth[t] ** -2])
-                                             if use[t] else np.zeros((3, 3)))
+                graph.info[first_seq + t] = seq_info(t, fth[t])
         (x, keep), dropped = solve_robust(graph, x0, lp.chi2_max, lp.iterations, removed)
         solved = keep.copy()                    # the edges x is the solution of
         stats['removed'] += dropped
